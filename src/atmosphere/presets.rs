@@ -1,0 +1,94 @@
+//! Named atmospheres. `earth` is DESIGN.md's default Earth.
+
+use super::params::{AtmosphereParams, MieParams, OzoneParams, RayleighParams};
+use super::spectrum::{
+    OZONE_COLUMN_PER_M2, ozone_cross_section, rayleigh_scattering_earth, solar_irradiance_astm,
+};
+
+/// Every preset name, in the order `GET /v1/presets` lists them.
+pub const PRESET_NAMES: [&str; 4] = ["earth", "earth-hazy", "rayleigh-only", "earth-spectral"];
+
+/// Koschmieder's law: meteorological visibility V relates to the sea-level extinction by
+/// `V = ln(50) / βe ≈ 3.912 / βe` (2 % contrast threshold).
+const KOSCHMIEDER: f64 = 3.912;
+
+const EARTH_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
+
+/// Earth's parameters at the given wavelengths (DESIGN.md "Default Earth"), with the Mie
+/// extinction set to `mie_extinction` and its single-scattering albedo and asymmetry given.
+fn earth_at(
+    wavelengths_nm: &[f64],
+    mie_extinction: f64,
+    mie_albedo: f64,
+    mie_g: f64,
+) -> AtmosphereParams {
+    // DESIGN.md lists the RGB values; the spectral preset evaluates the same formulas.
+    let rgb = wavelengths_nm == EARTH_RGB_NM;
+    let per = |f: &dyn Fn(f64) -> f64| wavelengths_nm.iter().map(|&l| f(l)).collect::<Vec<_>>();
+    let solar = if rgb {
+        vec![1.474, 1.8504, 1.91198]
+    } else {
+        per(&solar_irradiance_astm)
+    };
+    let rayleigh = if rgb {
+        vec![5.802e-6, 13.558e-6, 33.1e-6]
+    } else {
+        per(&rayleigh_scattering_earth)
+    };
+    // 300 DU spread over the 15 km half width of the tent.
+    let ozone = if rgb {
+        vec![0.650e-6, 1.881e-6, 0.085e-6]
+    } else {
+        per(&|l| OZONE_COLUMN_PER_M2 / 15000.0 * ozone_cross_section(l))
+    };
+    let n = wavelengths_nm.len();
+    AtmosphereParams {
+        bottom_radius_m: 6_360_000.0,
+        top_radius_m: 6_420_000.0,
+        wavelengths_nm: wavelengths_nm.to_vec(),
+        solar_irradiance: solar,
+        sun_angular_radius_rad: 0.004675,
+        ground_albedo: vec![0.1; n],
+        rayleigh: Some(RayleighParams {
+            scattering_per_m: rayleigh,
+            scale_height_m: 8000.0,
+        }),
+        mie: Some(MieParams {
+            scattering_per_m: vec![mie_extinction * mie_albedo; n],
+            extinction_per_m: vec![mie_extinction; n],
+            scale_height_m: 1200.0,
+            g: mie_g,
+        }),
+        ozone: Some(OzoneParams {
+            absorption_per_m: ozone,
+            peak_altitude_m: 25000.0,
+            half_width_m: 15000.0,
+        }),
+    }
+}
+
+/// The preset called `name`, if there is one.
+pub fn preset(name: &str) -> Option<AtmosphereParams> {
+    // Mie extinction of DESIGN.md's Earth: 5.328e-3 / 1200 m⁻¹ (Ångström α = 0).
+    let earth_mie = 5.328e-3 / 1200.0;
+    match name {
+        "earth" => Some(earth_at(&EARTH_RGB_NM, earth_mie, 0.9, 0.8)),
+        "earth-hazy" => {
+            // 5 km visibility: Koschmieder's βe at 550 nm minus the Rayleigh share.
+            let mie = KOSCHMIEDER / 5000.0 - 13.558e-6;
+            Some(earth_at(&EARTH_RGB_NM, mie, 0.9, 0.7))
+        }
+        "rayleigh-only" => {
+            let mut p = earth_at(&EARTH_RGB_NM, earth_mie, 0.9, 0.8);
+            p.mie = None;
+            p.ozone = None;
+            Some(p)
+        }
+        "earth-spectral" => {
+            // 16 wavelengths, 390–765 nm in 25 nm steps: four channel groups of four.
+            let w: Vec<f64> = (0..16).map(|i| 390.0 + 25.0 * i as f64).collect();
+            Some(earth_at(&w, earth_mie, 0.9, 0.8))
+        }
+        _ => None,
+    }
+}

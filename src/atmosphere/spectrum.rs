@@ -1,0 +1,193 @@
+//! Spectral data embedded in the crate and the conversion of spectral radiance to colour.
+//!
+//! Tables (copied from the project's shared data; never read from disk at run time):
+//! - CIE 1931 2° colour matching functions, 5 nm steps, 360–830 nm;
+//! - ASTM G-173 extraterrestrial solar spectral irradiance, 10 nm bins;
+//! - ozone absorption cross sections at 233 K (IUP Bremen), 10 nm bins.
+
+use std::sync::OnceLock;
+
+/// Luminous efficacy of the CIE photopic curve, lm/W.
+pub const MAX_LUMINOUS_EFFICACY: f64 = 683.0;
+
+/// Shortest and longest wavelength the model accepts, nm.
+pub const MIN_WAVELENGTH_NM: f64 = 360.0;
+pub const MAX_WAVELENGTH_NM: f64 = 830.0;
+
+/// XYZ → linear sRGB (Rec. 709 primaries, D65), IEC 61966-2-1.
+pub const XYZ_TO_SRGB: [[f64; 3]; 3] = [
+    [3.2406, -1.5372, -0.4986],
+    [-0.9689, 1.8758, 0.0415],
+    [0.0557, -0.2040, 1.0570],
+];
+
+/// Total ozone column of the `earth` preset: 300 Dobson units, molecules·m⁻².
+pub const OZONE_COLUMN_PER_M2: f64 = 300.0 * 2.687e20;
+
+const CMF_CSV: &str = include_str!("../data/cie1931_2deg_cmf.csv");
+const SOLAR_CSV: &str = include_str!("../data/solar_irradiance_astm_g173.csv");
+const OZONE_CSV: &str = include_str!("../data/ozone_cross_section.csv");
+
+/// A sampled function of wavelength with linear interpolation and clamped ends.
+struct Sampled {
+    wavelengths: Vec<f64>,
+    values: Vec<Vec<f64>>, // one column per value
+}
+
+impl Sampled {
+    /// Parses `wavelength,value[,value...]` rows; `#` comments and the header are skipped.
+    /// The files are part of the crate, so a malformed row is a build defect: the unit tests
+    /// below parse every table.
+    fn parse(csv: &str) -> Sampled {
+        let mut wavelengths = Vec::new();
+        let mut values: Vec<Vec<f64>> = Vec::new();
+        for line in csv.lines() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') || line.starts_with("wavelength") {
+                continue;
+            }
+            let cols: Vec<f64> = line
+                .split(',')
+                .filter_map(|c| c.trim().parse::<f64>().ok())
+                .collect();
+            if cols.len() < 2 {
+                continue;
+            }
+            if values.is_empty() {
+                values = vec![Vec::new(); cols.len() - 1];
+            }
+            wavelengths.push(cols[0]);
+            for (v, c) in values.iter_mut().zip(&cols[1..]) {
+                v.push(*c);
+            }
+        }
+        Sampled {
+            wavelengths,
+            values,
+        }
+    }
+
+    fn at(&self, column: usize, lambda: f64) -> f64 {
+        let w = &self.wavelengths;
+        let v = &self.values[column];
+        if lambda <= w[0] {
+            return v[0];
+        }
+        if lambda >= w[w.len() - 1] {
+            return v[v.len() - 1];
+        }
+        let i = w.partition_point(|&x| x <= lambda) - 1;
+        let t = (lambda - w[i]) / (w[i + 1] - w[i]);
+        v[i] + t * (v[i + 1] - v[i])
+    }
+}
+
+fn cmf_table() -> &'static Sampled {
+    static T: OnceLock<Sampled> = OnceLock::new();
+    T.get_or_init(|| Sampled::parse(CMF_CSV))
+}
+
+fn solar_table() -> &'static Sampled {
+    static T: OnceLock<Sampled> = OnceLock::new();
+    T.get_or_init(|| Sampled::parse(SOLAR_CSV))
+}
+
+fn ozone_table() -> &'static Sampled {
+    static T: OnceLock<Sampled> = OnceLock::new();
+    T.get_or_init(|| Sampled::parse(OZONE_CSV))
+}
+
+/// ASTM G-173 extraterrestrial solar spectral irradiance at `lambda_nm`, W·m⁻²·nm⁻¹.
+pub fn solar_irradiance_astm(lambda_nm: f64) -> f64 {
+    solar_table().at(0, lambda_nm)
+}
+
+/// Ozone absorption cross section at `lambda_nm`, m².
+pub fn ozone_cross_section(lambda_nm: f64) -> f64 {
+    ozone_table().at(0, lambda_nm)
+}
+
+/// CIE 1931 2° colour matching functions (x̄, ȳ, z̄) at `lambda_nm`.
+pub fn cmf(lambda_nm: f64) -> [f64; 3] {
+    let t = cmf_table();
+    [t.at(0, lambda_nm), t.at(1, lambda_nm), t.at(2, lambda_nm)]
+}
+
+/// Rayleigh scattering of the `earth` preset: `βs(λ) = 1.24062e-6 · λ[µm]⁻⁴` m⁻¹.
+pub fn rayleigh_scattering_earth(lambda_nm: f64) -> f64 {
+    1.24062e-6 * (lambda_nm * 1e-3).powi(-4)
+}
+
+/// Per-channel weights that turn spectral radiance samples into linear sRGB with Y in cd/m².
+///
+/// The spectrum between the sample wavelengths is taken as piecewise linear (constant beyond
+/// the first and last sample), so `rgb = Σ_i weight_i · L_i` with
+/// `weight_i = 683 · M · ∫ h_i(λ) · (x̄, ȳ, z̄)(λ) dλ`, `h_i` the hat function of sample i and
+/// `M` the XYZ→sRGB matrix. With ≥ 15 samples this is the spectral integral; with the three RGB
+/// wavelengths it is the usual approximation (Bruneton 2017, "spectral to luminance").
+pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
+    let n = wavelengths_nm.len();
+    let mut xyz = vec![[0.0f64; 3]; n];
+    let step = 1.0; // nm; the CMF table is 5 nm, interpolated linearly.
+    let mut lambda = MIN_WAVELENGTH_NM + 0.5 * step;
+    while lambda < MAX_WAVELENGTH_NM {
+        let c = cmf(lambda);
+        for (i, h) in hat_weights(wavelengths_nm, lambda) {
+            for k in 0..3 {
+                xyz[i][k] += h * c[k] * step;
+            }
+        }
+        lambda += step;
+    }
+    xyz.iter()
+        .map(|v| {
+            let mut rgb = [0.0; 3];
+            for (r, row) in rgb.iter_mut().zip(XYZ_TO_SRGB.iter()) {
+                *r = MAX_LUMINOUS_EFFICACY * (row[0] * v[0] + row[1] * v[1] + row[2] * v[2]);
+            }
+            rgb
+        })
+        .collect()
+}
+
+/// The (index, weight) pairs of the hat functions that are non-zero at `lambda`.
+fn hat_weights(w: &[f64], lambda: f64) -> Vec<(usize, f64)> {
+    let n = w.len();
+    if n == 1 || lambda <= w[0] {
+        return vec![(0, 1.0)];
+    }
+    if lambda >= w[n - 1] {
+        return vec![(n - 1, 1.0)];
+    }
+    let i = w.partition_point(|&x| x <= lambda) - 1;
+    let t = (lambda - w[i]) / (w[i + 1] - w[i]);
+    vec![(i, 1.0 - t), (i + 1, t)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_parse_with_the_values_design_quotes() {
+        assert_eq!(cmf_table().wavelengths.len(), 95);
+        assert!((solar_irradiance_astm(550.0) - 1.8504).abs() < 1e-4);
+        assert!((solar_irradiance_astm(680.0) - 1.474).abs() < 1e-3);
+        assert!((solar_irradiance_astm(440.0) - 1.91198).abs() < 1e-4);
+        let ozone_550 = OZONE_COLUMN_PER_M2 / 15000.0 * ozone_cross_section(550.0);
+        assert!((ozone_550 - 1.881e-6).abs() < 0.01e-6, "{ozone_550}");
+        assert!((rayleigh_scattering_earth(550.0) - 13.558e-6).abs() < 0.01e-6);
+    }
+
+    #[test]
+    fn flat_spectrum_has_the_photopic_luminance() {
+        // A flat spectral radiance of 1 W·m⁻²·sr⁻¹·nm⁻¹ has Y = 683 · ∫ȳ dλ ≈ 683 · 106.86.
+        let w: Vec<f64> = (0..16).map(|i| 390.0 + 25.0 * i as f64).collect();
+        let weights = srgb_luminance_weights(&w);
+        let rgb: [f64; 3] = [0, 1, 2].map(|k| weights.iter().map(|x| x[k]).sum());
+        let y = 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
+        assert!((y / (683.0 * 106.86) - 1.0).abs() < 0.01, "Y = {y}");
+        // Equal-energy white is close to neutral in sRGB (E is not D65, so only roughly).
+        assert!((rgb[0] / rgb[1] - 1.0).abs() < 0.25 && (rgb[2] / rgb[1] - 1.0).abs() < 0.25);
+    }
+}

@@ -1,0 +1,175 @@
+//! Maps between physical coordinates (r, μ, μs, ν) and unit table coordinates in [0, 1].
+//!
+//! The maps are those of Bruneton 2017 (`functions.glsl`, "Precomputation" sections): they put
+//! samples where the radiance changes — near the horizon, and near the sun's horizon — and split
+//! the view axis into rays that hit the ground and rays that do not, so no interpolation ever
+//! mixes the two. Every map comes with its inverse; tests check that they round-trip.
+
+use super::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
+
+/// The spherical shell of an atmosphere and the derived constants the maps need.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shell {
+    pub bottom_radius: f64,
+    pub top_radius: f64,
+    /// `H = sqrt(rt² − rb²)`: the distance to the top along the horizon ray from the ground.
+    pub horizon_length: f64,
+    /// Lowest sun zenith cosine the scattering tables cover.
+    pub mu_s_min: f64,
+}
+
+impl Shell {
+    pub fn new(bottom_radius: f64, top_radius: f64, mu_s_min: f64) -> Shell {
+        Shell {
+            bottom_radius,
+            top_radius,
+            horizon_length: safe_sqrt((top_radius - bottom_radius) * (top_radius + bottom_radius)),
+            mu_s_min,
+        }
+    }
+
+    /// `ρ = sqrt(r² − rb²)`: distance to the horizon from radius r.
+    #[inline]
+    pub fn rho(&self, r: f64) -> f64 {
+        safe_sqrt((r - self.bottom_radius) * (r + self.bottom_radius))
+    }
+
+    /// Radius from the unit coordinate `x_r = ρ / H`.
+    #[inline]
+    pub fn r_from_unit(&self, x_r: f64) -> f64 {
+        let rho = self.horizon_length * x_r;
+        (rho * rho + self.bottom_radius * self.bottom_radius).sqrt()
+    }
+
+    #[inline]
+    pub fn unit_from_r(&self, r: f64) -> f64 {
+        (self.rho(r) / self.horizon_length).clamp(0.0, 1.0)
+    }
+
+    /// Sky rays (not hitting the ground): `x_μ = (d − d_min) / (d_max − d_min)` with d the
+    /// distance to the top, `d_min = rt − r` (straight up) and `d_max = ρ + H` (horizon).
+    #[inline]
+    pub fn unit_from_mu_sky(&self, r: f64, mu: f64) -> f64 {
+        let rho = self.rho(r);
+        let d = distance_to_outer_sphere(r, mu, self.top_radius);
+        let d_min = self.top_radius - r;
+        let d_max = rho + self.horizon_length;
+        if d_max <= d_min {
+            return 0.0;
+        }
+        ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0)
+    }
+
+    /// Inverse of [`Shell::unit_from_mu_sky`]: `μ = (H² − ρ² − d²) / (2 r d)`.
+    #[inline]
+    pub fn mu_sky_from_unit(&self, r: f64, x: f64) -> f64 {
+        let rho = self.rho(r);
+        let d_min = self.top_radius - r;
+        let d_max = rho + self.horizon_length;
+        let d = d_min + x * (d_max - d_min);
+        if d <= 0.0 {
+            return 1.0;
+        }
+        let h = self.horizon_length;
+        ((h * h - rho * rho - d * d) / (2.0 * r * d)).clamp(-1.0, 1.0)
+    }
+
+    /// Ground rays: `x_μ = (d − d_min) / (d_max − d_min)` with d the distance to the ground,
+    /// `d_min = r − rb` (straight down) and `d_max = ρ` (horizon).
+    #[inline]
+    pub fn unit_from_mu_ground(&self, r: f64, mu: f64) -> f64 {
+        let rho = self.rho(r);
+        let d = distance_to_inner_sphere(r, mu, self.bottom_radius);
+        let d_min = r - self.bottom_radius;
+        let d_max = rho;
+        if d_max <= d_min {
+            return 0.0;
+        }
+        ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0)
+    }
+
+    /// Inverse of [`Shell::unit_from_mu_ground`]: `μ = −(ρ² + d²) / (2 r d)`.
+    #[inline]
+    pub fn mu_ground_from_unit(&self, r: f64, x: f64) -> f64 {
+        let rho = self.rho(r);
+        let d_min = r - self.bottom_radius;
+        let d_max = rho;
+        let d = d_min + x * (d_max - d_min);
+        if d <= 0.0 {
+            return -1.0;
+        }
+        (-(rho * rho + d * d) / (2.0 * r * d)).clamp(-1.0, 1.0)
+    }
+
+    /// Sun zenith map: with `a` the distance to the top from the ground towards the sun
+    /// (normalised) and `A` the same for `mu_s_min`, `x = max(1 − a/A, 0) / (1 + a)`.
+    #[inline]
+    pub fn unit_from_mu_s(&self, mu_s: f64) -> f64 {
+        let d_min = self.top_radius - self.bottom_radius;
+        let d_max = self.horizon_length;
+        let d = distance_to_outer_sphere(self.bottom_radius, mu_s, self.top_radius);
+        let a = (d - d_min) / (d_max - d_min);
+        let big_d = distance_to_outer_sphere(self.bottom_radius, self.mu_s_min, self.top_radius);
+        let big_a = (big_d - d_min) / (d_max - d_min);
+        ((1.0 - a / big_a).max(0.0) / (1.0 + a)).clamp(0.0, 1.0)
+    }
+
+    /// Inverse of [`Shell::unit_from_mu_s`].
+    #[inline]
+    pub fn mu_s_from_unit(&self, x: f64) -> f64 {
+        let d_min = self.top_radius - self.bottom_radius;
+        let d_max = self.horizon_length;
+        let big_d = distance_to_outer_sphere(self.bottom_radius, self.mu_s_min, self.top_radius);
+        let big_a = (big_d - d_min) / (d_max - d_min);
+        let a = (big_a - x * big_a) / (1.0 + x * big_a);
+        let d = d_min + a.min(big_a) * (d_max - d_min);
+        if d <= 0.0 {
+            return 1.0;
+        }
+        let h = self.horizon_length;
+        let rb = self.bottom_radius;
+        // From d² + 2 rb μs d + rb² = rt²: μs = (H² − d²) / (2 rb d).
+        ((h * h - d * d) / (2.0 * rb * d)).clamp(-1.0, 1.0)
+    }
+}
+
+/// Unit coordinate of ν = cos(view, sun): linear, `x = (ν + 1) / 2`.
+#[inline]
+pub fn unit_from_nu(nu: f64) -> f64 {
+    (0.5 * (nu + 1.0)).clamp(0.0, 1.0)
+}
+
+#[inline]
+pub fn nu_from_unit(x: f64) -> f64 {
+    2.0 * x - 1.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shell() -> Shell {
+        Shell::new(6_360_000.0, 6_420_000.0, -0.309)
+    }
+
+    #[test]
+    fn maps_round_trip() {
+        let s = shell();
+        for &x in &[0.0, 0.1, 0.37, 0.5, 0.9, 1.0] {
+            let r = s.r_from_unit(x);
+            assert!((s.unit_from_r(r) - x).abs() < 1e-9);
+            for &y in &[0.0, 0.2, 0.5, 0.77, 1.0] {
+                let mu = s.mu_sky_from_unit(r, y);
+                assert!((s.unit_from_mu_sky(r, mu) - y).abs() < 1e-6, "sky x={x} y={y}");
+                if x > 0.0 {
+                    let mu = s.mu_ground_from_unit(r, y);
+                    assert!((s.unit_from_mu_ground(r, mu) - y).abs() < 1e-6, "ground");
+                }
+            }
+            let mu_s = s.mu_s_from_unit(x);
+            assert!((s.unit_from_mu_s(mu_s) - x).abs() < 1e-9);
+        }
+        assert!((s.mu_s_from_unit(0.0) - (-0.309)).abs() < 1e-9);
+        assert!((s.mu_s_from_unit(1.0) - 1.0).abs() < 1e-9);
+    }
+}

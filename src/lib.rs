@@ -1,0 +1,10 @@
+//! skyserve: physically based sky rendering.
+//!
+//! Layers point down only:
+//! `server` → `bake` → `render` → `lut` → `atmosphere` / `geometry`.
+//! `reference` is an independent brute-force integrator that shares only `atmosphere`.
+
+pub mod atmosphere;
+pub mod geometry;
+pub mod lut;
+pub mod reference;

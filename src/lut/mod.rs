@@ -1,0 +1,183 @@
+//! Look-up tables: transmittance, single scattering, scattering orders until they stop
+//! mattering, ground irradiance. Pure computation: no I/O, no async; parallel with rayon.
+
+pub mod coords;
+pub mod medium;
+pub mod multiple;
+mod orders;
+pub mod plan;
+pub mod quality;
+pub mod segments;
+pub mod single;
+pub mod table;
+pub mod transmittance;
+
+pub use orders::OrderReport;
+pub use plan::{Plan, PlanItem};
+pub use quality::{Quality, QualitySpec};
+
+use crate::atmosphere::Atmosphere;
+use crate::geometry::param::Shell;
+use medium::{GroupCoefficients, Media};
+use multiple::IrradianceTable;
+use serde::Serialize;
+use single::SingleScattering;
+use std::sync::Arc;
+use std::time::Instant;
+use table::Table4;
+use transmittance::{ColumnTable, SunTransmittance};
+
+/// Default relative tolerance of the order loop.
+pub const DEFAULT_TOLERANCE: f64 = 1e-3;
+/// Default cap on the number of scattering orders.
+pub const DEFAULT_MAX_ORDERS: u32 = 32;
+
+/// What to build.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LutOptions {
+    pub quality: Quality,
+    /// Stop when an order changes the tables by less than this, relative.
+    pub tolerance: f64,
+    /// `Some(n)`: exactly up to n orders, no extrapolation (1 = single scattering).
+    /// `None`: up to [`DEFAULT_MAX_ORDERS`], with the geometric tail added.
+    pub max_orders: Option<u32>,
+}
+
+impl Default for LutOptions {
+    fn default() -> Self {
+        LutOptions {
+            quality: Quality::Balanced,
+            tolerance: DEFAULT_TOLERANCE,
+            max_orders: None,
+        }
+    }
+}
+
+/// The tables of one group of four channels.
+#[derive(Clone, Debug)]
+pub struct GroupLut {
+    pub coefficients: GroupCoefficients,
+    pub sun: SunTransmittance,
+    /// Single scattering at full resolution (phase functions not applied).
+    pub single: SingleScattering,
+    /// Σ of orders ≥ 2 on the coarse grid (radiance); `None` with single scattering only.
+    pub multiple: Option<Table4>,
+    /// Indirect ground irradiance, Σ of orders ≥ 1 of sky light.
+    pub irradiance: IrradianceTable,
+}
+
+/// Wall time of each stage, milliseconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageTimings {
+    pub transmittance: f64,
+    pub orders: f64,
+    pub single: f64,
+    pub total: f64,
+}
+
+/// A complete LUT set for one atmosphere and one set of options.
+#[derive(Clone, Debug)]
+pub struct LutSet {
+    pub atmosphere: Arc<Atmosphere>,
+    pub options: LutOptions,
+    pub shell: Shell,
+    pub media: Media,
+    pub columns: ColumnTable,
+    pub groups: Vec<GroupLut>,
+    pub orders: OrderReport,
+    pub plan: Plan,
+    pub timing_ms: StageTimings,
+}
+
+/// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
+/// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
+/// so that every point that can see the sun is in the table.
+pub fn mu_s_min(a: &Atmosphere) -> f64 {
+    let shadow = -(1.0 - (a.bottom_radius / a.top_radius).powi(2)).sqrt();
+    (108f64.to_radians().cos()).min(shadow - 0.05).max(-1.0)
+}
+
+impl LutSet {
+    /// Builds every table the options ask for.
+    pub fn build(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        let t0 = Instant::now();
+        let spec = options.quality.spec();
+        let shell = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(&atmosphere),
+        );
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r}, shared by every channel"),
+        );
+        let t_trans = t0.elapsed().as_secs_f64() * 1e3;
+        let mut timing = StageTimings {
+            transmittance: t_trans,
+            ..Default::default()
+        };
+        let mut groups = Vec::new();
+        let mut order_reports = Vec::new();
+        for coefficients in GroupCoefficients::groups(&atmosphere) {
+            let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
+            let t1 = Instant::now();
+            let orders = orders::compute(&shell, &media, &coefficients, &columns, &sun, &options);
+            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
+            let t2 = Instant::now();
+            let single = single::build(
+                &shell,
+                &media,
+                &coefficients,
+                &sun,
+                spec.single,
+                spec.single_steps,
+            );
+            timing.single += t2.elapsed().as_secs_f64() * 1e3;
+            order_reports.push(orders.report.clone());
+            groups.push(GroupLut {
+                coefficients,
+                sun,
+                single,
+                multiple: orders.multiple,
+                irradiance: orders.irradiance,
+            });
+        }
+        let orders = OrderReport::merge(&order_reports);
+        plan.record_orders(&orders, &spec);
+        plan.built(
+            "single scattering",
+            format!(
+                "{}×{}×{}×{} (r×μ×μs×ν), {} segments per ray",
+                spec.single.r, spec.single.mu, spec.single.mu_s, spec.single.nu, spec.single_steps
+            ),
+        );
+        timing.total = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            orders,
+            plan,
+            timing_ms: timing,
+        }
+    }
+
+    /// Memory held by the tables, bytes.
+    pub fn bytes(&self) -> usize {
+        let mut b = self.columns.bytes();
+        for g in &self.groups {
+            b += g.sun.bytes() + g.irradiance.table.bytes();
+            b += g.single.rayleigh.as_ref().map_or(0, Table4::bytes);
+            b += g.single.mie.as_ref().map_or(0, Table4::bytes);
+            b += g.multiple.as_ref().map_or(0, Table4::bytes);
+        }
+        b
+    }
+}

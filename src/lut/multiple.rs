@@ -1,0 +1,310 @@
+//! Multiple scattering, one order at a time (Bruneton 2017, "Multiple scattering"):
+//!
+//! - scattering density of order n:
+//!   `J^(n)(x, ω) = Σ_j μs_j(x) ∮ p_j(ω·ω') L^(n−1)(x, ω') dω'`, where `L^(n−1)` includes the
+//!   light the ground reflects, `T(x→g) · (a/π) · E^(n−2)(g)`, for the directions that hit it;
+//! - scattering of order n: `L^(n)(x, ω) = ∫ T(x→y) J^(n)(y, ω) dy`;
+//! - ground irradiance of order n: `E^(n)(x) = ∫_{hemisphere} L^(n)(x, ω') cos θ' dω'`.
+//!
+//! These run on the coarse grid of the quality level: light scattered twice or more has no
+//! sharp features (DESIGN.md cost model).
+
+use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::medium::{GroupCoefficients, Media, transmittance_of};
+use super::segments::{Segment, segment_weights, segments};
+use super::single::ray_length;
+use super::table::{Grid4, Table2, Table4};
+use super::transmittance::{ColumnTable, SunTransmittance};
+use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::geometry::param::Shell;
+use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
+use glam::{Vec3, Vec4};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// A radiance field of one order, as the density integral reads it.
+pub enum Field<'a> {
+    /// Order 1: the single-scattering tables, phase functions applied per direction.
+    Single {
+        rayleigh: Option<&'a Table4>,
+        mie: Option<&'a Table4>,
+        g: f64,
+    },
+    /// Order ≥ 2: radiance directly.
+    Order(&'a Table4),
+}
+
+impl Field<'_> {
+    #[inline]
+    fn radiance(&self, at: &Lookup, nu: f64) -> Vec4 {
+        match self {
+            Field::Single { rayleigh, mie, g } => {
+                let mut l = Vec4::ZERO;
+                if let Some(t) = rayleigh {
+                    l += at.sample(t) * phase_rayleigh(nu) as f32;
+                }
+                if let Some(t) = mie {
+                    l += at.sample(t) * phase_mie(nu, *g) as f32;
+                }
+                l
+            }
+            Field::Order(t) => at.sample(t),
+        }
+    }
+}
+
+/// The ground irradiance of one order, as the density integral reads it.
+pub enum GroundIrradiance<'a> {
+    /// Order 0: the sun, `E_sun · T(g→sun) · cos θs`.
+    Direct(&'a SunTransmittance, Vec4),
+    /// Order ≥ 1: an irradiance table.
+    Table(&'a IrradianceTable),
+}
+
+impl GroundIrradiance<'_> {
+    #[inline]
+    fn at(&self, r: f64, mu_s: f64) -> Vec4 {
+        match self {
+            GroundIrradiance::Direct(sun, e) => sun.direct_irradiance_factor(r, mu_s) * *e,
+            GroundIrradiance::Table(t) => t.at(r, mu_s),
+        }
+    }
+}
+
+/// Irradiance over (μs, r): `x = (μs + 1) / 2`, `y = (r − rb) / (rt − rb)`.
+#[derive(Clone, Debug)]
+pub struct IrradianceTable {
+    pub shell: Shell,
+    pub table: Table2,
+}
+
+impl IrradianceTable {
+    pub fn zeros(shell: Shell, n_r: usize, n_mu_s: usize) -> Self {
+        IrradianceTable {
+            shell,
+            table: Table2::zeros(n_mu_s, n_r),
+        }
+    }
+
+    #[inline]
+    pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
+        let s = &self.shell;
+        let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
+        self.table.sample(0.5 * (mu_s + 1.0), y)
+    }
+
+    fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
+        let s = &self.shell;
+        let r = s.bottom_radius
+            + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
+        (r, 2.0 * Grid4::unit(i_mu_s, self.table.nx) - 1.0)
+    }
+}
+
+/// The quadrature of the sphere of directions: θ and φ midpoints, `dω = sin θ dθ dφ`.
+/// Directions are in a local frame with z up and the sun in the xz half-plane x ≥ 0.
+pub struct Directions {
+    pub dirs: Vec<(Vec3, f32)>,
+}
+
+impl Directions {
+    pub fn new(n_theta: usize, n_phi: usize) -> Directions {
+        let dt = PI / n_theta as f64;
+        let dp = 2.0 * PI / n_phi as f64;
+        let mut dirs = Vec::with_capacity(n_theta * n_phi);
+        for i in 0..n_theta {
+            let theta = (i as f64 + 0.5) * dt;
+            let (st, ct) = theta.sin_cos();
+            for j in 0..n_phi {
+                let phi = (j as f64 + 0.5) * dp;
+                let (sp, cp) = phi.sin_cos();
+                let v = Vec3::new((st * cp) as f32, (st * sp) as f32, ct as f32);
+                dirs.push((v, (st * dt * dp) as f32));
+            }
+        }
+        Directions { dirs }
+    }
+}
+
+/// The sun and a view (μ, ν) in the local frame of [`Directions`].
+#[inline]
+fn local_view(mu: f64, mu_s: f64, nu: f64) -> Vec3 {
+    let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+    let x = if sin_s > 1e-6 {
+        (nu - mu * mu_s) / sin_s
+    } else {
+        safe_sqrt(1.0 - mu * mu)
+    };
+    let y = safe_sqrt(1.0 - mu * mu - x * x);
+    Vec3::new(x as f32, y as f32, mu as f32)
+}
+
+/// Everything an order needs from the rest of the build.
+pub struct OrderContext<'a> {
+    pub shell: &'a Shell,
+    pub media: &'a Media,
+    pub group: &'a GroupCoefficients,
+    pub columns: &'a ColumnTable,
+    pub grid: Grid4,
+    pub steps: usize,
+    pub directions: &'a Directions,
+}
+
+/// Scattering density `J^(n)` on the coarse grid from the field `L^(n−1)` and the ground
+/// irradiance `E^(n−2)`.
+pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrradiance) -> Table4 {
+    let grid = ctx.grid;
+    let shell = ctx.shell;
+    let rb = shell.bottom_radius;
+    let g = ctx.group;
+    let mie_g = ctx.media.mie_g;
+    let has_mie = ctx.media.mie.is_some();
+    let albedo_over_pi = g.ground_albedo / PI as f32;
+    // One task per (r, μs): the incident field there is shared by every (μ, ν) cell.
+    let blocks: Vec<Vec<Vec4>> = (0..grid.r * grid.mu_s)
+        .into_par_iter()
+        .map(|pair| {
+            let ir = pair / grid.mu_s;
+            let imu_s = pair % grid.mu_s;
+            let r = cell_r(shell, &grid, ir);
+            let mu_s = cell_mu_s(shell, &grid, imu_s);
+            let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+            // Incident radiance L^(n−1)(x, ω') for every quadrature direction.
+            let incident: Vec<(Vec3, f32, Vec4)> = ctx
+                .directions
+                .dirs
+                .iter()
+                .map(|&(w, dw)| {
+                    let mu_p = w.z as f64;
+                    let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
+                    let ground = ray_hits_sphere(r, mu_p, rb);
+                    let at = Lookup::new(shell, r, mu_p, ground, mu_s, nu_p);
+                    let mut l = field.radiance(&at, nu_p);
+                    if ground {
+                        let d = distance_to_inner_sphere(r, mu_p, rb);
+                        let mu_s_g = mu_s_at(r, mu_s, nu_p, d, rb);
+                        let t = transmittance_of(g.optical_depth(ctx.columns.to_ground(r, mu_p)));
+                        l += t * albedo_over_pi * ground_irradiance.at(rb, mu_s_g);
+                    }
+                    (w, dw, l)
+                })
+                .collect();
+            let dens = ctx.media.densities(r - rb);
+            let (beta_r, beta_m) = g.scattering(dens);
+            let mie_gf = mie_g as f32;
+            let mut out = vec![Vec4::ZERO; grid.mu * grid.nu];
+            for imu in 0..grid.mu {
+                let (mu, _) = cell_mu(shell, &grid, r, imu);
+                for inu in 0..grid.nu {
+                    let nu = cell_nu(&grid, inu, mu, mu_s);
+                    let view = local_view(mu, mu_s, nu);
+                    let (mut sum_r, mut sum_m) = (Vec4::ZERO, Vec4::ZERO);
+                    let (mut norm_r, mut norm_m) = (0.0f32, 0.0f32);
+                    for &(w, dw, l) in &incident {
+                        let c = view.dot(w);
+                        let pr = (1.0 + c * c) * dw;
+                        sum_r += l * pr;
+                        norm_r += pr;
+                        if has_mie {
+                            let pm = phase_mie_f32(c, mie_gf) * dw;
+                            sum_m += l * pm;
+                            norm_m += pm;
+                        }
+                    }
+                    // Normalising the discrete phase weights keeps ∮ p dω = 1 exactly, so a
+                    // conservative atmosphere conserves energy and a sharp Mie peak that falls
+                    // between quadrature directions is not lost.
+                    let mut j = beta_r * (sum_r / norm_r.max(1e-30));
+                    if has_mie && norm_m > 0.0 {
+                        j += beta_m * (sum_m / norm_m);
+                    }
+                    out[imu * grid.nu + inu] = j;
+                }
+            }
+            out
+        })
+        .collect();
+    let mut t = Table4::zeros(grid);
+    for (pair, block) in blocks.iter().enumerate() {
+        let ir = pair / grid.mu_s;
+        let imu_s = pair % grid.mu_s;
+        for imu in 0..grid.mu {
+            for inu in 0..grid.nu {
+                t.data[grid.index(ir, imu, imu_s, inu)] = block[imu * grid.nu + inu];
+            }
+        }
+    }
+    t
+}
+
+/// Cornette–Shanks without its constant factor (the weights are normalised afterwards).
+#[inline]
+fn phase_mie_f32(c: f32, g: f32) -> f32 {
+    let t = (1.0 + g * g - 2.0 * g * c).max(1e-12);
+    (1.0 + c * c) / (t * t.sqrt())
+}
+
+/// Scattering of order n: `L^(n)(x, ω) = ∫ T(x→y) J^(n)(y, ω) dy` on the coarse grid.
+pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
+    let grid = ctx.grid;
+    let shell = ctx.shell;
+    let row_len = grid.row_len();
+    let mut t = Table4::zeros(grid);
+    t.data
+        .par_chunks_mut(row_len)
+        .enumerate()
+        .for_each_init(
+            || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
+            |(segs, weights), (row, out)| {
+                let ir = row / grid.mu;
+                let imu = row % grid.mu;
+                let r = cell_r(shell, &grid, ir);
+                let (mu, ground) = cell_mu(shell, &grid, r, imu);
+                let d = ray_length(shell, r, mu, ground);
+                segments(ctx.media, r, mu, d, ctx.steps, segs);
+                segment_weights(ctx.group, segs, weights);
+                for imu_s in 0..grid.mu_s {
+                    let mu_s = cell_mu_s(shell, &grid, imu_s);
+                    for inu in 0..grid.nu {
+                        let nu = cell_nu(&grid, inu, mu, mu_s);
+                        let mut sum = Vec4::ZERO;
+                        for (s, w) in segs.iter().zip(weights.iter()) {
+                            let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+                            let at = Lookup::new(shell, s.r_mid, s.mu_mid, ground, mu_s_y, nu);
+                            sum += *w * at.sample(density) * s.ds as f32;
+                        }
+                        out[imu_s * grid.nu + inu] = sum;
+                    }
+                }
+            },
+        );
+    t
+}
+
+/// Ground (and in-atmosphere) irradiance of the field `L^(n)`:
+/// `E^(n)(r, μs) = Σ_{ω'·z > 0} L^(n)(r, ω') cos θ' dω'`.
+pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> IrradianceTable {
+    let shell = ctx.shell;
+    let mut out = like.clone();
+    let nx = out.table.nx;
+    let cells: Vec<Vec4> = (0..out.table.data.len())
+        .into_par_iter()
+        .map(|i| {
+            let (r, mu_s) = like.cell(i % nx, i / nx);
+            let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+            let mut e = Vec4::ZERO;
+            for &(w, dw) in &ctx.directions.dirs {
+                if w.z <= 0.0 {
+                    continue;
+                }
+                let mu_p = w.z as f64;
+                let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
+                let at = Lookup::new(shell, r, mu_p, false, mu_s, nu_p);
+                e += field.radiance(&at, nu_p) * (w.z * dw);
+            }
+            e
+        })
+        .collect();
+    out.table.data = cells;
+    out
+}

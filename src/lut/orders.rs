@@ -1,0 +1,203 @@
+//! The order loop: add scattering orders until the next one stops mattering.
+//!
+//! The series converges like a geometric series whose ratio q grows with optical thickness
+//! and single-scattering albedo. After each order n the loop measures its relative size
+//! `δ_n = |L^(n)| / |Σ_{k≤n} L^(k)|` (L1 over the coarse grid) and the ratio
+//! `q = |L^(n)| / |L^(n−1)|`; it stops when `δ_n` is below the tolerance. The remainder of a
+//! geometric series is `L^(n) · q / (1 − q)`: with the default cap that tail is added
+//! (an Aitken-style acceleration, so a slow, stiff series is not cut short), and when the cap
+//! is reached first the answer says `converged: false` with the remaining error it estimates.
+
+use super::coords::{cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::medium::{GroupCoefficients, Media};
+use super::multiple::{
+    Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
+    scattering,
+};
+use super::table::{Grid4, Table4};
+use super::transmittance::{ColumnTable, SunTransmittance};
+use super::{DEFAULT_MAX_ORDERS, LutOptions, single};
+use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::geometry::param::Shell;
+use serde::Serialize;
+
+/// How the order loop ended.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct OrderReport {
+    /// Scattering orders computed (1 = single scattering only).
+    pub orders_computed: u32,
+    /// Whether the last order was below the tolerance.
+    pub converged: bool,
+    /// Relative size of the last order computed, δ_n.
+    pub last_order_rel: f64,
+    /// Ratio of the last two orders, q (0 when fewer than three orders ran).
+    pub ratio: f64,
+    /// Relative size of the geometric tail added after the last order (0 if none).
+    pub tail_rel: f64,
+    /// Estimated relative error left in the multiple-scattering sum.
+    pub estimated_remaining_rel: f64,
+}
+
+impl OrderReport {
+    /// One report for several channel groups: the worst of each figure.
+    pub fn merge(reports: &[OrderReport]) -> OrderReport {
+        let mut m = OrderReport {
+            converged: true,
+            ..Default::default()
+        };
+        for r in reports {
+            m.orders_computed = m.orders_computed.max(r.orders_computed);
+            m.converged &= r.converged;
+            m.last_order_rel = m.last_order_rel.max(r.last_order_rel);
+            m.ratio = m.ratio.max(r.ratio);
+            m.tail_rel = m.tail_rel.max(r.tail_rel);
+            m.estimated_remaining_rel = m.estimated_remaining_rel.max(r.estimated_remaining_rel);
+        }
+        m
+    }
+}
+
+/// What the order loop hands back for one channel group.
+pub struct Orders {
+    pub multiple: Option<Table4>,
+    pub irradiance: IrradianceTable,
+    pub report: OrderReport,
+}
+
+/// L1 norm of the single-scattering radiance over the coarse grid (phase functions applied).
+fn single_norm(shell: &Shell, grid: &Grid4, ss: &single::SingleScattering, g: f64) -> f64 {
+    let mut sum = 0.0;
+    for ir in 0..grid.r {
+        let r = cell_r(shell, grid, ir);
+        for imu in 0..grid.mu {
+            let (mu, _) = cell_mu(shell, grid, r, imu);
+            for imu_s in 0..grid.mu_s {
+                let mu_s = cell_mu_s(shell, grid, imu_s);
+                for inu in 0..grid.nu {
+                    let nu = cell_nu(grid, inu, mu, mu_s);
+                    let i = grid.index(ir, imu, imu_s, inu);
+                    if let Some(t) = &ss.rayleigh {
+                        let v = t.data[i] * phase_rayleigh(nu) as f32;
+                        sum += (v.x + v.y + v.z + v.w) as f64;
+                    }
+                    if let Some(t) = &ss.mie {
+                        let v = t.data[i] * phase_mie(nu, g) as f32;
+                        sum += (v.x + v.y + v.z + v.w) as f64;
+                    }
+                }
+            }
+        }
+    }
+    sum
+}
+
+pub fn compute(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    columns: &ColumnTable,
+    sun: &SunTransmittance,
+    options: &LutOptions,
+) -> Orders {
+    let spec = options.quality.spec();
+    let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
+    let extrapolate = options.max_orders.is_none();
+    let (irr_r, irr_mu_s) = spec.irradiance;
+    let mut total_irradiance = IrradianceTable::zeros(*shell, irr_r, irr_mu_s);
+    let no_scattering = media.rayleigh.is_none() && media.mie.is_none();
+    if cap == 1 || no_scattering {
+        return Orders {
+            multiple: None,
+            irradiance: total_irradiance,
+            report: OrderReport {
+                orders_computed: if no_scattering { 0 } else { 1 },
+                converged: true,
+                ..Default::default()
+            },
+        };
+    }
+    let directions = Directions::new(spec.directions.0, spec.directions.1);
+    let ctx = OrderContext {
+        shell,
+        media,
+        group: g,
+        columns,
+        grid: spec.multiple,
+        steps: spec.multiple_steps,
+        directions: &directions,
+    };
+    // Order 1 on the coarse grid: the input of the order-2 density and of E^(1).
+    let ss = single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps);
+    let field1 = Field::Single {
+        rayleigh: ss.rayleigh.as_ref(),
+        mie: ss.mie.as_ref(),
+        g: media.mie_g,
+    };
+    let mut total_norm = single_norm(shell, &spec.multiple, &ss, media.mie_g);
+    let mut e_prev1 = irradiance(&ctx, &field1, &total_irradiance); // E^(1)
+    let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
+    let mut prev: Option<Table4> = None; // L^(n−1) for n ≥ 3
+    let mut multiple = Table4::zeros(spec.multiple);
+    let mut report = OrderReport::default();
+    let mut prev_norm = 0.0;
+    for n in 2..=cap {
+        let ground = match &e_prev2 {
+            None => GroundIrradiance::Direct(sun, g.solar_irradiance),
+            Some(e) => GroundIrradiance::Table(e),
+        };
+        let field = match &prev {
+            None => Field::Single {
+                rayleigh: ss.rayleigh.as_ref(),
+                mie: ss.mie.as_ref(),
+                g: media.mie_g,
+            },
+            Some(t) => Field::Order(t),
+        };
+        let j = density(&ctx, &field, &ground);
+        let order = scattering(&ctx, &j);
+        // L^(n) exists, so the ground light of order n−1 it implies is counted too.
+        total_irradiance.table.add_assign(&e_prev1.table);
+        multiple.add_assign(&order);
+        let norm = order.sum();
+        total_norm += norm;
+        report.orders_computed = n;
+        report.last_order_rel = if total_norm > 0.0 { norm / total_norm } else { 0.0 };
+        report.ratio = if n >= 3 && prev_norm > 0.0 { norm / prev_norm } else { 0.0 };
+        prev_norm = norm;
+        let e_n = irradiance(&ctx, &Field::Order(&order), &total_irradiance);
+        let done = report.last_order_rel < options.tolerance || norm == 0.0;
+        if done || n == cap {
+            report.converged = done;
+            let q = report.ratio;
+            let tail = if q > 0.0 && q < 0.999 { q / (1.0 - q) } else { 0.0 };
+            if extrapolate && tail > 0.0 {
+                let mut t = order.clone();
+                t.scale(tail as f32);
+                multiple.add_assign(&t);
+                let mut e_tail = e_n.clone();
+                for v in &mut e_tail.table.data {
+                    *v *= tail as f32;
+                }
+                total_irradiance.table.add_assign(&e_tail.table);
+                report.tail_rel = report.last_order_rel * tail;
+            }
+            report.estimated_remaining_rel = if done {
+                // Beyond the tail, the error is that of the geometric model: one more order.
+                report.last_order_rel * q
+            } else if q < 1.0 && q > 0.0 {
+                report.last_order_rel * q / (1.0 - q)
+            } else {
+                f64::INFINITY
+            };
+            break;
+        }
+        e_prev2 = Some(e_prev1);
+        e_prev1 = e_n;
+        prev = Some(order);
+    }
+    Orders {
+        multiple: Some(multiple),
+        irradiance: total_irradiance,
+        report,
+    }
+}

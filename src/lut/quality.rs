@@ -1,0 +1,114 @@
+//! Quality levels: table sizes and sample counts.
+
+use super::table::Grid4;
+use serde::{Deserialize, Serialize};
+
+/// A named quality level; each sets every table size and sample count ([`QualitySpec`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Quality {
+    Draft,
+    #[default]
+    Balanced,
+    High,
+}
+
+impl Quality {
+    pub const ALL: [Quality; 3] = [Quality::Draft, Quality::Balanced, Quality::High];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Quality::Draft => "draft",
+            Quality::Balanced => "balanced",
+            Quality::High => "high",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Quality> {
+        Quality::ALL.into_iter().find(|q| q.name() == s)
+    }
+
+    pub fn spec(self) -> QualitySpec {
+        match self {
+            Quality::Draft => QualitySpec {
+                transmittance: (128, 32),
+                transmittance_steps: 64,
+                single: Grid4 {
+                    r: 16,
+                    mu: 64,
+                    mu_s: 16,
+                    nu: 8,
+                },
+                single_steps: 24,
+                multiple: Grid4 {
+                    r: 8,
+                    mu: 32,
+                    mu_s: 12,
+                    nu: 4,
+                },
+                multiple_steps: 20,
+                directions: (8, 16),
+                irradiance: (8, 32),
+            },
+            Quality::Balanced => QualitySpec {
+                transmittance: (256, 64),
+                transmittance_steps: 128,
+                single: Grid4 {
+                    r: 32,
+                    mu: 128,
+                    mu_s: 32,
+                    nu: 8,
+                },
+                single_steps: 40,
+                multiple: Grid4 {
+                    r: 16,
+                    mu: 64,
+                    mu_s: 16,
+                    nu: 4,
+                },
+                multiple_steps: 32,
+                directions: (12, 24),
+                irradiance: (16, 64),
+            },
+            Quality::High => QualitySpec {
+                transmittance: (512, 128),
+                transmittance_steps: 256,
+                single: Grid4 {
+                    r: 32,
+                    mu: 192,
+                    mu_s: 48,
+                    nu: 12,
+                },
+                single_steps: 64,
+                multiple: Grid4 {
+                    r: 24,
+                    mu: 96,
+                    mu_s: 24,
+                    nu: 6,
+                },
+                multiple_steps: 48,
+                directions: (16, 32),
+                irradiance: (32, 128),
+            },
+        }
+    }
+}
+
+/// Every size and count a LUT build uses.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct QualitySpec {
+    /// Transmittance (column) table: (μ texels, r texels).
+    pub transmittance: (usize, usize),
+    /// Integration segments along each transmittance ray.
+    pub transmittance_steps: usize,
+    /// Single scattering, full resolution.
+    pub single: Grid4,
+    pub single_steps: usize,
+    /// Scattering density and orders ≥ 2: smooth light, coarse grid (DESIGN.md cost model).
+    pub multiple: Grid4,
+    pub multiple_steps: usize,
+    /// Directions for the density and irradiance integrals: (θ, φ).
+    pub directions: (usize, usize),
+    /// Ground irradiance table: (r texels, μs texels).
+    pub irradiance: (usize, usize),
+}

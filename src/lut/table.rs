@@ -1,0 +1,191 @@
+//! Tables of four-channel f32 texels with multilinear interpolation.
+//!
+//! Texel i of an axis with n texels sits at the unit coordinate `i / (n − 1)`, so both ends of
+//! every axis (zenith, horizon, the ground, the top) are sampled exactly. Storage is f32: f16
+//! overflows and bands (DESIGN.md), f32 keeps the horizon and the sun's glow.
+
+use glam::Vec4;
+
+/// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
+#[inline]
+fn axis(x: f64, n: usize) -> (usize, usize, f32) {
+    if n <= 1 {
+        return (0, 0, 0.0);
+    }
+    let f = (x.clamp(0.0, 1.0) * (n - 1) as f64).min((n - 1) as f64);
+    let i = (f as usize).min(n - 2);
+    (i, i + 1, (f - i as f64) as f32)
+}
+
+/// A 2-D table over unit coordinates (x, y), x fastest.
+#[derive(Clone, Debug)]
+pub struct Table2 {
+    pub nx: usize,
+    pub ny: usize,
+    pub data: Vec<Vec4>,
+}
+
+impl Table2 {
+    pub fn zeros(nx: usize, ny: usize) -> Table2 {
+        Table2 {
+            nx,
+            ny,
+            data: vec![Vec4::ZERO; nx * ny],
+        }
+    }
+
+    /// Bilinear interpolation at unit coordinates.
+    #[inline]
+    pub fn sample(&self, x: f64, y: f64) -> Vec4 {
+        let (x0, x1, wx) = axis(x, self.nx);
+        let (y0, y1, wy) = axis(y, self.ny);
+        let at = |i: usize, j: usize| self.data[j * self.nx + i];
+        let a = at(x0, y0).lerp(at(x1, y0), wx);
+        let b = at(x0, y1).lerp(at(x1, y1), wx);
+        a.lerp(b, wy)
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.data.len() * std::mem::size_of::<Vec4>()
+    }
+
+    /// `self += other` texel by texel (same shape).
+    pub fn add_assign(&mut self, other: &Table2) {
+        for (a, b) in self.data.iter_mut().zip(&other.data) {
+            *a += *b;
+        }
+    }
+}
+
+/// Sizes of a 4-D scattering table. The μ axis holds `mu / 2` ground rays then `mu / 2` sky
+/// rays; interpolation never crosses between the halves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Grid4 {
+    pub r: usize,
+    pub mu: usize,
+    pub mu_s: usize,
+    pub nu: usize,
+}
+
+impl Grid4 {
+    pub fn cells(&self) -> usize {
+        self.r * self.mu * self.mu_s * self.nu
+    }
+
+    pub fn half_mu(&self) -> usize {
+        self.mu / 2
+    }
+
+    /// Layout `[r][μ][μs][ν]`: one (r, μ) row holds every (μs, ν) for that ray, which is how
+    /// the integrators produce them.
+    #[inline]
+    pub fn index(&self, ir: usize, imu: usize, imu_s: usize, inu: usize) -> usize {
+        ((ir * self.mu + imu) * self.mu_s + imu_s) * self.nu + inu
+    }
+
+    pub fn row_len(&self) -> usize {
+        self.mu_s * self.nu
+    }
+
+    /// Unit coordinate of texel `i` on an axis of `n` texels.
+    #[inline]
+    pub fn unit(i: usize, n: usize) -> f64 {
+        if n <= 1 { 0.0 } else { i as f64 / (n - 1) as f64 }
+    }
+}
+
+/// A 4-D table over (r, μ, μs, ν) in unit coordinates, with the ground/sky split on μ.
+#[derive(Clone, Debug)]
+pub struct Table4 {
+    pub grid: Grid4,
+    pub data: Vec<Vec4>,
+}
+
+impl Table4 {
+    pub fn zeros(grid: Grid4) -> Table4 {
+        Table4 {
+            grid,
+            data: vec![Vec4::ZERO; grid.cells()],
+        }
+    }
+
+    /// Quadrilinear interpolation. `x_mu` is the unit coordinate within the half chosen by
+    /// `ground` (the caller decides which half; it is never recomputed from a rounded μ).
+    #[inline]
+    pub fn sample(&self, x_r: f64, x_mu: f64, ground: bool, x_mu_s: f64, x_nu: f64) -> Vec4 {
+        let g = self.grid;
+        let half = g.half_mu();
+        let (r0, r1, wr) = axis(x_r, g.r);
+        let (m0, m1, wm) = axis(x_mu, half);
+        let offset = if ground { 0 } else { half };
+        let (m0, m1) = (m0 + offset, m1 + offset);
+        let (s0, s1, ws) = axis(x_mu_s, g.mu_s);
+        let (n0, n1, wn) = axis(x_nu, g.nu);
+        let d = &self.data;
+        let plane = |ir: usize, im: usize| {
+            let base = (ir * g.mu + im) * g.mu_s;
+            let a = d[(base + s0) * g.nu + n0].lerp(d[(base + s0) * g.nu + n1], wn);
+            let b = d[(base + s1) * g.nu + n0].lerp(d[(base + s1) * g.nu + n1], wn);
+            a.lerp(b, ws)
+        };
+        let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
+        let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
+        lo.lerp(hi, wr)
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.data.len() * std::mem::size_of::<Vec4>()
+    }
+
+    pub fn add_assign(&mut self, other: &Table4) {
+        for (a, b) in self.data.iter_mut().zip(&other.data) {
+            *a += *b;
+        }
+    }
+
+    pub fn scale(&mut self, k: f32) {
+        for a in &mut self.data {
+            *a *= k;
+        }
+    }
+
+    /// Sum of all texels' channels: the L1 norm the order loop compares.
+    pub fn sum(&self) -> f64 {
+        self.data
+            .iter()
+            .map(|v| (v.x + v.y + v.z + v.w) as f64)
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_hits_texels_and_is_linear_between() {
+        let grid = Grid4 {
+            r: 3,
+            mu: 4,
+            mu_s: 2,
+            nu: 2,
+        };
+        let mut t = Table4::zeros(grid);
+        for ir in 0..3 {
+            for imu in 0..4 {
+                for s in 0..2 {
+                    for n in 0..2 {
+                        t.data[grid.index(ir, imu, s, n)] =
+                            Vec4::splat((ir * 1000 + imu * 100 + s * 10 + n) as f32);
+                    }
+                }
+            }
+        }
+        // Sky half texel 1 (imu = 3) at r = 1, μs = 1, ν = 0.
+        assert_eq!(t.sample(0.5, 1.0, false, 1.0, 0.0).x, 1310.0);
+        // Ground half never reads the sky half.
+        assert_eq!(t.sample(0.5, 1.0, true, 1.0, 0.0).x, 1110.0);
+        // Halfway in ν.
+        assert_eq!(t.sample(0.0, 0.0, false, 0.0, 0.5).x, 200.5);
+    }
+}

@@ -1,0 +1,178 @@
+//! Transmittance: `T(a→b) = exp(−∫ μe dt)`.
+//!
+//! The table stores *column densities* `C_j(r, μ) = ∫ d_j(h(t)) dt` from (r, μ) to the top, one
+//! lane per medium, not transmittance: columns are channel independent (one table serves every
+//! wavelength group), never underflow in thick media, and turn into `T = exp(−Σ_j βe_j C_j)`
+//! per group. Between two points of a ray, `C(a→b) = C(a) − C(b)` for rays that do not hit the
+//! ground and the mirrored form for rays that do (Bruneton 2017, "Transmittance").
+
+use super::medium::{Columns, Media};
+use super::table::Table2;
+use crate::geometry::param::Shell;
+use crate::geometry::{
+    distance_to_inner_sphere, distance_to_outer_sphere, horizon_cosine, mu_at, radius_at,
+};
+use glam::Vec4;
+use rayon::prelude::*;
+
+/// Column densities to the top of the atmosphere over (μ, r) in Bruneton's parameterisation.
+#[derive(Clone, Debug)]
+pub struct ColumnTable {
+    pub shell: Shell,
+    pub table: Table2,
+}
+
+/// Column densities along (r, μ) over a length `d`, by `steps` exponential-exact segments.
+pub fn column_along(media: &Media, r: f64, mu: f64, d: f64, steps: usize) -> Columns {
+    let rb = media.bottom_radius;
+    let ds = d / steps as f64;
+    let mut h0 = r - rb;
+    let mut sum = Vec4::ZERO;
+    for i in 1..=steps {
+        let h1 = radius_at(r, mu, ds * i as f64) - rb;
+        sum += media.segment_columns(h0, h1, ds);
+        h0 = h1;
+    }
+    sum
+}
+
+impl ColumnTable {
+    /// Builds the table with `n_mu × n_r` texels, `steps` segments per ray.
+    pub fn build(shell: Shell, media: &Media, n_mu: usize, n_r: usize, steps: usize) -> Self {
+        let mut table = Table2::zeros(n_mu, n_r);
+        table
+            .data
+            .par_chunks_mut(n_mu)
+            .enumerate()
+            .for_each(|(ir, row)| {
+                let r = shell.r_from_unit(unit(ir, n_r));
+                for (imu, texel) in row.iter_mut().enumerate() {
+                    let mu = shell.mu_sky_from_unit(r, unit(imu, n_mu));
+                    let d = distance_to_outer_sphere(r, mu, shell.top_radius);
+                    *texel = column_along(media, r, mu, d, steps);
+                }
+            });
+        ColumnTable { shell, table }
+    }
+
+    /// Columns from (r, μ) to the top. Rays below the horizon read the horizon texel.
+    #[inline]
+    pub fn to_top(&self, r: f64, mu: f64) -> Columns {
+        let r = r.min(self.shell.top_radius);
+        self.table.sample(
+            self.shell.unit_from_mu_sky(r, mu),
+            self.shell.unit_from_r(r),
+        )
+    }
+
+    /// Columns between (r, μ) and the point at distance d along the ray; `ground` says whether
+    /// the ray (r, μ) hits the ground (decided once by the caller, not from a rounded μ).
+    #[inline]
+    pub fn between(&self, r: f64, mu: f64, d: f64, ground: bool) -> Columns {
+        let r_d = radius_at(r, mu, d).clamp(self.shell.bottom_radius, self.shell.top_radius);
+        let mu_d = mu_at(r, mu, d, r_d);
+        let c = if ground {
+            self.to_top(r_d, -mu_d) - self.to_top(r, -mu)
+        } else {
+            self.to_top(r, mu) - self.to_top(r_d, mu_d)
+        };
+        c.max(Vec4::ZERO)
+    }
+
+    /// Columns from (r, μ) to the ground along a ray that hits it.
+    #[inline]
+    pub fn to_ground(&self, r: f64, mu: f64) -> Columns {
+        let d = distance_to_inner_sphere(r, mu, self.shell.bottom_radius);
+        self.between(r, mu, d, true)
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.table.bytes()
+    }
+}
+
+/// Fraction of the sun's disc above the horizon seen from radius r with sun zenith cosine μs:
+/// a smoothstep over `μs − μ_horizon ∈ [−sinθh·α, +sinθh·α]` (Bruneton 2017,
+/// "Transmittance to the sun"), a step when the angular radius α is zero.
+#[inline]
+pub fn sun_visible_fraction(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius: f64) -> f32 {
+    let sin_h = (shell.bottom_radius / r).min(1.0);
+    let cos_h = horizon_cosine(r, shell.bottom_radius);
+    let w = sin_h * sun_angular_radius;
+    let x = mu_s - cos_h;
+    if w <= 0.0 {
+        return if x >= 0.0 { 1.0 } else { 0.0 };
+    }
+    let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
+    (t * t * (3.0 - 2.0 * t)) as f32
+}
+
+/// Unit coordinate of texel i of n.
+#[inline]
+pub fn unit(i: usize, n: usize) -> f64 {
+    super::table::Grid4::unit(i, n)
+}
+
+/// Transmittance to the sun for one channel group: `exp(−τ)` of the column table, with the
+/// exponential taken once per texel instead of once per lookup.
+#[derive(Clone, Debug)]
+pub struct SunTransmittance {
+    pub shell: Shell,
+    pub table: Table2,
+    pub sun_angular_radius: f64,
+}
+
+impl SunTransmittance {
+    pub fn new(
+        columns: &ColumnTable,
+        g: &super::medium::GroupCoefficients,
+        sun_angular_radius: f64,
+    ) -> Self {
+        let mut table = columns.table.clone();
+        for t in &mut table.data {
+            *t = super::medium::transmittance_of(g.optical_depth(*t));
+        }
+        SunTransmittance {
+            shell: columns.shell,
+            table,
+            sun_angular_radius,
+        }
+    }
+
+    /// `T(x→sun)` times the visible fraction of the disc; zero once the sun is set at x.
+    #[inline]
+    pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
+        let f = sun_visible_fraction(&self.shell, r, mu_s, self.sun_angular_radius);
+        if f <= 0.0 {
+            return Vec4::ZERO;
+        }
+        let r = r.min(self.shell.top_radius);
+        self.table.sample(
+            self.shell.unit_from_mu_sky(r, mu_s),
+            self.shell.unit_from_r(r),
+        ) * f
+    }
+
+    /// Direct irradiance on a horizontal surface at (r, μs) per unit solar irradiance: the
+    /// transmitted sun times the mean cosine over the disc, `μs` above `α`, `(μs + α)² / 4α`
+    /// while the disc crosses the local horizontal (Bruneton 2017, "Direct irradiance").
+    #[inline]
+    pub fn direct_irradiance_factor(&self, r: f64, mu_s: f64) -> Vec4 {
+        let a = self.sun_angular_radius;
+        let cos_factor = if mu_s < -a {
+            0.0
+        } else if mu_s > a || a == 0.0 {
+            mu_s.max(0.0)
+        } else {
+            (mu_s + a) * (mu_s + a) / (4.0 * a)
+        };
+        if cos_factor <= 0.0 {
+            return Vec4::ZERO;
+        }
+        self.at(r, mu_s) * cos_factor as f32
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.table.bytes()
+    }
+}
