@@ -8,3 +8,5 @@ pub mod atmosphere;
 pub mod geometry;
 pub mod lut;
 pub mod reference;
+pub mod render;
+pub mod bake;

@@ -1,1 +1,36 @@
-fn main() {}
+//! `skyserve`: parse the command line and dispatch; every command is a call into the library.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod cli;
+
+#[derive(Parser)]
+#[command(name = "skyserve", version, about = "Physically based sky rendering: LUTs, radiance, HDR environment maps")]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Answer a radiance request (JSON from a file or stdin) with JSON on stdout.
+    Radiance(cli::RadianceArgs),
+    /// Bake an equirectangular environment map to .exr, .hdr or .png.
+    Render(cli::RenderArgs),
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let result = match args.command {
+        Command::Radiance(a) => cli::radiance(a),
+        Command::Render(a) => cli::render(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("skyserve: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

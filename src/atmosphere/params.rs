@@ -47,7 +47,7 @@ pub struct OzoneParams {
 pub struct AtmosphereParams {
     pub bottom_radius_m: f64,
     pub top_radius_m: f64,
-    /// Wavelength of each channel, nm, strictly increasing, within 360–830.
+    /// Wavelength of each channel, nm, within 360–830, no two alike (any order: `earth` is 680, 550, 440).
     pub wavelengths_nm: Vec<f64>,
     /// Extraterrestrial solar spectral irradiance at each wavelength, W·m⁻²·nm⁻¹.
     pub solar_irradiance: Vec<f64>,

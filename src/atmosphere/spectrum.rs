@@ -127,14 +127,18 @@ pub fn rayleigh_scattering_earth(lambda_nm: f64) -> f64 {
 /// wavelengths it is the usual approximation (Bruneton 2017, "spectral to luminance").
 pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
     let n = wavelengths_nm.len();
+    // The hats are built over the wavelengths in increasing order, then mapped back.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| wavelengths_nm[a].total_cmp(&wavelengths_nm[b]));
+    let sorted: Vec<f64> = order.iter().map(|&i| wavelengths_nm[i]).collect();
     let mut xyz = vec![[0.0f64; 3]; n];
     let step = 1.0; // nm; the CMF table is 5 nm, interpolated linearly.
     let mut lambda = MIN_WAVELENGTH_NM + 0.5 * step;
     while lambda < MAX_WAVELENGTH_NM {
         let c = cmf(lambda);
-        for (i, h) in hat_weights(wavelengths_nm, lambda) {
+        for (i, h) in hat_weights(&sorted, lambda) {
             for k in 0..3 {
-                xyz[i][k] += h * c[k] * step;
+                xyz[order[i]][k] += h * c[k] * step;
             }
         }
         lambda += step;

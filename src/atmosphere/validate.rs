@@ -110,8 +110,10 @@ pub fn validate(p: &AtmosphereParams) -> Result<(), ValidationError> {
         MIN_WAVELENGTH_NM,
         MAX_WAVELENGTH_NM,
     )?;
-    if p.wavelengths_nm.windows(2).any(|w| w[1] <= w[0]) {
-        return err("wavelengths_nm", "must be strictly increasing");
+    for (i, w) in p.wavelengths_nm.iter().enumerate() {
+        if p.wavelengths_nm[..i].contains(w) {
+            return err(format!("wavelengths_nm[{i}]"), format!("repeats the wavelength {w}"));
+        }
     }
     spectrum("solar_irradiance", &p.solar_irradiance, n, 0.0, 1e6)?;
     finite("sun_angular_radius_rad", p.sun_angular_radius_rad)?;

@@ -1,0 +1,144 @@
+//! The command-line commands: thin wrappers that read input, call the library, write output.
+
+use clap::Args;
+use skyserve::atmosphere::{AtmosphereParams, AtmosphereSpec};
+use skyserve::bake::bake_equirect;
+use skyserve::bake::encode::{Format, encode};
+use skyserve::bake::request::EnvmapRequest;
+use skyserve::render::request::{Angles, Observer};
+use skyserve::render::units::Units;
+use skyserve::lut::{LutSet, Quality};
+use skyserve::render::request::{RadianceRequest, answer};
+use std::io::Read;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct RadianceArgs {
+    /// Request file (JSON); `-` or absent reads stdin.
+    pub request: Option<PathBuf>,
+}
+
+pub fn radiance(a: RadianceArgs) -> Result<(), String> {
+    let text = match a.request.as_deref() {
+        Some(p) if p.as_os_str() != "-" => {
+            std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        _ => {
+            let mut s = String::new();
+            std::io::stdin()
+                .read_to_string(&mut s)
+                .map_err(|e| format!("stdin: {e}"))?;
+            s
+        }
+    };
+    let req: RadianceRequest =
+        serde_json::from_str(&text).map_err(|e| format!("request: {e}"))?;
+    let valid = req.validate().map_err(|e| e.to_string())?;
+    let t0 = Instant::now();
+    let lut = LutSet::build(Arc::clone(&valid.scene.atmosphere), valid.scene.options);
+    let precompute = t0.elapsed().as_secs_f64() * 1e3;
+    let ans = answer(&valid, &lut, precompute);
+    let out = serde_json::to_string_pretty(&ans).map_err(|e| e.to_string())?;
+    println!("{out}");
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// A preset name (earth, earth-hazy, rayleigh-only, earth-spectral).
+    #[arg(long, default_value = "earth", conflicts_with = "atmosphere")]
+    pub preset: String,
+    /// A JSON file holding a full atmosphere object.
+    #[arg(long)]
+    pub atmosphere: Option<PathBuf>,
+    #[arg(long, default_value_t = 45.0)]
+    pub sun_zenith_deg: f64,
+    #[arg(long, default_value_t = 90.0)]
+    pub sun_azimuth_deg: f64,
+    #[arg(long, default_value_t = 0.0)]
+    pub altitude_m: f64,
+    /// Width in pixels; the height is width / 2.
+    #[arg(long, default_value_t = 1024)]
+    pub width: u32,
+    #[arg(long, default_value = "balanced", value_parser = parse_quality)]
+    pub quality: Quality,
+    #[arg(long, default_value = "luminance")]
+    pub units: String,
+    /// Linear exposure applied before tone mapping (PNG only); default depends on the units.
+    #[arg(long)]
+    pub exposure: Option<f64>,
+    /// Draw the sun's disc.
+    #[arg(long)]
+    pub sun_disc: bool,
+    /// Output file: .exr, .hdr or .png.
+    #[arg(short = 'o', long)]
+    pub output: PathBuf,
+}
+
+fn parse_quality(s: &str) -> Result<Quality, String> {
+    Quality::parse(s).ok_or_else(|| format!("unknown quality \"{s}\" (draft, balanced, high)"))
+}
+
+pub fn render(a: RenderArgs) -> Result<(), String> {
+    let format = Format::from_path(&a.output).ok_or_else(|| {
+        format!(
+            "{}: the extension must be .exr, .hdr or .png",
+            a.output.display()
+        )
+    })?;
+    let atmosphere = match &a.atmosphere {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            let params: AtmosphereParams = serde_json::from_str(&text)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            AtmosphereSpec::Full(Box::new(params))
+        }
+        None => AtmosphereSpec::Preset {
+            preset: a.preset.clone(),
+        },
+    };
+    let units = Units::parse(&a.units)
+        .ok_or_else(|| format!("unknown units \"{}\" (radiance, luminance)", a.units))?;
+    let req = EnvmapRequest {
+        atmosphere,
+        observer: Observer {
+            altitude_m: a.altitude_m,
+        },
+        sun: Angles {
+            zenith_deg: a.sun_zenith_deg,
+            azimuth_deg: a.sun_azimuth_deg,
+        },
+        width: a.width as u64,
+        format,
+        quality: a.quality,
+        units,
+        exposure: a.exposure,
+        sun_disc: a.sun_disc,
+        max_orders: None,
+        tolerance: None,
+    };
+    let valid = req.validate(usize::MAX).map_err(|e| e.to_string())?;
+    let t0 = Instant::now();
+    let lut = LutSet::build(Arc::clone(&valid.scene.atmosphere), valid.scene.options);
+    let t1 = Instant::now();
+    let map = bake_equirect(&lut, &valid.scene, valid.width);
+    let t2 = Instant::now();
+    let bytes = encode(&map, valid.format, valid.exposure)?;
+    std::fs::write(&a.output, &bytes).map_err(|e| format!("{}: {e}", a.output.display()))?;
+    eprintln!(
+        "{}: {}×{} {}, precompute {:.0} ms ({} orders), bake {:.1} ms, encode {:.1} ms, {} bytes",
+        a.output.display(),
+        map.width,
+        map.height,
+        format.name(),
+        (t1 - t0).as_secs_f64() * 1e3,
+        lut.orders.orders_computed,
+        (t2 - t1).as_secs_f64() * 1e3,
+        t2.elapsed().as_secs_f64() * 1e3,
+        bytes.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,125 @@
+//! Radiance for a view from a LUT set: sky in-scattering, the sun's disc, the ground.
+//!
+//! `L(x, ω) = S_R · p_R(ν) + S_M · p_M(ν) + L_ms` (tables), plus for a view that hits the ground
+//! `T(x→g) · (a/π) · (E_direct(g) + E_indirect(g))`, plus inside the sun's disc the transmitted
+//! solar radiance `T(x→top) · E_sun / Ω_sun` (Bruneton 2017, "Rendering").
+
+pub mod request;
+pub mod units;
+
+use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere};
+use crate::lut::LutSet;
+use crate::lut::coords::{Lookup, clamp_nu};
+use crate::lut::medium::transmittance_of;
+use glam::{DVec3, Vec4};
+use std::f64::consts::PI;
+
+/// Which parts of the radiance to include.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RadianceParts {
+    pub sun_disc: bool,
+}
+
+/// Radiance for each channel group (`out[g]` holds channels 4g..4g+4) seen from radius `r`
+/// (distance from the planet's centre) along the unit direction `view`, sun along `sun`, both
+/// in the observer frame (+Y up).
+pub fn radiance_groups(lut: &LutSet, r: f64, view: DVec3, sun: DVec3, parts: RadianceParts, out: &mut [Vec4]) {
+    let shell = &lut.shell;
+    let rt = shell.top_radius;
+    let rb = shell.bottom_radius;
+    let mut r = r.max(rb);
+    let mut mu = view.y.clamp(-1.0, 1.0);
+    let mut mu_s = sun.y.clamp(-1.0, 1.0);
+    let nu = view.dot(sun).clamp(-1.0, 1.0);
+    for o in out.iter_mut() {
+        *o = Vec4::ZERO;
+    }
+    // From space: move the observer to where the ray enters the atmosphere, or see only the sun.
+    if r > rt {
+        if !ray_hits_sphere(r, mu, rt) {
+            if parts.sun_disc {
+                add_sun_disc(lut, nu, |_| Vec4::ONE, out);
+            }
+            return;
+        }
+        let d = distance_to_inner_sphere(r, mu, rt);
+        mu = ((r * mu + d) / rt).clamp(-1.0, 1.0);
+        mu_s = mu_s_at(r, mu_s, nu, d, rt);
+        r = rt;
+    }
+    // Decided once, from the exact ray, and passed down (never recomputed from a rounded μ).
+    let ground = ray_hits_sphere(r, mu, rb);
+    let nu_c = clamp_nu(nu, mu, mu_s);
+    let at = Lookup::new(shell, r, mu, ground, mu_s, nu_c);
+    let p_r = phase_rayleigh(nu) as f32;
+    let p_m = phase_mie(nu, lut.media.mie_g) as f32;
+    // Ground point, if the view hits it.
+    let ground_hit = ground.then(|| {
+        let d = distance_to_inner_sphere(r, mu, rb);
+        let mu_s_g = mu_s_at(r, mu_s, nu, d, rb);
+        (lut.columns.to_ground(r, mu), mu_s_g)
+    });
+    for (gl, o) in lut.groups.iter().zip(out.iter_mut()) {
+        let mut l = Vec4::ZERO;
+        if let Some(t) = &gl.single.rayleigh {
+            l += at.sample(t) * p_r;
+        }
+        if let Some(t) = &gl.single.mie {
+            l += at.sample(t) * p_m;
+        }
+        if let Some(t) = &gl.multiple {
+            l += at.sample(t);
+        }
+        if let Some((cols, mu_s_g)) = ground_hit {
+            let c = &gl.coefficients;
+            let t = transmittance_of(c.optical_depth(cols));
+            let e = gl.sun.direct_irradiance_factor(rb, mu_s_g) * c.solar_irradiance
+                + gl.irradiance.at(rb, mu_s_g);
+            l += t * e * c.ground_albedo / PI as f32;
+        }
+        *o = l.max(Vec4::ZERO);
+    }
+    if parts.sun_disc && !ground {
+        let cols = lut.columns.to_top(r, mu);
+        add_sun_disc(
+            lut,
+            nu,
+            |g| transmittance_of(lut.groups[g].coefficients.optical_depth(cols)),
+            out,
+        );
+    }
+}
+
+/// Adds `T · E_sun / Ω_sun` where the view is inside the sun's disc, `Ω_sun = 2π(1 − cos α)`.
+fn add_sun_disc(lut: &LutSet, nu: f64, transmittance: impl Fn(usize) -> Vec4, out: &mut [Vec4]) {
+    let alpha = lut.atmosphere.sun_angular_radius;
+    if alpha <= 0.0 || nu < alpha.cos() {
+        return;
+    }
+    let solid_angle = 2.0 * PI * (1.0 - alpha.cos());
+    for (g, o) in out.iter_mut().enumerate() {
+        let c = &lut.groups[g].coefficients;
+        *o += transmittance(g) * c.solar_irradiance / solid_angle as f32;
+    }
+}
+
+/// Radiance per channel (length = the atmosphere's wavelength count).
+pub fn radiance(lut: &LutSet, r: f64, view: DVec3, sun: DVec3, parts: RadianceParts) -> Vec<f64> {
+    let mut groups = vec![Vec4::ZERO; lut.groups.len()];
+    radiance_groups(lut, r, view, sun, parts, &mut groups);
+    spread(&groups, lut.atmosphere.channels())
+}
+
+/// Flattens per-group lanes into per-channel values.
+pub fn spread(groups: &[Vec4], channels: usize) -> Vec<f64> {
+    let mut v = Vec::with_capacity(channels);
+    for g in groups {
+        for k in 0..4 {
+            if v.len() < channels {
+                v.push(g[k] as f64);
+            }
+        }
+    }
+    v
+}

@@ -1,0 +1,258 @@
+//! The radiance request and answer: one type for the CLI and the HTTP API.
+
+use super::units::{UnitConverter, Units};
+use super::{RadianceParts, radiance_groups, spread};
+use crate::atmosphere::{Atmosphere, AtmosphereSpec, ValidationError};
+use crate::geometry::direction_from_angles;
+use crate::lut::{LutOptions, LutSet, OrderReport, Plan, Quality};
+use glam::{DVec3, Vec4};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Most views one radiance request may ask for.
+pub const MAX_VIEWS: usize = 1 << 20;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observer {
+    /// Height above the ground sphere, m (may be above the top of the atmosphere).
+    #[serde(default)]
+    pub altitude_m: f64,
+}
+
+/// A direction as (zenith θ, azimuth φ clockwise from north), degrees.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Angles {
+    pub zenith_deg: f64,
+    #[serde(default)]
+    pub azimuth_deg: f64,
+}
+
+impl Angles {
+    /// Checks the angles and turns them into a unit vector in the observer frame.
+    pub fn direction(&self, field: &str) -> Result<DVec3, ValidationError> {
+        if !self.zenith_deg.is_finite() {
+            return Err(ValidationError::new(format!("{field}.zenith_deg"), "must be a finite number"));
+        }
+        if !(0.0..=180.0).contains(&self.zenith_deg) {
+            return Err(ValidationError::new(
+                format!("{field}.zenith_deg"),
+                format!("must be in [0, 180], is {}", self.zenith_deg),
+            ));
+        }
+        if !self.azimuth_deg.is_finite() {
+            return Err(ValidationError::new(format!("{field}.azimuth_deg"), "must be a finite number"));
+        }
+        let d = direction_from_angles(self.zenith_deg.to_radians(), self.azimuth_deg.to_radians());
+        Ok(DVec3::from_array(d).normalize())
+    }
+}
+
+/// `POST /v1/radiance` and `skyserve radiance`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RadianceRequest {
+    #[serde(default)]
+    pub atmosphere: AtmosphereSpec,
+    #[serde(default)]
+    pub observer: Observer,
+    pub sun: Angles,
+    pub views: Vec<Angles>,
+    #[serde(default)]
+    pub units: Units,
+    #[serde(default)]
+    pub quality: Quality,
+    /// Cap on scattering orders; 1 = single scattering. Absent: converge to the tolerance.
+    #[serde(default)]
+    pub max_orders: Option<u32>,
+    /// Relative tolerance of the order loop (default 1e-3).
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    #[serde(default)]
+    pub include_sun_disc: bool,
+}
+
+/// The scene part of a request, validated: where the observer is, where the sun is, which
+/// atmosphere and which LUT options.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub atmosphere: Arc<Atmosphere>,
+    /// Distance of the observer from the planet's centre, m.
+    pub observer_radius: f64,
+    pub sun: DVec3,
+    pub options: LutOptions,
+    pub units: Units,
+    pub sun_disc: bool,
+}
+
+/// The fields every scene request shares, as the client sent them.
+pub struct SceneFields<'a> {
+    pub atmosphere: &'a AtmosphereSpec,
+    pub observer: &'a Observer,
+    pub sun: &'a Angles,
+    pub quality: Quality,
+    pub max_orders: Option<u32>,
+    pub tolerance: Option<f64>,
+    pub units: Units,
+    pub sun_disc: bool,
+}
+
+/// Validates the fields every scene request shares.
+pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
+    let SceneFields {
+        atmosphere,
+        observer,
+        sun,
+        quality,
+        max_orders,
+        tolerance,
+        units,
+        sun_disc,
+    } = f;
+    let atmosphere = Atmosphere::from_spec(atmosphere).map_err(|e| {
+        if e.field.starts_with("atmosphere") { e } else { e.within("atmosphere") }
+    })?;
+    let h = observer.altitude_m;
+    if !h.is_finite() {
+        return Err(ValidationError::new("observer.altitude_m", "must be a finite number"));
+    }
+    let max_alt = 100.0 * atmosphere.top_radius;
+    if !(0.0..=max_alt).contains(&h) {
+        return Err(ValidationError::new(
+            "observer.altitude_m",
+            format!("must be in [0, {max_alt}] (0 is the ground; up to 100 top radii), is {h}"),
+        ));
+    }
+    let sun = sun.direction("sun")?;
+    if let Some(n) = max_orders {
+        if !(1..=256).contains(&n) {
+            return Err(ValidationError::new("max_orders", format!("must be in [1, 256], is {n}")));
+        }
+    }
+    let tolerance = tolerance.unwrap_or(crate::lut::DEFAULT_TOLERANCE);
+    if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
+        return Err(ValidationError::new("tolerance", "must be in (0, 1)"));
+    }
+    if units == Units::Luminance && atmosphere.channels() < 3 {
+        return Err(ValidationError::new(
+            "units",
+            "luminance needs at least 3 wavelengths to estimate colour",
+        ));
+    }
+    Ok(Scene {
+        observer_radius: atmosphere.bottom_radius + h,
+        atmosphere: Arc::new(atmosphere),
+        sun,
+        options: LutOptions {
+            quality,
+            tolerance,
+            max_orders,
+        },
+        units,
+        sun_disc,
+    })
+}
+
+/// A validated radiance request.
+#[derive(Clone, Debug)]
+pub struct ValidRadianceRequest {
+    pub scene: Scene,
+    pub views: Vec<DVec3>,
+}
+
+impl RadianceRequest {
+    pub fn validate(&self) -> Result<ValidRadianceRequest, ValidationError> {
+        let scene = validate_scene(SceneFields {
+            atmosphere: &self.atmosphere,
+            observer: &self.observer,
+            sun: &self.sun,
+            quality: self.quality,
+            max_orders: self.max_orders,
+            tolerance: self.tolerance,
+            units: self.units,
+            sun_disc: self.include_sun_disc,
+        })?;
+        if self.views.is_empty() || self.views.len() > MAX_VIEWS {
+            return Err(ValidationError::new(
+                "views",
+                format!("must hold 1 to {MAX_VIEWS} directions, holds {}", self.views.len()),
+            ));
+        }
+        let views = self
+            .views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v.direction(&format!("views[{i}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(ValidRadianceRequest { scene, views })
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Timing {
+    pub precompute: f64,
+    pub query: f64,
+}
+
+/// The answer to a radiance request.
+#[derive(Clone, Debug, Serialize)]
+pub struct RadianceAnswer {
+    /// One row per view: per wavelength (`radiance` units) or linear sRGB (`luminance`).
+    pub radiance: Vec<Vec<f64>>,
+    pub units: Units,
+    pub wavelengths_nm: Vec<f64>,
+    /// What each column of `radiance` is: wavelengths ("680nm") or "r", "g", "b".
+    pub channels: Vec<String>,
+    pub orders_computed: u32,
+    pub converged: bool,
+    pub orders: OrderReport,
+    pub plan: Plan,
+    pub timing_ms: Timing,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cache: Option<String>,
+}
+
+/// The column names of an answer in `units`.
+pub fn channel_names(a: &Atmosphere, units: Units) -> Vec<String> {
+    match units {
+        Units::Radiance => a.wavelengths_nm.iter().map(|w| format!("{w}nm")).collect(),
+        Units::Luminance => vec!["r".into(), "g".into(), "b".into()],
+    }
+}
+
+/// Answers a validated request from a LUT set built for its scene.
+pub fn answer(req: &ValidRadianceRequest, lut: &LutSet, precompute_ms: f64) -> RadianceAnswer {
+    let t0 = Instant::now();
+    let scene = &req.scene;
+    let conv = UnitConverter::new(&scene.atmosphere, scene.units);
+    let parts = RadianceParts {
+        sun_disc: scene.sun_disc,
+    };
+    let n = scene.atmosphere.channels();
+    let mut groups = vec![Vec4::ZERO; lut.groups.len()];
+    let radiance = req
+        .views
+        .iter()
+        .map(|&v| {
+            radiance_groups(lut, scene.observer_radius, v, scene.sun, parts, &mut groups);
+            conv.convert(&spread(&groups, n))
+        })
+        .collect();
+    RadianceAnswer {
+        radiance,
+        units: scene.units,
+        wavelengths_nm: scene.atmosphere.wavelengths_nm.clone(),
+        channels: channel_names(&scene.atmosphere, scene.units),
+        orders_computed: lut.orders.orders_computed,
+        converged: lut.orders.converged,
+        orders: lut.orders.clone(),
+        plan: lut.plan.clone(),
+        timing_ms: Timing {
+            precompute: precompute_ms,
+            query: t0.elapsed().as_secs_f64() * 1e3,
+        },
+        cache: None,
+    }
+}
