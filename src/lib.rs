@@ -10,3 +10,4 @@ pub mod lut;
 pub mod reference;
 pub mod render;
 pub mod bake;
+pub mod server;

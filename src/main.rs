@@ -18,6 +18,8 @@ enum Command {
     Radiance(cli::RadianceArgs),
     /// Bake an equirectangular environment map to .exr, .hdr or .png.
     Render(cli::RenderArgs),
+    /// Serve sky radiance and environment maps over HTTP.
+    Serve(skyserve::server::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -25,6 +27,7 @@ fn main() -> ExitCode {
     let result = match args.command {
         Command::Radiance(a) => cli::radiance(a),
         Command::Render(a) => cli::render(a),
+        Command::Serve(a) => skyserve::server::serve(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

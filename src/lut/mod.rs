@@ -53,6 +53,55 @@ impl Default for LutOptions {
     }
 }
 
+/// Which part of the (r, μ, μs, ν) domain a LUT set must cover.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Domain {
+    /// Every altitude from the ground to the top and every sun angle down to `mu_s_min`.
+    Full,
+    /// One observer (distance from the centre, m) and one sun zenith cosine: the tables for
+    /// that scene only. (The sky is symmetric about the sun's vertical plane, so the sun's
+    /// azimuth does not matter.)
+    Scene { observer_radius: f64, mu_s: f64 },
+}
+
+/// The identity of a LUT set in a cache: the atmosphere's canonical key, the options, and the
+/// domain, with every float compared by its bits.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct LutKey {
+    pub atmosphere: crate::atmosphere::AtmosphereKey,
+    pub quality: Quality,
+    pub tolerance_bits: u64,
+    pub max_orders: Option<u32>,
+    /// `None` for the full domain, else (observer radius, μs) bits.
+    pub scene: Option<(u64, u64)>,
+}
+
+impl LutKey {
+    pub fn new(atmosphere: &Atmosphere, options: &LutOptions, domain: &Domain) -> LutKey {
+        LutKey {
+            atmosphere: atmosphere.key().clone(),
+            quality: options.quality,
+            tolerance_bits: options.tolerance.to_bits(),
+            max_orders: options.max_orders,
+            scene: match *domain {
+                Domain::Full => None,
+                Domain::Scene {
+                    observer_radius,
+                    mu_s,
+                } => Some((observer_radius.to_bits(), mu_s.to_bits())),
+            },
+        }
+    }
+
+    /// The same key for the full domain.
+    pub fn full(&self) -> LutKey {
+        LutKey {
+            scene: None,
+            ..self.clone()
+        }
+    }
+}
+
 /// The tables of one group of four channels.
 #[derive(Clone, Debug)]
 pub struct GroupLut {
@@ -84,6 +133,7 @@ pub struct LutSet {
     pub media: Media,
     pub columns: ColumnTable,
     pub groups: Vec<GroupLut>,
+    pub domain: Domain,
     pub orders: OrderReport,
     pub plan: Plan,
     pub timing_ms: StageTimings,
@@ -98,8 +148,13 @@ pub fn mu_s_min(a: &Atmosphere) -> f64 {
 }
 
 impl LutSet {
-    /// Builds every table the options ask for.
+    /// Builds the full-domain set.
     pub fn build(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        LutSet::build_domain(atmosphere, options, Domain::Full)
+    }
+
+    /// Builds every table the options and the domain ask for.
+    pub fn build_domain(atmosphere: Arc<Atmosphere>, options: LutOptions, domain: Domain) -> LutSet {
         let t0 = Instant::now();
         let spec = options.quality.spec();
         let shell = Shell::new(
@@ -163,10 +218,15 @@ impl LutSet {
             media,
             columns,
             groups,
+            domain,
             orders,
             plan,
             timing_ms: timing,
         }
+    }
+
+    pub fn key(&self) -> LutKey {
+        LutKey::new(&self.atmosphere, &self.options, &self.domain)
     }
 
     /// Memory held by the tables, bytes.
