@@ -15,11 +15,11 @@ const KOSCHMIEDER: f64 = 3.912;
 const EARTH_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
 
 /// Earth's parameters at the given wavelengths (DESIGN.md "Default Earth"), with the Mie
-/// extinction set to `mie_extinction` and its single-scattering albedo and asymmetry given.
+/// extinction and scattering set to the given values (m⁻¹) and the asymmetry `mie_g`.
 fn earth_at(
     wavelengths_nm: &[f64],
     mie_extinction: f64,
-    mie_albedo: f64,
+    mie_scattering: f64,
     mie_g: f64,
 ) -> AtmosphereParams {
     // DESIGN.md lists the RGB values; the spectral preset evaluates the same formulas.
@@ -54,7 +54,7 @@ fn earth_at(
             scale_height_m: 8000.0,
         }),
         mie: Some(MieParams {
-            scattering_per_m: vec![mie_extinction * mie_albedo; n],
+            scattering_per_m: vec![mie_scattering; n],
             extinction_per_m: vec![mie_extinction; n],
             scale_height_m: 1200.0,
             g: mie_g,
@@ -69,17 +69,19 @@ fn earth_at(
 
 /// The preset called `name`, if there is one.
 pub fn preset(name: &str) -> Option<AtmosphereParams> {
-    // Mie extinction of DESIGN.md's Earth: 5.328e-3 / 1200 m⁻¹ (Ångström α = 0).
-    let earth_mie = 5.328e-3 / 1200.0;
+    // Mie of DESIGN.md's Earth: extinction 5.328e-3 / 1200 = 4.44e-6 m⁻¹ (Ångström α = 0),
+    // single-scattering albedo 0.9, written as DESIGN.md writes them so the full object in the
+    // docs has the same canonical key as the preset.
+    let (earth_ext, earth_sca) = (4.44e-6, 3.996e-6);
     match name {
-        "earth" => Some(earth_at(&EARTH_RGB_NM, earth_mie, 0.9, 0.8)),
+        "earth" => Some(earth_at(&EARTH_RGB_NM, earth_ext, earth_sca, 0.8)),
         "earth-hazy" => {
-            // 5 km visibility: Koschmieder's βe at 550 nm minus the Rayleigh share.
+            // 5 km visibility: Koschmieder's βe at 550 nm minus the Rayleigh share; albedo 0.9.
             let mie = KOSCHMIEDER / 5000.0 - 13.558e-6;
-            Some(earth_at(&EARTH_RGB_NM, mie, 0.9, 0.7))
+            Some(earth_at(&EARTH_RGB_NM, mie, 0.9 * mie, 0.7))
         }
         "rayleigh-only" => {
-            let mut p = earth_at(&EARTH_RGB_NM, earth_mie, 0.9, 0.8);
+            let mut p = earth_at(&EARTH_RGB_NM, earth_ext, earth_sca, 0.8);
             p.mie = None;
             p.ozone = None;
             Some(p)
@@ -87,7 +89,7 @@ pub fn preset(name: &str) -> Option<AtmosphereParams> {
         "earth-spectral" => {
             // 16 wavelengths, 390–765 nm in 25 nm steps: four channel groups of four.
             let w: Vec<f64> = (0..16).map(|i| 390.0 + 25.0 * i as f64).collect();
-            Some(earth_at(&w, earth_mie, 0.9, 0.8))
+            Some(earth_at(&w, earth_ext, earth_sca, 0.8))
         }
         _ => None,
     }

@@ -36,6 +36,8 @@ pub struct OrderReport {
     pub tail_rel: f64,
     /// Estimated relative error left in the multiple-scattering sum.
     pub estimated_remaining_rel: f64,
+    /// L1 norm of each order over the coarse grid, order 1 first (summed over channel groups).
+    pub order_norms: Vec<f64>,
 }
 
 impl OrderReport {
@@ -52,6 +54,12 @@ impl OrderReport {
             m.ratio = m.ratio.max(r.ratio);
             m.tail_rel = m.tail_rel.max(r.tail_rel);
             m.estimated_remaining_rel = m.estimated_remaining_rel.max(r.estimated_remaining_rel);
+            if m.order_norms.len() < r.order_norms.len() {
+                m.order_norms.resize(r.order_norms.len(), 0.0);
+            }
+            for (a, b) in m.order_norms.iter_mut().zip(&r.order_norms) {
+                *a += b;
+            }
         }
         m
     }
@@ -138,7 +146,10 @@ pub fn compute(
     let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
     let mut prev: Option<Table4> = None; // L^(n−1) for n ≥ 3
     let mut multiple = Table4::zeros(spec.multiple);
-    let mut report = OrderReport::default();
+    let mut report = OrderReport {
+        order_norms: vec![total_norm],
+        ..Default::default()
+    };
     let mut prev_norm = 0.0;
     for n in 2..=cap {
         let ground = match &e_prev2 {
@@ -160,6 +171,7 @@ pub fn compute(
         multiple.add_assign(&order);
         let norm = order.sum();
         total_norm += norm;
+        report.order_norms.push(norm);
         report.orders_computed = n;
         report.last_order_rel = if total_norm > 0.0 { norm / total_norm } else { 0.0 };
         report.ratio = if n >= 3 && prev_norm > 0.0 { norm / prev_norm } else { 0.0 };
