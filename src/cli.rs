@@ -5,10 +5,10 @@ use skyserve::atmosphere::{AtmosphereParams, AtmosphereSpec};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{Format, encode};
 use skyserve::bake::request::EnvmapRequest;
-use skyserve::render::request::{Angles, Observer};
-use skyserve::render::units::Units;
 use skyserve::lut::{LutSet, Quality};
+use skyserve::render::request::{Angles, Observer};
 use skyserve::render::request::{RadianceRequest, answer};
+use skyserve::render::units::Units;
 use std::io::Read;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -33,8 +33,7 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
             s
         }
     };
-    let req: RadianceRequest =
-        serde_json::from_str(&text).map_err(|e| format!("request: {e}"))?;
+    let req: RadianceRequest = serde_json::from_str(&text).map_err(|e| format!("request: {e}"))?;
     let valid = req.validate().map_err(|e| e.to_string())?;
     let t0 = Instant::now();
     let lut = LutSet::build(Arc::clone(&valid.scene.atmosphere), valid.scene.options);
@@ -90,10 +89,10 @@ pub fn render(a: RenderArgs) -> Result<(), String> {
     })?;
     let atmosphere = match &a.atmosphere {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            let params: AtmosphereParams = serde_json::from_str(&text)
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+            let text =
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let params: AtmosphereParams =
+                serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
             AtmosphereSpec::Full(Box::new(params))
         }
         None => AtmosphereSpec::Preset {

@@ -5,9 +5,9 @@
 //! `reference` is an independent brute-force integrator that shares only `atmosphere`.
 
 pub mod atmosphere;
+pub mod bake;
 pub mod geometry;
 pub mod lut;
 pub mod reference;
 pub mod render;
-pub mod bake;
 pub mod server;

@@ -6,7 +6,11 @@ use std::process::ExitCode;
 mod cli;
 
 #[derive(Parser)]
-#[command(name = "skyserve", version, about = "Physically based sky rendering: LUTs, radiance, HDR environment maps")]
+#[command(
+    name = "skyserve",
+    version,
+    about = "Physically based sky rendering: LUTs, radiance, HDR environment maps"
+)]
 struct Args {
     #[command(subcommand)]
     command: Command,

@@ -31,9 +31,13 @@ fn every_rule_names_its_field() {
     rejects("wavelengths_nm[0]", |p| p.wavelengths_nm[0] = 900.0);
     rejects("wavelengths_nm[2]", |p| p.wavelengths_nm[2] = 300.0);
     rejects("wavelengths_nm[1]", |p| p.wavelengths_nm[1] = 680.0);
-    rejects("solar_irradiance", |p| p.solar_irradiance.pop().map(|_| ()).unwrap_or(()));
+    rejects("solar_irradiance", |p| {
+        p.solar_irradiance.pop().map(|_| ()).unwrap_or(())
+    });
     rejects("solar_irradiance[1]", |p| p.solar_irradiance[1] = -0.1);
-    rejects("sun_angular_radius_rad", |p| p.sun_angular_radius_rad = f64::NAN);
+    rejects("sun_angular_radius_rad", |p| {
+        p.sun_angular_radius_rad = f64::NAN
+    });
     rejects("ground_albedo[0]", |p| p.ground_albedo[0] = 1.5);
     rejects("ground_albedo", |p| p.ground_albedo = vec![0.1; 4]);
     rejects("rayleigh.scattering_per_m[2]", |p| {
@@ -57,7 +61,9 @@ fn every_rule_names_its_field() {
     rejects("ozone.absorption_per_m[0]", |p| {
         p.ozone.as_mut().unwrap().absorption_per_m[0] = -1.0
     });
-    rejects("ozone.half_width_m", |p| p.ozone.as_mut().unwrap().half_width_m = -5.0);
+    rejects("ozone.half_width_m", |p| {
+        p.ozone.as_mut().unwrap().half_width_m = -5.0
+    });
 }
 
 #[test]
@@ -129,5 +135,8 @@ fn the_same_atmosphere_has_the_same_key() {
     // Different atmospheres never share a key, however close.
     let mut r = earth();
     r.ground_albedo[0] = f64::from_bits(0.1f64.to_bits() + 1);
-    assert_ne!(Atmosphere::new(&r).unwrap().key(), Atmosphere::new(&earth()).unwrap().key());
+    assert_ne!(
+        Atmosphere::new(&r).unwrap().key(),
+        Atmosphere::new(&earth()).unwrap().key()
+    );
 }

@@ -1,4 +1,6 @@
 //! The LUT core against closed forms and invariants.
+// Channels index several parallel arrays (radiance, coefficients, expected values).
+#![allow(clippy::needless_range_loop)]
 
 use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, AtmosphereParams, phase_mie, phase_rayleigh, preset};
@@ -54,7 +56,11 @@ fn empty_atmosphere_is_transparent_and_dark() {
     let l = radiance(&lut, rb + 10.0, dir(180.0, 0.0), sun, NO_SUN);
     for c in 0..3 {
         let expect = p.ground_albedo[c] / PI * p.solar_irradiance[c] * 40f64.to_radians().cos();
-        assert!((l[c] / expect - 1.0).abs() < 1e-4, "ground {c}: {} vs {expect}", l[c]);
+        assert!(
+            (l[c] / expect - 1.0).abs() < 1e-4,
+            "ground {c}: {} vs {expect}",
+            l[c]
+        );
     }
 }
 
@@ -96,12 +102,22 @@ fn thin_single_scattering_at_the_zenith_matches_the_closed_form() {
     let lut = build(&p, Quality::Draft, Some(1));
     let h = 8000.0;
     let thickness = p.top_radius_m - p.bottom_radius_m;
-    let l = radiance(&lut, p.bottom_radius_m, dir(0.0, 0.0), dir(0.0, 0.0), NO_SUN);
+    let l = radiance(
+        &lut,
+        p.bottom_radius_m,
+        dir(0.0, 0.0),
+        dir(0.0, 0.0),
+        NO_SUN,
+    );
     for c in 0..3 {
         let beta = p.rayleigh.as_ref().unwrap().scattering_per_m[c];
         let expect =
             p.solar_irradiance[c] * phase_rayleigh(1.0) * beta * h * (1.0 - (-thickness / h).exp());
-        assert!((l[c] / expect - 1.0).abs() < 1e-3, "channel {c}: {} vs {expect}", l[c]);
+        assert!(
+            (l[c] / expect - 1.0).abs() < 1e-3,
+            "channel {c}: {} vs {expect}",
+            l[c]
+        );
     }
     // The same for a thin Mie-only layer with its forward peak.
     let mut m = preset("earth").unwrap();
@@ -113,8 +129,17 @@ fn thin_single_scattering_at_the_zenith_matches_the_closed_form() {
     mie.extinction_per_m = vec![1e-9; 3];
     let g = mie.g;
     let lut = build(&m, Quality::Draft, Some(1));
-    let l = radiance(&lut, m.bottom_radius_m, dir(0.0, 0.0), dir(0.0, 0.0), NO_SUN);
-    let expect = m.solar_irradiance[1] * phase_mie(1.0, g) * 1e-9 * 1200.0
+    let l = radiance(
+        &lut,
+        m.bottom_radius_m,
+        dir(0.0, 0.0),
+        dir(0.0, 0.0),
+        NO_SUN,
+    );
+    let expect = m.solar_irradiance[1]
+        * phase_mie(1.0, g)
+        * 1e-9
+        * 1200.0
         * (1.0 - (-thickness / 1200.0f64).exp());
     assert!((l[1] / expect - 1.0).abs() < 1e-3, "{} vs {expect}", l[1]);
 }
@@ -135,7 +160,11 @@ fn orders_shrink_and_thin_skies_stop_early() {
     assert!(thin.orders.converged);
     // A hazy sky needs more orders than a clear one.
     let hazy = build(&preset("earth-hazy").unwrap(), Quality::Draft, None);
-    assert!(hazy.orders.orders_computed > lut.orders.orders_computed, "{:?}", hazy.orders);
+    assert!(
+        hazy.orders.orders_computed > lut.orders.orders_computed,
+        "{:?}",
+        hazy.orders
+    );
 }
 
 #[test]
@@ -149,7 +178,12 @@ fn single_scattering_only_is_below_all_orders() {
         let l1 = radiance(&one, p.bottom_radius_m, dir(z, a), sun, NO_SUN);
         let ln = radiance(&all, p.bottom_radius_m, dir(z, a), sun, NO_SUN);
         for c in 0..3 {
-            assert!(l1[c] < ln[c], "view {z}/{a} channel {c}: {} !< {}", l1[c], ln[c]);
+            assert!(
+                l1[c] < ln[c],
+                "view {z}/{a} channel {c}: {} !< {}",
+                l1[c],
+                ln[c]
+            );
             // Multiple scattering is a correction, not the bulk, on a clear day.
             assert!(l1[c] > 0.4 * ln[c], "view {z}/{a} channel {c}");
         }
@@ -169,7 +203,10 @@ fn radiance_is_non_negative_finite_and_symmetric_about_the_sun_plane() {
                     let a = radiance(&lut, r, dir(z, 90.0 + da), sun, NO_SUN);
                     let b = radiance(&lut, r, dir(z, 90.0 - da), sun, NO_SUN);
                     for c in 0..3 {
-                        assert!(a[c].is_finite() && a[c] >= 0.0, "alt {alt} sun {sun_z} view {z}/{da}");
+                        assert!(
+                            a[c].is_finite() && a[c] >= 0.0,
+                            "alt {alt} sun {sun_z} view {z}/{da}"
+                        );
                         let tol = 1e-5 * a[c].abs().max(b[c].abs()) + 1e-12;
                         assert!((a[c] - b[c]).abs() <= tol, "asymmetric: {a:?} vs {b:?}");
                     }
@@ -184,7 +221,13 @@ fn the_sun_disc_is_the_transmitted_solar_radiance() {
     let p = preset("earth").unwrap();
     let lut = build(&p, Quality::Draft, None);
     let sun = dir(30.0, 90.0);
-    let with = radiance(&lut, p.bottom_radius_m, sun, sun, RadianceParts { sun_disc: true });
+    let with = radiance(
+        &lut,
+        p.bottom_radius_m,
+        sun,
+        sun,
+        RadianceParts { sun_disc: true },
+    );
     let without = radiance(&lut, p.bottom_radius_m, sun, sun, NO_SUN);
     let alpha = p.sun_angular_radius_rad;
     let omega = 2.0 * PI * (1.0 - alpha.cos());

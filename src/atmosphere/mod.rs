@@ -71,7 +71,9 @@ impl Atmosphere {
         // serde_json prints every f64 in its shortest round-trip form, so distinct values give
         // distinct text; the canonical value has −0 folded to 0 and all-zero media removed.
         let key = AtmosphereKey(Arc::from(
-            serde_json::to_string(&canonical).unwrap_or_default().as_str(),
+            serde_json::to_string(&canonical)
+                .unwrap_or_default()
+                .as_str(),
         ));
         let p = &canonical;
         let rayleigh = p.rayleigh.as_ref().map(|r| Medium {

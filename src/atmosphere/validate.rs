@@ -52,10 +52,7 @@ fn spectrum(field: &str, v: &[f64], n: usize, lo: f64, hi: f64) -> Result<(), Va
     if v.len() != n {
         return err(
             field,
-            format!(
-                "must have one value per wavelength ({n}), has {}",
-                v.len()
-            ),
+            format!("must have one value per wavelength ({n}), has {}", v.len()),
         );
     }
     for (i, &x) in v.iter().enumerate() {
@@ -112,7 +109,10 @@ pub fn validate(p: &AtmosphereParams) -> Result<(), ValidationError> {
     )?;
     for (i, w) in p.wavelengths_nm.iter().enumerate() {
         if p.wavelengths_nm[..i].contains(w) {
-            return err(format!("wavelengths_nm[{i}]"), format!("repeats the wavelength {w}"));
+            return err(
+                format!("wavelengths_nm[{i}]"),
+                format!("repeats the wavelength {w}"),
+            );
         }
     }
     spectrum("solar_irradiance", &p.solar_irradiance, n, 0.0, 1e6)?;
@@ -124,13 +124,36 @@ pub fn validate(p: &AtmosphereParams) -> Result<(), ValidationError> {
     // Coefficients: non-negative and below 1 m⁻¹ (an optical depth of 1 per metre).
     const MAX_COEFF: f64 = 1.0;
     if let Some(r) = &p.rayleigh {
-        spectrum("rayleigh.scattering_per_m", &r.scattering_per_m, n, 0.0, MAX_COEFF)?;
+        spectrum(
+            "rayleigh.scattering_per_m",
+            &r.scattering_per_m,
+            n,
+            0.0,
+            MAX_COEFF,
+        )?;
         positive("rayleigh.scale_height_m", r.scale_height_m)?;
     }
     if let Some(m) = &p.mie {
-        spectrum("mie.scattering_per_m", &m.scattering_per_m, n, 0.0, MAX_COEFF)?;
-        spectrum("mie.extinction_per_m", &m.extinction_per_m, n, 0.0, MAX_COEFF)?;
-        for (i, (s, e)) in m.scattering_per_m.iter().zip(&m.extinction_per_m).enumerate() {
+        spectrum(
+            "mie.scattering_per_m",
+            &m.scattering_per_m,
+            n,
+            0.0,
+            MAX_COEFF,
+        )?;
+        spectrum(
+            "mie.extinction_per_m",
+            &m.extinction_per_m,
+            n,
+            0.0,
+            MAX_COEFF,
+        )?;
+        for (i, (s, e)) in m
+            .scattering_per_m
+            .iter()
+            .zip(&m.extinction_per_m)
+            .enumerate()
+        {
             if s > e {
                 return err(
                     format!("mie.scattering_per_m[{i}]"),
@@ -141,11 +164,20 @@ pub fn validate(p: &AtmosphereParams) -> Result<(), ValidationError> {
         positive("mie.scale_height_m", m.scale_height_m)?;
         finite("mie.g", m.g)?;
         if !(m.g > -1.0 && m.g < 1.0) {
-            return err("mie.g", format!("must be in the open interval (−1, 1), is {}", m.g));
+            return err(
+                "mie.g",
+                format!("must be in the open interval (−1, 1), is {}", m.g),
+            );
         }
     }
     if let Some(o) = &p.ozone {
-        spectrum("ozone.absorption_per_m", &o.absorption_per_m, n, 0.0, MAX_COEFF)?;
+        spectrum(
+            "ozone.absorption_per_m",
+            &o.absorption_per_m,
+            n,
+            0.0,
+            MAX_COEFF,
+        )?;
         finite("ozone.peak_altitude_m", o.peak_altitude_m)?;
         positive("ozone.half_width_m", o.half_width_m)?;
     }

@@ -53,28 +53,25 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
         sun_disc: scene.sun_disc,
     };
     let mut pixels = vec![[0.0f32; 3]; width * height];
-    pixels
-        .par_chunks_mut(width)
-        .enumerate()
-        .for_each_init(
-            || vec![Vec4::ZERO; lut.groups.len()],
-            |groups, (j, row)| {
-                for (i, px) in row.iter_mut().enumerate() {
-                    let v = equirect_direction(i, j, width, height);
-                    radiance_groups(lut, scene.observer_radius, v, scene.sun, parts, groups);
-                    *px = match conv.units() {
-                        Units::Luminance => {
-                            let rgb = conv.to_srgb(&spread(groups, n));
-                            [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32]
-                        }
-                        Units::Radiance => {
-                            let lane = |c: usize| groups[c / 4][c % 4];
-                            [lane(order[0]), lane(order[1]), lane(order[2])]
-                        }
-                    };
-                }
-            },
-        );
+    pixels.par_chunks_mut(width).enumerate().for_each_init(
+        || vec![Vec4::ZERO; lut.groups.len()],
+        |groups, (j, row)| {
+            for (i, px) in row.iter_mut().enumerate() {
+                let v = equirect_direction(i, j, width, height);
+                radiance_groups(lut, scene.observer_radius, v, scene.sun, parts, groups);
+                *px = match conv.units() {
+                    Units::Luminance => {
+                        let rgb = conv.to_srgb(&spread(groups, n));
+                        [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32]
+                    }
+                    Units::Radiance => {
+                        let lane = |c: usize| groups[c / 4][c % 4];
+                        [lane(order[0]), lane(order[1]), lane(order[2])]
+                    }
+                };
+            }
+        },
+    );
     EnvMap {
         width,
         height,

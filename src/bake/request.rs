@@ -55,7 +55,10 @@ fn default_units() -> Units {
 pub enum EnvmapRejection {
     Invalid(ValidationError),
     /// The image is larger than the configured limit (HTTP 413).
-    TooLarge { width: u64, max_width: usize },
+    TooLarge {
+        width: u64,
+        max_width: usize,
+    },
 }
 
 impl std::fmt::Display for EnvmapRejection {
@@ -133,12 +136,20 @@ impl EnvmapRequest {
             self.format.name(),
             self.quality.name(),
             self.units.name(),
-            if self.format == Format::Png { exposure.to_bits() } else { 0 },
+            if self.format == Format::Png {
+                exposure.to_bits()
+            } else {
+                0
+            },
             self.sun_disc,
             self.max_orders,
             scene.options.tolerance.to_bits(),
         );
-        let etag = format!("\"{:016x}{:016x}\"", fnv1a(&canonical, 0), fnv1a(&canonical, 1));
+        let etag = format!(
+            "\"{:016x}{:016x}\"",
+            fnv1a(&canonical, 0),
+            fnv1a(&canonical, 1)
+        );
         Ok(ValidEnvmapRequest {
             scene,
             width,

@@ -16,15 +16,21 @@ pub struct Shell {
     pub horizon_length: f64,
     /// Lowest sun zenith cosine the scattering tables cover.
     pub mu_s_min: f64,
+    /// `A` of the μs map: the normalised distance to the top towards `mu_s_min`.
+    mu_s_big_a: f64,
 }
 
 impl Shell {
     pub fn new(bottom_radius: f64, top_radius: f64, mu_s_min: f64) -> Shell {
+        let horizon_length = safe_sqrt((top_radius - bottom_radius) * (top_radius + bottom_radius));
+        let d_min = top_radius - bottom_radius;
+        let big_d = distance_to_outer_sphere(bottom_radius, mu_s_min, top_radius);
         Shell {
             bottom_radius,
             top_radius,
-            horizon_length: safe_sqrt((top_radius - bottom_radius) * (top_radius + bottom_radius)),
+            horizon_length,
             mu_s_min,
+            mu_s_big_a: (big_d - d_min) / (horizon_length - d_min),
         }
     }
 
@@ -44,6 +50,18 @@ impl Shell {
     #[inline]
     pub fn unit_from_r(&self, r: f64) -> f64 {
         (self.rho(r) / self.horizon_length).clamp(0.0, 1.0)
+    }
+
+    /// [`Shell::unit_from_mu_sky`] with `ρ(r)` already known (hot loops fix r per segment).
+    #[inline]
+    pub fn unit_from_mu_sky_rho(&self, r: f64, rho: f64, mu: f64) -> f64 {
+        let d = distance_to_outer_sphere(r, mu, self.top_radius);
+        let d_min = self.top_radius - r;
+        let d_max = rho + self.horizon_length;
+        if d_max <= d_min {
+            return 0.0;
+        }
+        ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0)
     }
 
     /// Sky rays (not hitting the ground): `x_μ = (d − d_min) / (d_max − d_min)` with d the
@@ -109,8 +127,7 @@ impl Shell {
         let d_max = self.horizon_length;
         let d = distance_to_outer_sphere(self.bottom_radius, mu_s, self.top_radius);
         let a = (d - d_min) / (d_max - d_min);
-        let big_d = distance_to_outer_sphere(self.bottom_radius, self.mu_s_min, self.top_radius);
-        let big_a = (big_d - d_min) / (d_max - d_min);
+        let big_a = self.mu_s_big_a;
         ((1.0 - a / big_a).max(0.0) / (1.0 + a)).clamp(0.0, 1.0)
     }
 
@@ -119,8 +136,7 @@ impl Shell {
     pub fn mu_s_from_unit(&self, x: f64) -> f64 {
         let d_min = self.top_radius - self.bottom_radius;
         let d_max = self.horizon_length;
-        let big_d = distance_to_outer_sphere(self.bottom_radius, self.mu_s_min, self.top_radius);
-        let big_a = (big_d - d_min) / (d_max - d_min);
+        let big_a = self.mu_s_big_a;
         let a = (big_a - x * big_a) / (1.0 + x * big_a);
         let d = d_min + a.min(big_a) * (d_max - d_min);
         if d <= 0.0 {
@@ -160,7 +176,10 @@ mod tests {
             assert!((s.unit_from_r(r) - x).abs() < 1e-9);
             for &y in &[0.0, 0.2, 0.5, 0.77, 1.0] {
                 let mu = s.mu_sky_from_unit(r, y);
-                assert!((s.unit_from_mu_sky(r, mu) - y).abs() < 1e-6, "sky x={x} y={y}");
+                assert!(
+                    (s.unit_from_mu_sky(r, mu) - y).abs() < 1e-6,
+                    "sky x={x} y={y}"
+                );
                 if x > 0.0 {
                     let mu = s.mu_ground_from_unit(r, y);
                     assert!((s.unit_from_mu_ground(r, mu) - y).abs() < 1e-6, "ground");

@@ -18,7 +18,10 @@ pub fn cell_mu(shell: &Shell, grid: &Grid4, r: f64, imu: usize) -> (f64, bool) {
     if imu < half {
         (shell.mu_ground_from_unit(r, Grid4::unit(imu, half)), true)
     } else {
-        (shell.mu_sky_from_unit(r, Grid4::unit(imu - half, half)), false)
+        (
+            shell.mu_sky_from_unit(r, Grid4::unit(imu - half, half)),
+            false,
+        )
     }
 }
 

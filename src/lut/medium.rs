@@ -124,7 +124,12 @@ impl GroupCoefficients {
 /// `exp(−τ)` lane by lane.
 #[inline]
 pub fn transmittance_of(tau: Vec4) -> Vec4 {
-    Vec4::new((-tau.x).exp(), (-tau.y).exp(), (-tau.z).exp(), (-tau.w).exp())
+    Vec4::new(
+        (-tau.x).exp(),
+        (-tau.y).exp(),
+        (-tau.z).exp(),
+        (-tau.w).exp(),
+    )
 }
 
 /// `(1 − e^{−τ}) / τ` lane by lane: the weight of a segment with constant extinction

@@ -116,7 +116,7 @@ pub struct GroupLut {
 }
 
 /// Wall time of each stage, milliseconds.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
 pub struct StageTimings {
     pub transmittance: f64,
     pub orders: f64,
@@ -154,7 +154,11 @@ impl LutSet {
     }
 
     /// Builds every table the options and the domain ask for.
-    pub fn build_domain(atmosphere: Arc<Atmosphere>, options: LutOptions, domain: Domain) -> LutSet {
+    pub fn build_domain(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        domain: Domain,
+    ) -> LutSet {
         let t0 = Instant::now();
         let spec = options.quality.spec();
         let shell = Shell::new(

@@ -95,8 +95,7 @@ impl IrradianceTable {
 
     fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
-        let r = s.bottom_radius
-            + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
+        let r = s.bottom_radius + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
         (r, 2.0 * Grid4::unit(i_mu_s, self.table.nx) - 1.0)
     }
 }
@@ -250,34 +249,48 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
     let shell = ctx.shell;
     let row_len = grid.row_len();
     let mut t = Table4::zeros(grid);
-    t.data
-        .par_chunks_mut(row_len)
-        .enumerate()
-        .for_each_init(
-            || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
-            |(segs, weights), (row, out)| {
-                let ir = row / grid.mu;
-                let imu = row % grid.mu;
-                let r = cell_r(shell, &grid, ir);
-                let (mu, ground) = cell_mu(shell, &grid, r, imu);
-                let d = ray_length(shell, r, mu, ground);
-                segments(ctx.media, r, mu, d, ctx.steps, segs);
-                segment_weights(ctx.group, segs, weights);
-                for imu_s in 0..grid.mu_s {
-                    let mu_s = cell_mu_s(shell, &grid, imu_s);
-                    for inu in 0..grid.nu {
-                        let nu = cell_nu(&grid, inu, mu, mu_s);
-                        let mut sum = Vec4::ZERO;
-                        for (s, w) in segs.iter().zip(weights.iter()) {
-                            let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-                            let at = Lookup::new(shell, s.r_mid, s.mu_mid, ground, mu_s_y, nu);
-                            sum += *w * at.sample(density) * s.ds as f32;
-                        }
-                        out[imu_s * grid.nu + inu] = sum;
+    t.data.par_chunks_mut(row_len).enumerate().for_each_init(
+        || {
+            (
+                Vec::<Segment>::new(),
+                Vec::<Vec4>::new(),
+                Vec::<Lookup>::new(),
+            )
+        },
+        |(segs, weights, points), (row, out)| {
+            let ir = row / grid.mu;
+            let imu = row % grid.mu;
+            let r = cell_r(shell, &grid, ir);
+            let (mu, ground) = cell_mu(shell, &grid, r, imu);
+            let d = ray_length(shell, r, mu, ground);
+            segments(ctx.media, r, mu, d, ctx.steps, segs);
+            segment_weights(ctx.group, segs, weights);
+            // (r, μ) of each segment is fixed for the row: map it once.
+            points.clear();
+            points.extend(
+                segs.iter()
+                    .map(|s| Lookup::new(shell, s.r_mid, s.mu_mid, ground, 1.0, 0.0)),
+            );
+            for imu_s in 0..grid.mu_s {
+                let mu_s = cell_mu_s(shell, &grid, imu_s);
+                for inu in 0..grid.nu {
+                    let nu = cell_nu(&grid, inu, mu, mu_s);
+                    let x_nu = crate::geometry::param::unit_from_nu(nu);
+                    let mut sum = Vec4::ZERO;
+                    for ((s, w), p) in segs.iter().zip(weights.iter()).zip(points.iter()) {
+                        let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+                        let at = Lookup {
+                            x_mu_s: shell.unit_from_mu_s(mu_s_y),
+                            x_nu,
+                            ..*p
+                        };
+                        sum += *w * at.sample(density) * s.ds as f32;
                     }
+                    out[imu_s * grid.nu + inu] = sum;
                 }
-            },
-        );
+            }
+        },
+    );
     t
 }
 

@@ -173,15 +173,27 @@ pub fn compute(
         total_norm += norm;
         report.order_norms.push(norm);
         report.orders_computed = n;
-        report.last_order_rel = if total_norm > 0.0 { norm / total_norm } else { 0.0 };
-        report.ratio = if n >= 3 && prev_norm > 0.0 { norm / prev_norm } else { 0.0 };
+        report.last_order_rel = if total_norm > 0.0 {
+            norm / total_norm
+        } else {
+            0.0
+        };
+        report.ratio = if n >= 3 && prev_norm > 0.0 {
+            norm / prev_norm
+        } else {
+            0.0
+        };
         prev_norm = norm;
         let e_n = irradiance(&ctx, &Field::Order(&order), &total_irradiance);
         let done = report.last_order_rel < options.tolerance || norm == 0.0;
         if done || n == cap {
             report.converged = done;
             let q = report.ratio;
-            let tail = if q > 0.0 && q < 0.999 { q / (1.0 - q) } else { 0.0 };
+            let tail = if q > 0.0 && q < 0.999 {
+                q / (1.0 - q)
+            } else {
+                0.0
+            };
             if extrapolate && tail > 0.0 {
                 let mut t = order.clone();
                 t.scale(tail as f32);

@@ -22,7 +22,10 @@ impl Plan {
     pub fn for_media(a: &Atmosphere, options: &LutOptions) -> Plan {
         let mut p = Plan::default();
         if a.rayleigh.is_none() {
-            p.skip("rayleigh", "no Rayleigh medium (absent or all coefficients zero)");
+            p.skip(
+                "rayleigh",
+                "no Rayleigh medium (absent or all coefficients zero)",
+            );
         }
         if a.mie.is_none() {
             p.skip(
@@ -34,7 +37,10 @@ impl Plan {
             p.skip("ozone", "no ozone: no absorption term");
         }
         if options.max_orders == Some(1) {
-            p.skip("multiple scattering", "max_orders = 1 asks for single scattering");
+            p.skip(
+                "multiple scattering",
+                "max_orders = 1 asks for single scattering",
+            );
         }
         p
     }
@@ -76,7 +82,10 @@ impl Plan {
                     }
                 ),
             );
-            self.built("ground irradiance", "orders 1 and up, for the ground bounce");
+            self.built(
+                "ground irradiance",
+                "orders 1 and up, for the ground bounce",
+            );
         }
     }
 

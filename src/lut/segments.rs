@@ -55,7 +55,8 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
 pub fn segment_weights(g: &GroupCoefficients, segs: &[Segment], out: &mut Vec<Vec4>) {
     out.clear();
     out.extend(segs.iter().map(|s| {
-        transmittance_of(g.optical_depth(s.columns_before)) * segment_escape(g.optical_depth(s.columns))
+        transmittance_of(g.optical_depth(s.columns_before))
+            * segment_escape(g.optical_depth(s.columns))
     }));
 }
 

@@ -31,6 +31,9 @@ pub fn ray_length(shell: &Shell, r: f64, mu: f64, ground: bool) -> f64 {
     }
 }
 
+/// The Rayleigh and Mie texels of one (r, μ) row.
+type RowPair = (Vec<Vec4>, Vec<Vec4>);
+
 /// Computes single scattering over `grid`, `steps` segments per ray.
 pub fn build(
     shell: &Shell,
@@ -50,11 +53,11 @@ pub fn build(
     }
     let row_len = grid.row_len();
     // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell.
-    let rows: Vec<(Vec<Vec4>, Vec<Vec4>)> = (0..grid.r * grid.mu)
+    let rows: Vec<RowPair> = (0..grid.r * grid.mu)
         .into_par_iter()
         .map_init(
-            || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
-            |(segs, weights), row| {
+            || (Vec::<Segment>::new(), Vec::<Vec4>::new(), Vec::new()),
+            |(segs, weights, suns), row| {
                 let ir = row / grid.mu;
                 let imu = row % grid.mu;
                 let r = cell_r(shell, &grid, ir);
@@ -62,17 +65,27 @@ pub fn build(
                 let d = ray_length(shell, r, mu, ground);
                 segments(media, r, mu, d, steps, segs);
                 segment_weights(g, segs, weights);
-                let mut out_r = if want_r { vec![Vec4::ZERO; row_len] } else { Vec::new() };
-                let mut out_m = if want_m { vec![Vec4::ZERO; row_len] } else { Vec::new() };
+                suns.clear();
+                suns.extend(segs.iter().map(|s| sun.at_radius(s.r_mid)));
+                let mut out_r = if want_r {
+                    vec![Vec4::ZERO; row_len]
+                } else {
+                    Vec::new()
+                };
+                let mut out_m = if want_m {
+                    vec![Vec4::ZERO; row_len]
+                } else {
+                    Vec::new()
+                };
                 for imu_s in 0..grid.mu_s {
                     let mu_s = cell_mu_s(shell, &grid, imu_s);
                     for inu in 0..grid.nu {
                         let nu = cell_nu(&grid, inu, mu, mu_s);
                         let mut sum_r = Vec4::ZERO;
                         let mut sum_m = Vec4::ZERO;
-                        for (s, w) in segs.iter().zip(weights.iter()) {
+                        for ((s, w), sun_y) in segs.iter().zip(weights.iter()).zip(suns.iter()) {
                             let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-                            let t_sun = sun.at(s.r_mid, mu_s_y);
+                            let t_sun = sun_y.at(mu_s_y);
                             if t_sun == Vec4::ZERO {
                                 continue;
                             }
@@ -93,7 +106,7 @@ pub fn build(
             },
         )
         .collect();
-    let gather = |pick: fn(&(Vec<Vec4>, Vec<Vec4>)) -> &Vec<Vec4>| {
+    let gather = |pick: fn(&RowPair) -> &Vec<Vec4>| {
         let mut t = Table4::zeros(grid);
         for (chunk, row) in t.data.chunks_mut(row_len).zip(&rows) {
             chunk.copy_from_slice(pick(row));

@@ -90,7 +90,11 @@ impl Grid4 {
     /// Unit coordinate of texel `i` on an axis of `n` texels.
     #[inline]
     pub fn unit(i: usize, n: usize) -> f64 {
-        if n <= 1 { 0.0 } else { i as f64 / (n - 1) as f64 }
+        if n <= 1 {
+            0.0
+        } else {
+            i as f64 / (n - 1) as f64
+        }
     }
 }
 

@@ -153,6 +153,22 @@ impl SunTransmittance {
         ) * f
     }
 
+    /// The parts of [`SunTransmittance::at`] that depend on r only, for loops that vary μs
+    /// at a fixed point.
+    #[inline]
+    pub fn at_radius(&self, r: f64) -> SunAtRadius<'_> {
+        let r = r.min(self.shell.top_radius);
+        let sin_h = (self.shell.bottom_radius / r).min(1.0);
+        SunAtRadius {
+            sun: self,
+            r,
+            rho: self.shell.rho(r),
+            x_r: self.shell.unit_from_r(r),
+            cos_h: horizon_cosine(r, self.shell.bottom_radius),
+            half_width: sin_h * self.sun_angular_radius,
+        }
+    }
+
     /// Direct irradiance on a horizontal surface at (r, μs) per unit solar irradiance: the
     /// transmitted sun times the mean cosine over the disc, `μs` above `α`, `(μs + α)² / 4α`
     /// while the disc crosses the local horizontal (Bruneton 2017, "Direct irradiance").
@@ -174,5 +190,38 @@ impl SunTransmittance {
 
     pub fn bytes(&self) -> usize {
         self.table.bytes()
+    }
+}
+
+/// [`SunTransmittance`] at one radius.
+pub struct SunAtRadius<'a> {
+    sun: &'a SunTransmittance,
+    r: f64,
+    rho: f64,
+    x_r: f64,
+    cos_h: f64,
+    half_width: f64,
+}
+
+impl SunAtRadius<'_> {
+    /// `T(x→sun)` times the visible fraction of the disc, as [`SunTransmittance::at`].
+    #[inline]
+    pub fn at(&self, mu_s: f64) -> Vec4 {
+        let x = mu_s - self.cos_h;
+        let w = self.half_width;
+        let f = if w <= 0.0 {
+            if x >= 0.0 { 1.0 } else { 0.0 }
+        } else {
+            let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
+            t * t * (3.0 - 2.0 * t)
+        };
+        if f <= 0.0 {
+            return Vec4::ZERO;
+        }
+        let shell = &self.sun.shell;
+        self.sun
+            .table
+            .sample(shell.unit_from_mu_sky_rho(self.r, self.rho, mu_s), self.x_r)
+            * f as f32
     }
 }

@@ -24,7 +24,14 @@ pub struct RadianceParts {
 /// Radiance for each channel group (`out[g]` holds channels 4g..4g+4) seen from radius `r`
 /// (distance from the planet's centre) along the unit direction `view`, sun along `sun`, both
 /// in the observer frame (+Y up).
-pub fn radiance_groups(lut: &LutSet, r: f64, view: DVec3, sun: DVec3, parts: RadianceParts, out: &mut [Vec4]) {
+pub fn radiance_groups(
+    lut: &LutSet,
+    r: f64,
+    view: DVec3,
+    sun: DVec3,
+    parts: RadianceParts,
+    out: &mut [Vec4],
+) {
     let shell = &lut.shell;
     let rt = shell.top_radius;
     let rb = shell.bottom_radius;

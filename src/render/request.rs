@@ -4,7 +4,7 @@ use super::units::{UnitConverter, Units};
 use super::{RadianceParts, radiance_groups, spread};
 use crate::atmosphere::{Atmosphere, AtmosphereSpec, ValidationError};
 use crate::geometry::direction_from_angles;
-use crate::lut::{LutOptions, LutSet, OrderReport, Plan, Quality};
+use crate::lut::{LutOptions, LutSet, OrderReport, Plan, Quality, StageTimings};
 use glam::{DVec3, Vec4};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -34,7 +34,10 @@ impl Angles {
     /// Checks the angles and turns them into a unit vector in the observer frame.
     pub fn direction(&self, field: &str) -> Result<DVec3, ValidationError> {
         if !self.zenith_deg.is_finite() {
-            return Err(ValidationError::new(format!("{field}.zenith_deg"), "must be a finite number"));
+            return Err(ValidationError::new(
+                format!("{field}.zenith_deg"),
+                "must be a finite number",
+            ));
         }
         if !(0.0..=180.0).contains(&self.zenith_deg) {
             return Err(ValidationError::new(
@@ -43,7 +46,10 @@ impl Angles {
             ));
         }
         if !self.azimuth_deg.is_finite() {
-            return Err(ValidationError::new(format!("{field}.azimuth_deg"), "must be a finite number"));
+            return Err(ValidationError::new(
+                format!("{field}.azimuth_deg"),
+                "must be a finite number",
+            ));
         }
         let d = direction_from_angles(self.zenith_deg.to_radians(), self.azimuth_deg.to_radians());
         Ok(DVec3::from_array(d).normalize())
@@ -112,11 +118,18 @@ pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
         sun_disc,
     } = f;
     let atmosphere = Atmosphere::from_spec(atmosphere).map_err(|e| {
-        if e.field.starts_with("atmosphere") { e } else { e.within("atmosphere") }
+        if e.field.starts_with("atmosphere") {
+            e
+        } else {
+            e.within("atmosphere")
+        }
     })?;
     let h = observer.altitude_m;
     if !h.is_finite() {
-        return Err(ValidationError::new("observer.altitude_m", "must be a finite number"));
+        return Err(ValidationError::new(
+            "observer.altitude_m",
+            "must be a finite number",
+        ));
     }
     let max_alt = 100.0 * atmosphere.top_radius;
     if !(0.0..=max_alt).contains(&h) {
@@ -126,10 +139,13 @@ pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
         ));
     }
     let sun = sun.direction("sun")?;
-    if let Some(n) = max_orders {
-        if !(1..=256).contains(&n) {
-            return Err(ValidationError::new("max_orders", format!("must be in [1, 256], is {n}")));
-        }
+    if let Some(n) = max_orders
+        && !(1..=256).contains(&n)
+    {
+        return Err(ValidationError::new(
+            "max_orders",
+            format!("must be in [1, 256], is {n}"),
+        ));
     }
     let tolerance = tolerance.unwrap_or(crate::lut::DEFAULT_TOLERANCE);
     if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
@@ -177,7 +193,10 @@ impl RadianceRequest {
         if self.views.is_empty() || self.views.len() > MAX_VIEWS {
             return Err(ValidationError::new(
                 "views",
-                format!("must hold 1 to {MAX_VIEWS} directions, holds {}", self.views.len()),
+                format!(
+                    "must hold 1 to {MAX_VIEWS} directions, holds {}",
+                    self.views.len()
+                ),
             ));
         }
         let views = self
@@ -194,6 +213,9 @@ impl RadianceRequest {
 pub struct Timing {
     pub precompute: f64,
     pub query: f64,
+    /// Where the precompute went, by stage (of the LUT set's own build, even if cached).
+    #[serde(default)]
+    pub stages: Option<StageTimings>,
 }
 
 /// The answer to a radiance request.
@@ -252,6 +274,7 @@ pub fn answer(req: &ValidRadianceRequest, lut: &LutSet, precompute_ms: f64) -> R
         timing_ms: Timing {
             precompute: precompute_ms,
             query: t0.elapsed().as_secs_f64() * 1e3,
+            stages: Some(lut.timing_ms.clone()),
         },
         cache: None,
     }

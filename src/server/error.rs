@@ -1,0 +1,175 @@
+//! One error type for every route, answered as RFC 9457 `application/problem+json`.
+//!
+//! Status codes (documented in `openapi.yaml`):
+//!
+//! | status | when |
+//! |---|---|
+//! | 400 | the body is not JSON at all (syntax error, truncated), or the query string cannot be read |
+//! | 413 | the body is larger than the limit, or the image asked for is wider than `--max-width` |
+//! | 415 | a JSON body without `Content-Type: application/json` |
+//! | 422 | well-formed, but a field is missing, unknown, of the wrong type, or breaks a rule |
+//! | 404 / 405 | no such route / method |
+//! | 503 | the work queue is full (`Retry-After` says when to try again) |
+//! | 500 | only a fault of the server itself (an encoder or a worker failing), never client input |
+
+use crate::atmosphere::ValidationError;
+use crate::bake::request::EnvmapRejection;
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+
+/// Seconds a client is asked to wait after a 503.
+pub const RETRY_AFTER_S: u64 = 1;
+
+/// Everything a route can answer other than success.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ApiError {
+    /// The body or query could not be read at all (400).
+    Malformed { detail: String },
+    /// A field is missing, unknown, of the wrong type, or breaks a rule (422).
+    Invalid { field: Option<String>, detail: String },
+    /// The body or the image asked for is over a configured limit (413).
+    TooLarge { field: Option<String>, detail: String },
+    /// A JSON route was sent something that does not say it is JSON (415).
+    UnsupportedMediaType { detail: String },
+    NotFound { path: String },
+    MethodNotAllowed { method: String, path: String },
+    /// Every worker is busy and the wait queue is full (503 with `Retry-After`).
+    Busy { detail: String },
+    /// A fault of the server (500); never caused by what a client sent.
+    Internal { detail: String },
+}
+
+impl ApiError {
+    pub fn invalid(field: impl Into<String>, rule: impl std::fmt::Display) -> ApiError {
+        let field = field.into();
+        ApiError::Invalid {
+            detail: format!("{field}: {rule}"),
+            field: Some(field),
+        }
+    }
+
+    pub fn internal(detail: impl Into<String>) -> ApiError {
+        ApiError::Internal {
+            detail: detail.into(),
+        }
+    }
+
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::Malformed { .. } => StatusCode::BAD_REQUEST,
+            ApiError::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
+            ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Busy { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Internal { .. } => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    /// The problem's `type` (a URN: stable, and resolvable by reading `openapi.yaml`) and `title`.
+    fn kind(&self) -> (&'static str, &'static str) {
+        match self {
+            ApiError::Malformed { .. } => ("urn:skyserve:problem:malformed", "Malformed request"),
+            ApiError::Invalid { .. } => ("urn:skyserve:problem:invalid", "Invalid request"),
+            ApiError::TooLarge { .. } => ("urn:skyserve:problem:too-large", "Request too large"),
+            ApiError::UnsupportedMediaType { .. } => (
+                "urn:skyserve:problem:unsupported-media-type",
+                "Unsupported media type",
+            ),
+            ApiError::NotFound { .. } => ("urn:skyserve:problem:not-found", "Not found"),
+            ApiError::MethodNotAllowed { .. } => (
+                "urn:skyserve:problem:method-not-allowed",
+                "Method not allowed",
+            ),
+            ApiError::Busy { .. } => ("urn:skyserve:problem:busy", "Service busy"),
+            ApiError::Internal { .. } => ("urn:skyserve:problem:internal", "Internal error"),
+        }
+    }
+
+    pub fn detail(&self) -> String {
+        match self {
+            ApiError::Malformed { detail }
+            | ApiError::Invalid { detail, .. }
+            | ApiError::TooLarge { detail, .. }
+            | ApiError::UnsupportedMediaType { detail }
+            | ApiError::Busy { detail }
+            | ApiError::Internal { detail } => detail.clone(),
+            ApiError::NotFound { path } => format!("no route for {path}; see openapi.yaml"),
+            ApiError::MethodNotAllowed { method, path } => {
+                format!("{path} does not answer {method}; see openapi.yaml")
+            }
+        }
+    }
+
+    fn field(&self) -> Option<&str> {
+        match self {
+            ApiError::Invalid { field, .. } | ApiError::TooLarge { field, .. } => field.as_deref(),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for ApiError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}", self.status().as_u16(), self.detail())
+    }
+}
+
+impl From<ValidationError> for ApiError {
+    fn from(e: ValidationError) -> ApiError {
+        ApiError::invalid(e.field, e.rule)
+    }
+}
+
+impl From<EnvmapRejection> for ApiError {
+    fn from(e: EnvmapRejection) -> ApiError {
+        match e {
+            EnvmapRejection::Invalid(v) => v.into(),
+            EnvmapRejection::TooLarge { .. } => ApiError::TooLarge {
+                field: Some("width".into()),
+                detail: e.to_string(),
+            },
+        }
+    }
+}
+
+/// The body of every error answer.
+#[derive(Serialize)]
+struct Problem<'a> {
+    #[serde(rename = "type")]
+    kind: &'a str,
+    title: &'a str,
+    status: u16,
+    detail: String,
+    /// The request field the problem is about, where there is one (`sun.zenith_deg`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    field: Option<&'a str>,
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        let (kind, title) = self.kind();
+        let problem = Problem {
+            kind,
+            title,
+            status: status.as_u16(),
+            detail: self.detail(),
+            field: self.field(),
+        };
+        // A struct of strings always serialises; the fallback keeps this path panic-free.
+        let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{}".to_vec());
+        let mut response = (status, body).into_response();
+        let headers = response.headers_mut();
+        headers.insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/problem+json"),
+        );
+        if let ApiError::Busy { .. } = self {
+            headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
+        }
+        response
+    }
+}
