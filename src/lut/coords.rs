@@ -2,7 +2,7 @@
 
 use super::table::{Grid4, Table4};
 use crate::geometry::param::{Shell, nu_from_unit, unit_from_nu};
-use crate::geometry::safe_sqrt;
+use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
 
 /// Radius of row `ir`.
@@ -44,7 +44,23 @@ pub fn clamp_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
     nu.clamp(mu * mu_s - s, mu * mu_s + s)
 }
 
-/// Unit coordinates of a point of the 4-D domain.
+/// Shortest ray the scattering integrals integrate: a zero-length ray (the ground seen from
+/// the ground) is integrated over this length instead, so that tables stored per unit length
+/// hold the limit, not 0/0. A metre of extra path changes no radiance measurably.
+pub const MIN_RAY_LENGTH: f64 = 1.0;
+
+/// Length of the ray (r, μ) inside the atmosphere as the tables integrate it.
+#[inline]
+pub fn integrated_length(shell: &Shell, r: f64, mu: f64, ground: bool) -> f64 {
+    let d = if ground {
+        distance_to_inner_sphere(r, mu, shell.bottom_radius)
+    } else {
+        distance_to_outer_sphere(r, mu, shell.top_radius)
+    };
+    d.max(MIN_RAY_LENGTH)
+}
+
+/// Unit coordinates of a point of the 4-D domain, and the length of its ray.
 #[derive(Clone, Copy, Debug)]
 pub struct Lookup {
     pub x_r: f64,
@@ -52,6 +68,8 @@ pub struct Lookup {
     pub ground: bool,
     pub x_mu_s: f64,
     pub x_nu: f64,
+    /// [`integrated_length`] of the ray: log tables store radiance per unit of it.
+    pub length: f32,
 }
 
 impl Lookup {
@@ -68,11 +86,23 @@ impl Lookup {
             ground,
             x_mu_s: shell.unit_from_mu_s(mu_s),
             x_nu: unit_from_nu(nu),
+            length: integrated_length(shell, r, mu, ground) as f32,
         }
     }
 
     #[inline]
     pub fn sample(&self, t: &Table4) -> Vec4 {
-        t.sample(self.x_r, self.x_mu, self.ground, self.x_mu_s, self.x_nu)
+        let v = t.sample(self.x_r, self.x_mu, self.ground, self.x_mu_s, self.x_nu);
+        if t.log { v * self.length } else { v }
     }
+}
+
+/// Converts a finished table to its log form, per unit ray length ([`Table4::into_log`]).
+pub fn into_log_table(shell: &Shell, t: Table4) -> Table4 {
+    let grid = t.grid;
+    t.into_log(|ir, imu| {
+        let r = cell_r(shell, &grid, ir);
+        let (mu, ground) = cell_mu(shell, &grid, r, imu);
+        integrated_length(shell, r, mu, ground)
+    })
 }

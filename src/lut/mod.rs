@@ -195,6 +195,11 @@ impl LutSet {
                 spec.single,
                 spec.single_steps,
             );
+            // Stored as ln(L/d) for geometric interpolation (twilight, horizon).
+            let single = SingleScattering {
+                rayleigh: single.rayleigh.map(|t| coords::into_log_table(&shell, t)),
+                mie: single.mie.map(|t| coords::into_log_table(&shell, t)),
+            };
             timing.single += t2.elapsed().as_secs_f64() * 1e3;
             order_reports.push(orders.report.clone());
             groups.push(GroupLut {

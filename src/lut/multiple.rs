@@ -300,6 +300,16 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
     let shell = ctx.shell;
     let mut out = like.clone();
     let nx = out.table.nx;
+    // Normalise the cosine weights so that a uniform field of radiance 1 gives exactly π:
+    // the midpoint rule alone is off by ~1 %, which every ground bounce would add again.
+    let cos_sum: f32 = ctx
+        .directions
+        .dirs
+        .iter()
+        .filter(|(w, _)| w.z > 0.0)
+        .map(|(w, dw)| w.z * dw)
+        .sum();
+    let norm = (PI as f32) / cos_sum.max(1e-30);
     let cells: Vec<Vec4> = (0..out.table.data.len())
         .into_par_iter()
         .map(|i| {
@@ -315,7 +325,7 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
                 let at = Lookup::new(shell, r, mu_p, false, mu_s, nu_p);
                 e += field.radiance(&at, nu_p) * (w.z * dw);
             }
-            e
+            e * norm
         })
         .collect();
     out.table.data = cells;

@@ -198,9 +198,10 @@ pub fn compute(
                 let mut t = order.clone();
                 t.scale(tail as f32);
                 multiple.add_assign(&t);
+                // The ground has seen E^(1..n−1); its remainder is E^(n) · (1 + q/(1−q)).
                 let mut e_tail = e_n.clone();
                 for v in &mut e_tail.table.data {
-                    *v *= tail as f32;
+                    *v *= (1.0 + tail) as f32;
                 }
                 total_irradiance.table.add_assign(&e_tail.table);
                 report.tail_rel = report.last_order_rel * tail;
@@ -220,7 +221,7 @@ pub fn compute(
         prev = Some(order);
     }
     Orders {
-        multiple: Some(multiple),
+        multiple: Some(super::coords::into_log_table(shell, multiple)),
         irradiance: total_irradiance,
         report,
     }

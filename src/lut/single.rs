@@ -9,8 +9,8 @@ use super::medium::{GroupCoefficients, Media};
 use super::segments::{Segment, segment_weights, segments};
 use super::table::{Grid4, Table4};
 use super::transmittance::SunTransmittance;
+use crate::geometry::mu_s_at;
 use crate::geometry::param::Shell;
-use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, mu_s_at};
 use glam::Vec4;
 use rayon::prelude::*;
 
@@ -21,14 +21,11 @@ pub struct SingleScattering {
     pub mie: Option<Table4>,
 }
 
-/// Length of the ray (r, μ) inside the atmosphere: to the ground or to the top.
+/// Length of the ray (r, μ) the integrals cover: to the ground or to the top, at least
+/// [`super::coords::MIN_RAY_LENGTH`].
 #[inline]
 pub fn ray_length(shell: &Shell, r: f64, mu: f64, ground: bool) -> f64 {
-    if ground {
-        distance_to_inner_sphere(r, mu, shell.bottom_radius)
-    } else {
-        distance_to_outer_sphere(r, mu, shell.top_radius)
-    }
+    super::coords::integrated_length(shell, r, mu, ground)
 }
 
 /// The Rayleigh and Mie texels of one (r, μ) row.

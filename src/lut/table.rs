@@ -103,6 +103,8 @@ impl Grid4 {
 pub struct Table4 {
     pub grid: Grid4,
     pub data: Vec<Vec4>,
+    /// `true` when the texels hold `ln(L / d)`, d the ray's length (see [`Table4::into_log`]).
+    pub log: bool,
 }
 
 impl Table4 {
@@ -110,11 +112,46 @@ impl Table4 {
         Table4 {
             grid,
             data: vec![Vec4::ZERO; grid.cells()],
+            log: false,
         }
+    }
+
+    /// Stores `ln(max(L / d, floor))` instead of L, where `d = row_length(ir, imu)` is the
+    /// length of the texel's ray and `floor = 1e-12 ·` the largest value of each lane.
+    ///
+    /// Interpolation becomes geometric, which follows radiance that falls exponentially (the
+    /// sun sinking below the horizon in twilight, views grazing the horizon) instead of bending
+    /// it into piecewise-linear steps. Dividing by the ray length first removes the exact zeros
+    /// of zero-length rays (the ground seen from the ground, the sky from the top), so the
+    /// geometric mean never collapses towards them; lookups multiply the length back.
+    pub fn into_log(mut self, row_length: impl Fn(usize, usize) -> f64) -> Table4 {
+        if self.log {
+            return self;
+        }
+        let g = self.grid;
+        let row = g.row_len();
+        for ir in 0..g.r {
+            for imu in 0..g.mu {
+                let inv = (1.0 / row_length(ir, imu)) as f32;
+                let start = (ir * g.mu + imu) * row;
+                for v in &mut self.data[start..start + row] {
+                    *v *= inv;
+                }
+            }
+        }
+        let max = self.data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
+        let floor = (max * 1e-12).max(Vec4::splat(f32::MIN_POSITIVE));
+        for v in &mut self.data {
+            let c = v.max(floor);
+            *v = Vec4::new(c.x.ln(), c.y.ln(), c.z.ln(), c.w.ln());
+        }
+        self.log = true;
+        self
     }
 
     /// Quadrilinear interpolation. `x_mu` is the unit coordinate within the half chosen by
     /// `ground` (the caller decides which half; it is never recomputed from a rounded μ).
+    /// A log table answers `L / d` (per unit ray length): see [`super::coords::Lookup`].
     #[inline]
     pub fn sample(&self, x_r: f64, x_mu: f64, ground: bool, x_mu_s: f64, x_nu: f64) -> Vec4 {
         let g = self.grid;
@@ -134,7 +171,12 @@ impl Table4 {
         };
         let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
         let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
-        lo.lerp(hi, wr)
+        let v = lo.lerp(hi, wr);
+        if self.log {
+            Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
+        } else {
+            v
+        }
     }
 
     pub fn bytes(&self) -> usize {
@@ -153,7 +195,7 @@ impl Table4 {
         }
     }
 
-    /// Sum of all texels' channels: the L1 norm the order loop compares.
+    /// Sum of all texels' channels: the L1 norm the order loop compares (linear tables).
     pub fn sum(&self) -> f64 {
         self.data
             .iter()

@@ -59,11 +59,27 @@ impl Media {
         }
         let scatters = |s: usize| sca[s].iter().any(|&b| b > 0.0);
         let phase = [
-            if scatters(0) { Phase::Rayleigh } else { Phase::None },
-            if scatters(1) { Phase::Mie(atm.mie_g) } else { Phase::None },
-            if scatters(2) { Phase::Rayleigh } else { Phase::None },
+            if scatters(0) {
+                Phase::Rayleigh
+            } else {
+                Phase::None
+            },
+            if scatters(1) {
+                Phase::Mie(atm.mie_g)
+            } else {
+                Phase::None
+            },
+            if scatters(2) {
+                Phase::Rayleigh
+            } else {
+                Phase::None
+            },
         ];
-        let tol = if tol.is_finite() { tol.clamp(1e-12, 0.1) } else { 1e-5 };
+        let tol = if tol.is_finite() {
+            tol.clamp(1e-12, 0.1)
+        } else {
+            1e-5
+        };
         Media {
             bottom: atm.bottom_radius,
             top: atm.top_radius,

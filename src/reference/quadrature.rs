@@ -85,7 +85,6 @@ pub(crate) fn gk15<F: FnMut(f64, &mut [f64])>(
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Panels {
     pub n: usize,
-    pub lo: Vec<f64>,
     pub hi: Vec<f64>,
     /// `n` values per panel, flat.
     pub val: Vec<f64>,
@@ -190,7 +189,6 @@ pub(crate) fn integrate<F: FnMut(f64, &mut [f64])>(
     order.sort_by(|&x, &y| lo[x].total_cmp(&lo[y]));
     Panels {
         n,
-        lo: order.iter().map(|&p| lo[p]).collect(),
         hi: order.iter().map(|&p| hi[p]).collect(),
         val: order
             .iter()
@@ -318,6 +316,11 @@ impl Track {
             bounds,
             cum,
         }
+    }
+
+    /// The panel boundaries, ascending from s0 to s1.
+    pub(crate) fn bounds(&self) -> &[f64] {
+        &self.bounds
     }
 
     /// Columns over the whole segment.

@@ -189,6 +189,10 @@ mod tests {
         let seg = segment(&Line::new(r0, 1.5 * mu_h), R, TOP).expect("ground");
         assert!(seg.ground);
         let line = Line::new(r0, 1.5 * mu_h);
-        assert!((line.radius(seg.s1) - R).abs() < 1e-6, "{}", line.radius(seg.s1) - R);
+        assert!(
+            (line.radius(seg.s1) - R).abs() < 1e-6,
+            "{}",
+            line.radius(seg.s1) - R
+        );
     }
 }

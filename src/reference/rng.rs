@@ -158,7 +158,10 @@ mod tests {
         // Rayleigh: E[μ²] = ∫ μ² · 3/8 (1 + μ²) dμ = 2/5; HG: E[μ] = g.
         let mut r = Rng::new(3, 0, 0);
         let n = 200_000;
-        let m2 = (0..n).map(|_| sample_rayleigh_cos(r.uniform()).powi(2)).sum::<f64>() / n as f64;
+        let m2 = (0..n)
+            .map(|_| sample_rayleigh_cos(r.uniform()).powi(2))
+            .sum::<f64>()
+            / n as f64;
         assert!((m2 - 0.4).abs() < 0.004, "{m2}");
         let g = 0.7;
         let m1 = (0..n).map(|_| sample_hg_cos(g, r.uniform())).sum::<f64>() / n as f64;

@@ -25,19 +25,38 @@ pub const RETRY_AFTER_S: u64 = 1;
 #[derive(Debug, Clone, PartialEq)]
 pub enum ApiError {
     /// The body or query could not be read at all (400).
-    Malformed { detail: String },
+    Malformed {
+        detail: String,
+    },
     /// A field is missing, unknown, of the wrong type, or breaks a rule (422).
-    Invalid { field: Option<String>, detail: String },
+    Invalid {
+        field: Option<String>,
+        detail: String,
+    },
     /// The body or the image asked for is over a configured limit (413).
-    TooLarge { field: Option<String>, detail: String },
+    TooLarge {
+        field: Option<String>,
+        detail: String,
+    },
     /// A JSON route was sent something that does not say it is JSON (415).
-    UnsupportedMediaType { detail: String },
-    NotFound { path: String },
-    MethodNotAllowed { method: String, path: String },
+    UnsupportedMediaType {
+        detail: String,
+    },
+    NotFound {
+        path: String,
+    },
+    MethodNotAllowed {
+        method: String,
+        path: String,
+    },
     /// Every worker is busy and the wait queue is full (503 with `Retry-After`).
-    Busy { detail: String },
+    Busy {
+        detail: String,
+    },
     /// A fault of the server (500); never caused by what a client sent.
-    Internal { detail: String },
+    Internal {
+        detail: String,
+    },
 }
 
 impl ApiError {

@@ -1,0 +1,435 @@
+//! Monte Carlo path tracing of the higher orders (and, for tests, of any range of orders),
+//! in the notation of Novák et al. 2018, "Monte Carlo methods for volumetric light transport
+//! simulation" (Computer Graphics Forum 37(2)).
+//!
+//! A path carries a throughput `w_c` per channel. Free flights are sampled by inverting the
+//! deterministic optical depth (regular tracking, Novák §4.1) of one channel k drawn with
+//! probability `q_k = w_k / Σw`: the distance pdf is the mixture `p(s) = Σ_k q_k μe_k T_k(s)`
+//! (one-sample MIS over channels, balance heuristic), the boundary is reached with
+//! `P = Σ_k q_k T_k(L)`, and the weights are `u_c = w_c T_c(s) / p(s)` resp.
+//! `w_c T_c(L) / P`, which keeps `Σ_c u_c μs_c ≤ Σ_c w_c`. At a volume vertex the
+//! collision estimator with absorption by weighting (the single-scattering albedo is folded
+//! into `μs`): next-event estimation toward a point drawn uniformly on the solar disc,
+//! `u_c Σ_j μs_{j,c} p_j(ω·ω_sun) E_c T_c(x→sun)` (T by quadrature, zero behind the
+//! planet); then a new direction from the mixture `q(ω') = Σ_j π_j q_j` with `π_j ∝ Σ_c u_c
+//! μs_{j,c}`, `q_Rayleigh = p_Rayleigh` (exact inversion) and `q_Mie` = Henyey–Greenstein
+//! with the Cornette–Shanks g, weight `w'_c = u_c Σ_j μs_{j,c} p_j / q`. At the ground
+//! (Lambertian, albedo a): NEE `u_c a_c/π cos θ E_c T_c`, then cosine sampling, `w' = u·a`.
+//! Russian roulette only when `max_c w_c` falls below 0.05 of the throughput leaving the
+//! first vertex (1 for light paths); at most [`MAX_VERTICES`] vertices.
+
+use super::medium::{Columns, Media, Phase, SLOTS};
+use super::quadrature::{Track, columns};
+use super::ray::{Line, segment};
+use super::rng::{
+    Rng, around, henyey_greenstein, sample_cone, sample_cosine, sample_hg_cos, sample_rayleigh_cos,
+};
+use crate::atmosphere::phase_rayleigh;
+use glam::DVec3;
+use std::f64::consts::PI;
+
+/// Longest path, in vertices. Only atmospheres of optical thickness ≫ 20 with albedo ≈ 1
+/// reach it; the light still in such a path when it is cut is lost (a bias toward darker).
+pub(crate) const MAX_VERTICES: u32 = 512;
+
+/// Throughput below which Russian roulette starts.
+const RR_THRESHOLD: f64 = 0.05;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Escape,
+    Ground,
+    Volume,
+}
+
+/// Where a free flight ended, with the weight `u` arriving there.
+struct Event {
+    kind: Kind,
+    x: DVec3,
+    u: Vec<f64>,
+    /// Densities at a volume vertex.
+    d: Columns,
+}
+
+fn dead(x: DVec3, n: usize) -> Event {
+    Event {
+        kind: Kind::Escape,
+        x,
+        u: vec![0.0; n],
+        d: [0.0; SLOTS],
+    }
+}
+
+/// Whether `x` is a finite positive number (false for NaN).
+fn positive(x: f64) -> bool {
+    x > 0.0 && x.is_finite()
+}
+
+/// A point on the ground sphere (projected, so later rays start exactly on it).
+fn on_ground(m: &Media, x: DVec3) -> DVec3 {
+    x.normalize_or(DVec3::Y) * m.bottom
+}
+
+/// A volume point, lifted onto the ground sphere if rounding put it below.
+fn above_ground(m: &Media, x: DVec3) -> DVec3 {
+    if x.length() < m.bottom {
+        on_ground(m, x)
+    } else {
+        x
+    }
+}
+
+/// Index i with `Σ_{j<i} w_j ≤ target < Σ_{j≤i} w_j` (clamped to the last positive one).
+fn pick(w: &[f64], target: f64) -> usize {
+    let mut acc = 0.0;
+    let mut last = 0;
+    for (i, &v) in w.iter().enumerate() {
+        if v > 0.0 {
+            last = i;
+            acc += v;
+            if target < acc {
+                return i;
+            }
+        }
+    }
+    last
+}
+
+/// Natural free flight from `x` along `dir` with throughput `w` (module doc).
+fn flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Event {
+    let n = m.channels;
+    let line = Line::from_point(x, dir);
+    let Some(seg) = segment(&line, m.bottom, m.top) else {
+        return Event {
+            kind: Kind::Escape,
+            x,
+            u: w.to_vec(),
+            d: [0.0; SLOTS],
+        };
+    };
+    let wsum: f64 = w.iter().sum();
+    if !positive(wsum) {
+        return dead(x, n);
+    }
+    let track = Track::new(m, line, seg);
+    let k = pick(w, rng.uniform() * wsum);
+    let tau_star = -(1.0 - rng.uniform()).ln();
+    let total = track.total();
+    let mut t = vec![0.0; n];
+    if tau_star >= m.optical_depth(k, &total) {
+        m.transmittance(&total, &mut t);
+        let p: f64 = w.iter().zip(&t).map(|(a, b)| a * b).sum::<f64>() / wsum;
+        if !positive(p) {
+            return dead(x, n);
+        }
+        let u = w.iter().zip(&t).map(|(a, b)| a * b / p).collect();
+        return if seg.ground {
+            Event {
+                kind: Kind::Ground,
+                x: on_ground(m, x + dir * seg.s1),
+                u,
+                d: [0.0; SLOTS],
+            }
+        } else {
+            Event {
+                kind: Kind::Escape,
+                x: x + dir * seg.s1,
+                u,
+                d: [0.0; SLOTS],
+            }
+        };
+    }
+    let s = track.invert(m, k, tau_star);
+    m.transmittance(&track.columns_at(m, s), &mut t);
+    let d = m.densities(line.radius(s) - m.bottom);
+    let p: f64 = (0..n)
+        .map(|c| w[c] * m.extinction(c, &d) * t[c])
+        .sum::<f64>()
+        / wsum;
+    if !positive(p) {
+        return dead(x, n);
+    }
+    Event {
+        kind: Kind::Volume,
+        x: above_ground(m, x + dir * s),
+        u: (0..n).map(|c| w[c] * t[c] / p).collect(),
+        d,
+    }
+}
+
+/// The first vertex of a camera path: on the view ray a volume vertex is forced (pdf
+/// `P_v Σ_k q_k μe_k T_k(s) / (1 − T_k(L))`, q uniform over channels with `T_k(L) < 1`) with
+/// probability `P_v`, else the ground point (probability `1 − P_v`). `P_v = 1` for a view
+/// into the sky, `0` with no scattering, and the mean of `1 − T_k(L)` clamped to [0.2, 0.8]
+/// for a view to a reflecting ground.
+fn first_vertex(m: &Media, eye: DVec3, view: DVec3, rng: &mut Rng) -> Option<Event> {
+    let n = m.channels;
+    let line = Line::from_point(eye, view);
+    let seg = segment(&line, m.bottom, m.top)?;
+    let track = Track::new(m, line, seg);
+    let total = track.total();
+    let tau_l: Vec<f64> = (0..n).map(|c| m.optical_depth(c, &total)).collect();
+    let mass: Vec<f64> = tau_l.iter().map(|t| -(-t).exp_m1()).collect();
+    let candidates: Vec<usize> = (0..n).filter(|&c| mass[c] > 0.0).collect();
+    let vol_ok = m.any_scattering() && !candidates.is_empty();
+    let ground_ok = seg.ground && m.max_albedo() > 0.0;
+    let pv = match (vol_ok, ground_ok) {
+        (false, false) => return None,
+        (true, false) => 1.0,
+        (false, true) => 0.0,
+        (true, true) => (mass.iter().sum::<f64>() / n as f64).clamp(0.2, 0.8),
+    };
+    let mut t = vec![0.0; n];
+    if rng.uniform() < pv {
+        let nc = candidates.len();
+        let k = candidates[((rng.uniform() * nc as f64) as usize).min(nc - 1)];
+        // τ* = −ln(1 − ξ (1 − T_k(L))), stable for thin rays.
+        let tau_star = (-(rng.uniform() * (-tau_l[k]).exp_m1()).ln_1p()).min(tau_l[k]);
+        let s = track.invert(m, k, tau_star);
+        m.transmittance(&track.columns_at(m, s), &mut t);
+        let d = m.densities(line.radius(s) - m.bottom);
+        let pdf = candidates
+            .iter()
+            .map(|&c| m.extinction(c, &d) * t[c] / mass[c])
+            .sum::<f64>()
+            / nc as f64;
+        if !positive(pdf) {
+            return None;
+        }
+        Some(Event {
+            kind: Kind::Volume,
+            x: above_ground(m, eye + view * s),
+            u: t.iter().map(|tc| tc / (pv * pdf)).collect(),
+            d,
+        })
+    } else {
+        m.transmittance(&total, &mut t);
+        Some(Event {
+            kind: Kind::Ground,
+            x: on_ground(m, eye + view * seg.s1),
+            u: t.iter().map(|tc| tc / (1.0 - pv)).collect(),
+            d: [0.0; SLOTS],
+        })
+    }
+}
+
+/// Density columns from `x` toward `dir` to the top, or `None` if the planet is in the way.
+fn columns_to_top(m: &Media, x: DVec3, dir: DVec3) -> Option<Columns> {
+    let line = Line::from_point(x, dir);
+    match segment(&line, m.bottom, m.top) {
+        None => Some([0.0; SLOTS]),
+        Some(seg) if seg.ground => None,
+        Some(seg) => Some(columns(m, &line, seg.s0, seg.s1)),
+    }
+}
+
+/// NEE at a volume vertex: `out_c += u_c Σ_j μs_{j,c} p_j(ω·ω_s) E_c T_c(x→sun)`, ω_s drawn
+/// uniformly on the disc. (ω is the path direction, away from the eye, so the light's
+/// scattering angle has cosine ω·ω_s.)
+fn nee_volume(m: &Media, ev: &Event, dir: DVec3, sun: DVec3, rng: &mut Rng, out: &mut [f64]) {
+    let ws = sample_cone(sun, m.sun_radius, rng);
+    let Some(col) = columns_to_top(m, ev.x, ws) else {
+        return;
+    };
+    let cos = dir.dot(ws);
+    let p: [f64; SLOTS] = std::array::from_fn(|j| m.phase_value(j, cos) * ev.d[j]);
+    for (c, o) in out.iter_mut().enumerate() {
+        let s = m.sca[0][c] * p[0] + m.sca[1][c] * p[1] + m.sca[2][c] * p[2];
+        *o += ev.u[c] * s * m.solar[c] * (-m.optical_depth(c, &col)).exp();
+    }
+}
+
+/// NEE at a ground vertex: `out_c += u_c a_c/π cos θ E_c T_c(x→sun) / ⟨cos γ⟩`.
+fn nee_ground(m: &Media, ev: &Event, sun: DVec3, rng: &mut Rng, out: &mut [f64]) {
+    let ws = sample_cone(sun, m.sun_radius, rng);
+    let cos = ev.x.normalize_or(DVec3::Y).dot(ws);
+    if cos <= 0.0 {
+        return;
+    }
+    let Some(col) = columns_to_top(m, ev.x, ws) else {
+        return;
+    };
+    // E is the irradiance on a surface facing the sun: the disc's radiance is E/∫cos γ dω, and
+    // ⟨cos γ⟩ over the cap is (1 + cos α)/2.
+    let mean_cos = 1.0 - (0.5 * m.sun_radius).sin().powi(2);
+    for (c, o) in out.iter_mut().enumerate() {
+        let t = (-m.optical_depth(c, &col)).exp();
+        *o += ev.u[c] * m.albedo[c] / PI * cos / mean_cos * m.solar[c] * t;
+    }
+}
+
+/// The sampling pdf of slot j's direction distribution.
+fn sampling_pdf(phase: Phase, cos: f64) -> f64 {
+    match phase {
+        Phase::Rayleigh => phase_rayleigh(cos),
+        Phase::Mie(g) => henyey_greenstein(cos, g),
+        Phase::None => 0.0,
+    }
+}
+
+/// Scatters at a volume vertex: the new direction and throughput (module doc).
+fn scatter(m: &Media, dir: DVec3, ev: &Event, rng: &mut Rng) -> Option<(DVec3, Vec<f64>)> {
+    let n = m.channels;
+    let a: [f64; SLOTS] = std::array::from_fn(|j| {
+        if m.phase[j] == Phase::None {
+            0.0
+        } else {
+            ev.d[j] * (0..n).map(|c| ev.u[c] * m.sca[j][c]).sum::<f64>()
+        }
+    });
+    let total: f64 = a.iter().sum();
+    if !positive(total) {
+        return None;
+    }
+    let j = pick(&a, rng.uniform() * total);
+    let xi = rng.uniform();
+    let cos = match m.phase[j] {
+        Phase::Rayleigh => sample_rayleigh_cos(xi),
+        Phase::Mie(g) => sample_hg_cos(g, xi),
+        Phase::None => return None,
+    };
+    let new_dir = around(dir, cos, 2.0 * PI * rng.uniform());
+    let q: f64 = (0..SLOTS)
+        .map(|i| a[i] / total * sampling_pdf(m.phase[i], cos))
+        .sum();
+    if !positive(q) {
+        return None;
+    }
+    let p: [f64; SLOTS] = std::array::from_fn(|i| m.phase_value(i, cos) * ev.d[i]);
+    let w = (0..n)
+        .map(|c| ev.u[c] * (m.sca[0][c] * p[0] + m.sca[1][c] * p[1] + m.sca[2][c] * p[2]) / q)
+        .collect();
+    Some((new_dir, w))
+}
+
+/// Russian roulette at low throughput: when `max w < 0.05 · reference`, survive with
+/// probability `max w / (0.05 · reference)`, reweighted by its inverse (unbiased).
+fn roulette(mut w: Vec<f64>, reference: f64, rng: &mut Rng) -> Option<Vec<f64>> {
+    let max = w.iter().fold(0.0f64, |a, &b| a.max(b));
+    if !positive(max) {
+        return None;
+    }
+    let threshold = RR_THRESHOLD * reference;
+    if max < threshold {
+        let survive = max / threshold;
+        if rng.uniform() >= survive {
+            return None;
+        }
+        w.iter_mut().for_each(|v| *v /= survive);
+    }
+    Some(w)
+}
+
+/// One camera path from `eye` along `view`: adds to `out` (zeroed first) the NEE estimates of
+/// the scattering orders `first ..= last` (vertex n gives order n: vertex 1 is the first
+/// scattering or ground reflection).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn view_path(
+    m: &Media,
+    eye: DVec3,
+    view: DVec3,
+    sun: DVec3,
+    first: u32,
+    last: u32,
+    rng: &mut Rng,
+    out: &mut [f64],
+) {
+    out.fill(0.0);
+    if last < first.max(1) {
+        return;
+    }
+    let Some(mut ev) = first_vertex(m, eye, view, rng) else {
+        return;
+    };
+    let mut dir = view;
+    let mut order = 1u32;
+    let mut reference: Option<f64> = None;
+    loop {
+        let w = match ev.kind {
+            Kind::Escape => break,
+            Kind::Volume => {
+                if order >= first {
+                    nee_volume(m, &ev, dir, sun, rng, out);
+                }
+                if order >= last || order >= MAX_VERTICES {
+                    break;
+                }
+                let Some((new_dir, w)) = scatter(m, dir, &ev, rng) else {
+                    break;
+                };
+                dir = new_dir;
+                w
+            }
+            Kind::Ground => {
+                if order >= first {
+                    nee_ground(m, &ev, sun, rng, out);
+                }
+                if order >= last || order >= MAX_VERTICES {
+                    break;
+                }
+                dir = sample_cosine(ev.x.normalize_or(DVec3::Y), rng);
+                ev.u.iter().zip(&m.albedo).map(|(u, a)| u * a).collect()
+            }
+        };
+        // The roulette's scale is the throughput leaving the first vertex (a camera path's
+        // weights carry the view ray's optical depth).
+        let scale = *reference.get_or_insert_with(|| w.iter().fold(0.0f64, |a, &b| a.max(b)));
+        let Some(w) = roulette(w, scale, rng) else {
+            break;
+        };
+        ev = flight(m, ev.x, dir, &w, rng);
+        order += 1;
+    }
+}
+
+/// Where one unit of incident flux went: escaped through the top, absorbed by the ground,
+/// absorbed in the atmosphere (per channel, added to the three accumulators).
+pub(crate) struct Flux<'a> {
+    pub escaped: &'a mut [f64],
+    pub ground: &'a mut [f64],
+    pub atmosphere: &'a mut [f64],
+}
+
+/// One light path entering at `start` (on the top sphere) along `dir`, all orders. Absorption
+/// in the atmosphere is scored with the collision estimator `u_c (μe_c − μs_c)`.
+pub(crate) fn energy_path(m: &Media, start: DVec3, dir: DVec3, rng: &mut Rng, flux: Flux<'_>) {
+    let n = m.channels;
+    let mut w = vec![1.0; n];
+    let mut x = start;
+    let mut dir = dir;
+    for _ in 0..MAX_VERTICES {
+        let ev = flight(m, x, dir, &w, rng);
+        let next = match ev.kind {
+            Kind::Escape => {
+                flux.escaped
+                    .iter_mut()
+                    .zip(&ev.u)
+                    .for_each(|(a, u)| *a += u);
+                return;
+            }
+            Kind::Ground => {
+                for c in 0..n {
+                    flux.ground[c] += ev.u[c] * (1.0 - m.albedo[c]);
+                }
+                dir = sample_cosine(ev.x.normalize_or(DVec3::Y), rng);
+                ev.u.iter().zip(&m.albedo).map(|(u, a)| u * a).collect()
+            }
+            Kind::Volume => {
+                for c in 0..n {
+                    let absorption = m.extinction(c, &ev.d) - m.scattering(c, &ev.d);
+                    flux.atmosphere[c] += ev.u[c] * absorption.max(0.0);
+                }
+                let Some((new_dir, w)) = scatter(m, dir, &ev, rng) else {
+                    return;
+                };
+                dir = new_dir;
+                w
+            }
+        };
+        let Some(next) = roulette(next, 1.0, rng) else {
+            return;
+        };
+        w = next;
+        x = ev.x;
+    }
+}

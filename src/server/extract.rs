@@ -1,0 +1,305 @@
+//! Reading requests: a JSON extractor whose every rejection is a problem naming the field, and
+//! the `GET /v1/envmap` query mapped onto the core's [`EnvmapRequest`].
+
+use super::error::ApiError;
+use crate::atmosphere::AtmosphereSpec;
+use crate::bake::encode::Format;
+use crate::bake::request::EnvmapRequest;
+use crate::lut::Quality;
+use crate::render::request::{Angles, Observer};
+use crate::render::units::Units;
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Request};
+use axum::http::{HeaderMap, StatusCode, header};
+use serde::de::DeserializeOwned;
+
+/// A JSON body deserialised with the path of the failing field kept (`sun.zenith_deg: invalid
+/// type: string "abc", expected f64`), unlike axum's `Json`, whose rejection is plain text.
+pub struct ApiJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        if !is_json(req.headers()) {
+            return Err(ApiError::UnsupportedMediaType {
+                detail: "the body must be JSON, sent with Content-Type: application/json".into(),
+            });
+        }
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError::TooLarge {
+                    field: None,
+                    detail: format!("body: {}", e.body_text()),
+                }
+            } else {
+                ApiError::Malformed {
+                    detail: format!("body: {}", e.body_text()),
+                }
+            }
+        })?;
+        parse_json(&bytes).map(ApiJson)
+    }
+}
+
+/// `application/json` or any `+json` type, parameters (`; charset=utf-8`) allowed.
+fn is_json(headers: &HeaderMap) -> bool {
+    let Some(ct) = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+    else {
+        return false;
+    };
+    let essence = ct
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
+}
+
+/// Deserialises `bytes`, turning serde's error into a problem that names the field.
+///
+/// A syntax error is 400; everything else is 422 — including a number too large for an f64
+/// (`1e999`), which is valid JSON (RFC 8259 sets no range) but not a finite number.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+        // serde_path_to_error writes `?` for a segment it could not name (mid-syntax error).
+        let path = e
+            .path()
+            .to_string()
+            .split('.')
+            .filter(|s| *s != "?")
+            .collect::<Vec<_>>()
+            .join(".");
+        let inner = e.into_inner();
+        json_problem(&path, &inner)
+    })?;
+    de.end().map_err(|e| json_problem(".", &e))?;
+    Ok(value)
+}
+
+fn json_problem(path: &str, e: &serde_json::Error) -> ApiError {
+    use serde_json::error::Category;
+    let message = e.to_string();
+    let field = (path != "." && !path.is_empty()).then(|| path.to_string());
+    // The core's own deserialisers already prefix their messages with the field.
+    let detail = match &field {
+        Some(f) if !message.starts_with(f.as_str()) => format!("{f}: {message}"),
+        _ => message.clone(),
+    };
+    if message.starts_with("number out of range") {
+        let f = field.clone().unwrap_or_else(|| "body".into());
+        return ApiError::Invalid {
+            detail: format!("{f}: must be a finite number ({message})"),
+            field: Some(f),
+        };
+    }
+    match e.classify() {
+        Category::Syntax | Category::Eof | Category::Io => ApiError::Malformed {
+            detail: format!("malformed JSON: {detail}"),
+        },
+        Category::Data => ApiError::Invalid {
+            field: field.or_else(|| backticked(&message)),
+            detail,
+        },
+    }
+}
+
+/// The first name in backticks of a serde message (`missing field `views``), if any.
+fn backticked(message: &str) -> Option<String> {
+    let start = message.find('`')? + 1;
+    let len = message[start..].find('`')?;
+    Some(message[start..start + len].to_string())
+}
+
+/// The query parameters of `GET /v1/envmap`, in the order the documentation lists them.
+pub const ENVMAP_QUERY: [&str; 12] = [
+    "preset",
+    "sun_zenith_deg",
+    "sun_azimuth_deg",
+    "altitude_m",
+    "width",
+    "format",
+    "quality",
+    "units",
+    "exposure",
+    "sun_disc",
+    "max_orders",
+    "tolerance",
+];
+
+/// Maps a field of the core's request onto the query parameter a client wrote.
+pub fn query_field(core_field: &str) -> String {
+    let renamed = [
+        ("atmosphere.preset", "preset"),
+        ("sun.zenith_deg", "sun_zenith_deg"),
+        ("sun.azimuth_deg", "sun_azimuth_deg"),
+        ("observer.altitude_m", "altitude_m"),
+    ];
+    for (core, query) in renamed {
+        if core_field == core {
+            return query.to_string();
+        }
+    }
+    core_field.to_string()
+}
+
+/// The same error with its field named as in the query string.
+pub fn in_query_terms(e: ApiError) -> ApiError {
+    match e {
+        ApiError::Invalid {
+            field: Some(f),
+            detail,
+        } => {
+            let q = query_field(&f);
+            let detail = match detail.strip_prefix(f.as_str()) {
+                Some(rest) => format!("{q}{rest}"),
+                None => detail,
+            };
+            ApiError::Invalid {
+                field: Some(q),
+                detail,
+            }
+        }
+        other => other,
+    }
+}
+
+fn number(name: &str, v: &str) -> Result<f64, ApiError> {
+    v.trim()
+        .parse::<f64>()
+        .map_err(|_| ApiError::invalid(name, format!("must be a number, is \"{v}\"")))
+}
+
+fn whole(name: &str, v: &str) -> Result<u64, ApiError> {
+    v.trim()
+        .parse::<u64>()
+        .map_err(|_| ApiError::invalid(name, format!("must be a whole number ≥ 0, is \"{v}\"")))
+}
+
+fn boolean(name: &str, v: &str) -> Result<bool, ApiError> {
+    match v.trim() {
+        "true" | "1" => Ok(true),
+        "false" | "0" => Ok(false),
+        _ => Err(ApiError::invalid(
+            name,
+            format!("must be true or false, is \"{v}\""),
+        )),
+    }
+}
+
+/// Turns the query pairs of `GET /v1/envmap` into the request `POST /v1/envmap` takes: every
+/// parameter is optional except `sun_zenith_deg`; unknown or repeated parameters are refused.
+pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiError> {
+    let mut seen: Vec<&str> = Vec::new();
+    for (k, _) in pairs {
+        if !ENVMAP_QUERY.contains(&k.as_str()) {
+            return Err(ApiError::invalid(
+                k.as_str(),
+                format!(
+                    "unknown query parameter; known: {}",
+                    ENVMAP_QUERY.join(", ")
+                ),
+            ));
+        }
+        if seen.contains(&k.as_str()) {
+            return Err(ApiError::invalid(k.as_str(), "given more than once"));
+        }
+        seen.push(k);
+    }
+    let get = |name: &str| {
+        pairs
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    };
+    let zenith = get("sun_zenith_deg")
+        .ok_or_else(|| ApiError::invalid("sun_zenith_deg", "is required"))
+        .and_then(|v| number("sun_zenith_deg", v))?;
+    let azimuth = get("sun_azimuth_deg")
+        .map(|v| number("sun_azimuth_deg", v))
+        .transpose()?
+        .unwrap_or(0.0);
+    let altitude = get("altitude_m")
+        .map(|v| number("altitude_m", v))
+        .transpose()?
+        .unwrap_or(0.0);
+    let width = get("width").map(|v| whole("width", v)).transpose()?;
+    let format = match get("format") {
+        None => None,
+        Some(v) => Some(Format::parse(v.trim()).ok_or_else(|| {
+            ApiError::invalid("format", format!("must be exr, hdr or png, is \"{v}\""))
+        })?),
+    };
+    let quality = match get("quality") {
+        None => Quality::default(),
+        Some(v) => Quality::parse(v.trim()).ok_or_else(|| {
+            ApiError::invalid(
+                "quality",
+                format!("must be draft, balanced or high, is \"{v}\""),
+            )
+        })?,
+    };
+    let units = match get("units") {
+        None => None,
+        Some(v) => Some(Units::parse(v.trim()).ok_or_else(|| {
+            ApiError::invalid(
+                "units",
+                format!("must be radiance or luminance, is \"{v}\""),
+            )
+        })?),
+    };
+    let exposure = get("exposure").map(|v| number("exposure", v)).transpose()?;
+    let sun_disc = get("sun_disc")
+        .map(|v| boolean("sun_disc", v))
+        .transpose()?
+        .unwrap_or(false);
+    let max_orders = match get("max_orders") {
+        None => None,
+        Some(v) => {
+            let n = whole("max_orders", v)?;
+            Some(u32::try_from(n).map_err(|_| {
+                ApiError::invalid("max_orders", format!("must be in [1, 256], is {n}"))
+            })?)
+        }
+    };
+    let tolerance = get("tolerance")
+        .map(|v| number("tolerance", v))
+        .transpose()?;
+    // Start from the JSON request's defaults so GET and POST cannot drift apart.
+    let mut req: EnvmapRequest = serde_json::from_value(serde_json::json!({
+        "sun": {"zenith_deg": 0.0}
+    }))
+    .map_err(|e| ApiError::internal(format!("envmap defaults: {e}")))?;
+    if let Some(name) = get("preset") {
+        req.atmosphere = AtmosphereSpec::Preset {
+            preset: name.to_string(),
+        };
+    }
+    req.observer = Observer {
+        altitude_m: altitude,
+    };
+    req.sun = Angles {
+        zenith_deg: zenith,
+        azimuth_deg: azimuth,
+    };
+    if let Some(w) = width {
+        req.width = w;
+    }
+    if let Some(f) = format {
+        req.format = f;
+    }
+    req.quality = quality;
+    if let Some(u) = units {
+        req.units = u;
+    }
+    req.exposure = exposure;
+    req.sun_disc = sun_disc;
+    req.max_orders = max_orders;
+    req.tolerance = tolerance;
+    Ok(req)
+}

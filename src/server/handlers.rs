@@ -1,0 +1,427 @@
+//! The routes: extract → one call into the core (through the cache and the pool) → respond.
+
+use super::AppState;
+use super::cache::Found;
+use super::error::ApiError;
+use super::extract::{ApiJson, envmap_query, in_query_terms};
+use super::metrics::Gauges;
+use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, PRESET_NAMES, preset};
+use crate::bake::bake_equirect;
+use crate::bake::encode::encode;
+use crate::bake::request::{EnvmapRequest, ValidEnvmapRequest};
+use crate::lut::{Domain, LutKey, OrderReport, Plan, Quality, StageTimings};
+use crate::render::request::{
+    Angles, Observer, RadianceRequest, Scene, SceneFields, answer, validate_scene,
+};
+use crate::render::units::Units;
+use axum::Json;
+use axum::extract::{Query, State};
+use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Radiance requests with at most this many views are answered on the async thread (well
+/// under a millisecond); larger ones go to the worker pool like any heavy job.
+pub const INLINE_VIEWS: usize = 1024;
+
+/// `Cache-Control` of images: the same query always gives the same bytes.
+const IMAGE_CACHE_CONTROL: &str = "public, max-age=86400";
+
+pub const X_SKY_CACHE: HeaderName = HeaderName::from_static("x-sky-cache");
+const X_SKY_PLAN: HeaderName = HeaderName::from_static("x-sky-plan");
+const X_SKY_ORDERS: HeaderName = HeaderName::from_static("x-sky-orders");
+const X_SKY_BUILD_MS: HeaderName = HeaderName::from_static("x-sky-build-ms");
+const X_SKY_BAKE_MS: HeaderName = HeaderName::from_static("x-sky-bake-ms");
+const X_SKY_ENCODE_MS: HeaderName = HeaderName::from_static("x-sky-encode-ms");
+
+type Shared = State<Arc<AppState>>;
+
+/// A header value from any text: characters a header cannot hold become `?`.
+fn header_text(s: &str) -> HeaderValue {
+    let clean: String = s
+        .chars()
+        .map(|c| {
+            if c == ' ' || c.is_ascii_graphic() {
+                c
+            } else {
+                '?'
+            }
+        })
+        .collect();
+    HeaderValue::from_str(&clean).unwrap_or_else(|_| HeaderValue::from_static("?"))
+}
+
+fn cache_header(found: &Found) -> HeaderValue {
+    HeaderValue::from_static(found.status.name())
+}
+
+#[derive(Serialize)]
+pub struct Health {
+    status: &'static str,
+}
+
+/// `GET /healthz`.
+pub async fn healthz() -> Json<Health> {
+    Json(Health { status: "ok" })
+}
+
+/// `GET /metrics`.
+pub async fn metrics(State(s): Shared) -> Response {
+    let (cache_bytes, cache_entries, builds_in_flight) = s.cache.usage();
+    let gauges = Gauges {
+        cache_bytes,
+        cache_capacity_bytes: s.cache.capacity(),
+        cache_entries,
+        builds_in_flight,
+        workers: s.pool.workers(),
+        queue_capacity: s.pool.queue_capacity(),
+        running: s.pool.running(),
+        queued: s.pool.queued(),
+        rejected: s.pool.rejected.load(std::sync::atomic::Ordering::Relaxed),
+    };
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+        )],
+        s.metrics.render(&gauges),
+    )
+        .into_response()
+}
+
+#[derive(Serialize)]
+pub struct PresetInfo {
+    name: &'static str,
+    atmosphere: AtmosphereParams,
+}
+
+#[derive(Serialize)]
+pub struct Presets {
+    presets: Vec<PresetInfo>,
+}
+
+/// `GET /v1/presets`.
+pub async fn presets() -> Json<Presets> {
+    let presets = PRESET_NAMES
+        .iter()
+        .filter_map(|&name| preset(name).map(|atmosphere| PresetInfo { name, atmosphere }))
+        .collect();
+    Json(Presets { presets })
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DomainName {
+    #[default]
+    Full,
+    Scene,
+}
+
+/// `POST /v1/luts`: which LUT set to build (or find).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LutRequest {
+    #[serde(default)]
+    pub atmosphere: AtmosphereSpec,
+    #[serde(default)]
+    pub quality: Quality,
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    #[serde(default)]
+    pub max_orders: Option<u32>,
+    /// `full` (every altitude and sun angle) or `scene` (one observer and sun: needs `sun`).
+    #[serde(default)]
+    pub domain: DomainName,
+    #[serde(default)]
+    pub observer: Option<Observer>,
+    #[serde(default)]
+    pub sun: Option<Angles>,
+}
+
+impl LutRequest {
+    /// Validates with the core's scene rules; a full-domain request has no observer or sun.
+    fn validate(&self) -> Result<(Scene, Domain), ApiError> {
+        if self.domain == DomainName::Full {
+            for (given, field) in [
+                (self.observer.is_some(), "observer"),
+                (self.sun.is_some(), "sun"),
+            ] {
+                if given {
+                    return Err(ApiError::invalid(
+                        field,
+                        "is only allowed with \"domain\": \"scene\"",
+                    ));
+                }
+            }
+        }
+        let sun = match (&self.sun, self.domain) {
+            (Some(s), _) => *s,
+            (None, DomainName::Full) => Angles {
+                zenith_deg: 0.0,
+                azimuth_deg: 0.0,
+            },
+            (None, DomainName::Scene) => {
+                return Err(ApiError::invalid(
+                    "sun",
+                    "is required with \"domain\": \"scene\"",
+                ));
+            }
+        };
+        let observer = self.observer.clone().unwrap_or_default();
+        let scene = validate_scene(SceneFields {
+            atmosphere: &self.atmosphere,
+            observer: &observer,
+            sun: &sun,
+            quality: self.quality,
+            max_orders: self.max_orders,
+            tolerance: self.tolerance,
+            units: Units::Radiance,
+            sun_disc: false,
+        })?;
+        let domain = match self.domain {
+            DomainName::Full => Domain::Full,
+            DomainName::Scene => scene_domain(&scene),
+        };
+        Ok((scene, domain))
+    }
+}
+
+/// The domain a scene needs: its observer and its sun's zenith cosine.
+fn scene_domain(scene: &Scene) -> Domain {
+    Domain::Scene {
+        observer_radius: scene.observer_radius,
+        mu_s: scene.sun.y,
+    }
+}
+
+#[derive(Serialize)]
+pub struct SceneDomain {
+    observer_radius_m: f64,
+    mu_s: f64,
+}
+
+/// The answer of `POST /v1/luts`.
+#[derive(Serialize)]
+pub struct LutAnswer {
+    /// A stable identifier of the set (its cache key, hashed).
+    id: String,
+    quality: Quality,
+    /// The domain of the set served (a scene request may be served by the full set).
+    domain: DomainName,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scene: Option<SceneDomain>,
+    orders_computed: u32,
+    converged: bool,
+    orders: OrderReport,
+    plan: Plan,
+    bytes: usize,
+    /// Wall time of the build of this set, ms (whoever asked for it first).
+    build_ms: f64,
+    timing_ms: StageTimings,
+    cache: &'static str,
+    /// Whether the set is in the cache now (false when it is larger than the whole cache).
+    kept: bool,
+}
+
+/// FNV-1a, 64 bits, salted so two passes give 128 bits.
+fn fnv1a(s: &str, salt: u8) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in std::iter::once(salt).chain(s.bytes()) {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+fn lut_id(key: &LutKey) -> String {
+    let canonical = format!(
+        "{}|{}|{:016x}|{:?}|{:?}",
+        key.atmosphere.as_str(),
+        key.quality.name(),
+        key.tolerance_bits,
+        key.max_orders,
+        key.scene
+    );
+    format!("{:016x}{:016x}", fnv1a(&canonical, 0), fnv1a(&canonical, 1))
+}
+
+/// `POST /v1/luts`.
+pub async fn luts(
+    State(s): Shared,
+    ApiJson(req): ApiJson<LutRequest>,
+) -> Result<Response, ApiError> {
+    let (scene, domain) = req.validate()?;
+    let found = s
+        .cache
+        .get(Arc::clone(&scene.atmosphere), scene.options, domain)
+        .await?;
+    let lut = &found.lut;
+    let key = lut.key();
+    let (domain, scene) = match lut.domain {
+        Domain::Full => (DomainName::Full, None),
+        Domain::Scene {
+            observer_radius,
+            mu_s,
+        } => (
+            DomainName::Scene,
+            Some(SceneDomain {
+                observer_radius_m: observer_radius,
+                mu_s,
+            }),
+        ),
+    };
+    let body = LutAnswer {
+        id: lut_id(&key),
+        quality: lut.options.quality,
+        domain,
+        scene,
+        orders_computed: lut.orders.orders_computed,
+        converged: lut.orders.converged,
+        orders: lut.orders.clone(),
+        plan: lut.plan.clone(),
+        bytes: lut.bytes(),
+        build_ms: lut.timing_ms.total,
+        timing_ms: lut.timing_ms.clone(),
+        cache: found.status.name(),
+        kept: s.cache.contains(&key),
+    };
+    Ok(([(X_SKY_CACHE, cache_header(&found))], Json(body)).into_response())
+}
+
+/// `POST /v1/radiance`: the core's answer plus `"cache": "hit" | "miss"`.
+pub async fn radiance(
+    State(s): Shared,
+    ApiJson(req): ApiJson<RadianceRequest>,
+) -> Result<Response, ApiError> {
+    let valid = req.validate()?;
+    let domain = scene_domain(&valid.scene);
+    let found = s
+        .cache
+        .get(
+            Arc::clone(&valid.scene.atmosphere),
+            valid.scene.options,
+            domain,
+        )
+        .await?;
+    let mut ans = if valid.views.len() <= INLINE_VIEWS {
+        answer(&valid, &found.lut, found.wait_ms)
+    } else {
+        let lut = Arc::clone(&found.lut);
+        let wait_ms = found.wait_ms;
+        s.pool
+            .try_admit()?
+            .run(move || answer(&valid, &lut, wait_ms))
+            .await?
+    };
+    ans.cache = Some(found.status.name().to_string());
+    Ok(([(X_SKY_CACHE, cache_header(&found))], Json(ans)).into_response())
+}
+
+/// `GET /v1/envmap`: the query names the same scene as the JSON body of `POST /v1/envmap`.
+pub async fn envmap_get(
+    State(s): Shared,
+    headers: HeaderMap,
+    query: Result<Query<Vec<(String, String)>>, axum::extract::rejection::QueryRejection>,
+) -> Result<Response, ApiError> {
+    let Query(pairs) = query.map_err(|e| ApiError::Malformed {
+        detail: format!("query string: {}", e.body_text()),
+    })?;
+    let req = envmap_query(&pairs)?;
+    let valid = req
+        .validate(s.config.max_width)
+        .map_err(|e| in_query_terms(e.into()))?;
+    envmap(&s, &headers, valid).await
+}
+
+/// `POST /v1/envmap`.
+pub async fn envmap_post(
+    State(s): Shared,
+    headers: HeaderMap,
+    ApiJson(req): ApiJson<EnvmapRequest>,
+) -> Result<Response, ApiError> {
+    let valid = req.validate(s.config.max_width)?;
+    envmap(&s, &headers, valid).await
+}
+
+/// Whether `If-None-Match` holds `etag` (weak comparison, RFC 9110 §13.1.2) or `*`.
+fn not_modified(headers: &HeaderMap, etag: &str) -> bool {
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+        .any(|t| t == "*" || t.strip_prefix("W/").unwrap_or(t) == etag)
+}
+
+/// Finds the LUT set, bakes and encodes the map on a worker, and answers the image.
+async fn envmap(
+    s: &AppState,
+    headers: &HeaderMap,
+    valid: ValidEnvmapRequest,
+) -> Result<Response, ApiError> {
+    let etag = header_text(&valid.etag);
+    let cache_control = HeaderValue::from_static(IMAGE_CACHE_CONTROL);
+    if not_modified(headers, &valid.etag) {
+        return Ok((
+            StatusCode::NOT_MODIFIED,
+            [(header::ETAG, etag), (header::CACHE_CONTROL, cache_control)],
+        )
+            .into_response());
+    }
+    let found = s
+        .cache
+        .get(
+            Arc::clone(&valid.scene.atmosphere),
+            valid.scene.options,
+            scene_domain(&valid.scene),
+        )
+        .await?;
+    let lut = Arc::clone(&found.lut);
+    let ValidEnvmapRequest {
+        scene,
+        width,
+        format,
+        exposure,
+        ..
+    } = valid;
+    let (bytes, bake_ms, encode_ms) = s
+        .pool
+        .try_admit()?
+        .run(move || {
+            let t0 = Instant::now();
+            let map = bake_equirect(&lut, &scene, width);
+            let t1 = Instant::now();
+            let bytes = encode(&map, format, exposure);
+            let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+            bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
+        })
+        .await?
+        .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
+    let lut = &found.lut;
+    let extension = format.name();
+    let h = [
+        (
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(format.content_type()),
+        ),
+        (header::ETAG, etag),
+        (header::CACHE_CONTROL, cache_control),
+        (
+            header::CONTENT_DISPOSITION,
+            header_text(&format!("inline; filename=\"sky.{extension}\"")),
+        ),
+        (X_SKY_CACHE, cache_header(&found)),
+        (X_SKY_PLAN, header_text(&lut.plan.summary())),
+        (X_SKY_ORDERS, HeaderValue::from(lut.orders.orders_computed)),
+        (
+            X_SKY_BUILD_MS,
+            header_text(&format!("{:.1}", lut.timing_ms.total)),
+        ),
+        (X_SKY_BAKE_MS, header_text(&format!("{bake_ms:.1}"))),
+        (X_SKY_ENCODE_MS, header_text(&format!("{encode_ms:.1}"))),
+    ];
+    Ok((h, bytes).into_response())
+}

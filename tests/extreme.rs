@@ -1,0 +1,328 @@
+//! Stress suite (issue 5): stiff and extreme atmospheres must give finite, non-negative,
+//! continuous skies, and say when the order series did not converge.
+// Channels index several parallel arrays.
+#![allow(clippy::needless_range_loop)]
+
+use glam::DVec3;
+use skyserve::atmosphere::{Atmosphere, AtmosphereParams, preset};
+use skyserve::geometry::horizon_cosine;
+use skyserve::lut::{LutOptions, LutSet, Quality};
+use skyserve::render::units::{UnitConverter, Units};
+use skyserve::render::{RadianceParts, radiance};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+const NO_SUN: RadianceParts = RadianceParts { sun_disc: false };
+
+fn build_at(p: &AtmosphereParams, quality: Quality) -> LutSet {
+    let a = Arc::new(Atmosphere::new(p).unwrap_or_else(|e| panic!("invalid case: {e}")));
+    LutSet::build(
+        a,
+        LutOptions {
+            quality,
+            ..Default::default()
+        },
+    )
+}
+
+/// The grid of cases runs at `draft` (many builds); twilight and energy at `balanced`.
+fn build(p: &AtmosphereParams) -> LutSet {
+    build_at(p, Quality::Balanced)
+}
+
+/// A direction with zenith cosine `mu` in the plane of azimuth `azimuth_rad`.
+fn dir_mu(mu: f64, azimuth_rad: f64) -> DVec3 {
+    let s = (1.0 - mu * mu).max(0.0).sqrt();
+    DVec3::new(s * azimuth_rad.sin(), mu, -s * azimuth_rad.cos())
+}
+
+/// A named variation of Earth.
+struct Case {
+    name: String,
+    params: AtmosphereParams,
+}
+
+fn earth() -> AtmosphereParams {
+    preset("earth").expect("earth")
+}
+
+fn scaled(k: f64) -> Case {
+    let mut p = earth();
+    for v in &mut p.rayleigh.as_mut().unwrap().scattering_per_m {
+        *v *= k;
+    }
+    let m = p.mie.as_mut().unwrap();
+    for v in m
+        .scattering_per_m
+        .iter_mut()
+        .chain(m.extinction_per_m.iter_mut())
+    {
+        *v = (*v * k).min(1.0);
+    }
+    Case {
+        name: format!("optical thickness ×{k}"),
+        params: p,
+    }
+}
+
+fn cases() -> Vec<Case> {
+    let mut v: Vec<Case> = [1e-4, 1e-2, 10.0, 100.0, 300.0]
+        .into_iter()
+        .map(scaled)
+        .collect();
+    for g in [-0.99, 0.0, 0.9, 0.99, 0.999] {
+        let mut p = earth();
+        p.mie.as_mut().unwrap().g = g;
+        v.push(Case {
+            name: format!("mie g = {g}"),
+            params: p,
+        });
+    }
+    for (h, top) in [(50.0, 1000.0), (100_000.0, 1_000_000.0), (50.0, 60_000.0)] {
+        let mut p = earth();
+        p.rayleigh.as_mut().unwrap().scale_height_m = h;
+        p.mie.as_mut().unwrap().scale_height_m = h;
+        p.top_radius_m = p.bottom_radius_m + top;
+        v.push(Case {
+            name: format!("scale heights {h} m, {top} m thick"),
+            params: p,
+        });
+    }
+    for radius in [10_000.0, 1e8] {
+        let mut p = earth();
+        p.bottom_radius_m = radius;
+        p.top_radius_m = radius + 60_000.0;
+        v.push(Case {
+            name: format!("planet radius {radius} m"),
+            params: p,
+        });
+    }
+    for albedo in [0.0, 1.0] {
+        let mut p = earth();
+        p.ozone = None;
+        let m = p.mie.as_mut().unwrap();
+        m.scattering_per_m = m.extinction_per_m.clone();
+        p.ground_albedo = vec![albedo; 3];
+        v.push(Case {
+            name: format!("conservative, albedo {albedo}"),
+            params: p,
+        });
+    }
+    v
+}
+
+/// Every output finite and ≥ 0 for observers from the ground to far outside, suns from the
+/// zenith to 30° below the horizon, views at the horizon (to the last bit), straight down,
+/// grazing the top.
+#[test]
+fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
+    let mut report = Vec::new();
+    for case in cases() {
+        let p = &case.params;
+        let lut = build_at(p, Quality::Draft);
+        let rb = p.bottom_radius_m;
+        let rt = p.top_radius_m;
+        let o = &lut.orders;
+        report.push(format!(
+            "{:36} orders {:2} converged {} remaining {:.1e}",
+            case.name, o.orders_computed, o.converged, o.estimated_remaining_rel
+        ));
+        // Honest: either converged, or says so with a remaining error above the tolerance
+        // (infinite when the ratio of orders reached 1 and no tail can be estimated).
+        assert!(
+            o.converged || o.estimated_remaining_rel > lut.options.tolerance,
+            "{}: not converged but claims {:e}",
+            case.name,
+            o.estimated_remaining_rel
+        );
+        let observers = [rb, rb + 1e-3, rt, 10.0 * rt, rb + 0.5 * (rt - rb)];
+        for &r in &observers {
+            let mu_h = horizon_cosine(r, rb);
+            let mu_top = horizon_cosine(r, rt);
+            for sun_zenith_deg in [0.0, 45.0, 89.0, 90.0, 91.0, 100.0, 120.0] {
+                let sun = dir_mu((sun_zenith_deg as f64).to_radians().cos(), PI / 2.0);
+                let mut views = vec![1.0, 0.5, 0.0, -0.5, -1.0, mu_h, mu_top];
+                for eps in [1e-4, 2e-4, 1e-3] {
+                    views.push((mu_h + eps).min(1.0));
+                    views.push((mu_h - eps).max(-1.0));
+                }
+                for &mu in &views {
+                    for az in [0.0, PI / 2.0, PI] {
+                        let l = radiance(&lut, r, dir_mu(mu, az), sun, NO_SUN);
+                        for &x in &l {
+                            assert!(
+                                x.is_finite() && x >= 0.0,
+                                "{}: r {r} sun {sun_zenith_deg}° μ {mu}: {l:?}",
+                                case.name
+                            );
+                        }
+                    }
+                }
+                // No seam: on each side of the horizon, views 1e-4 rad apart agree. (With the
+                // sun near or below the horizon the ground point seen at grazing moves into
+                // and out of the light quickly, a real gradient, so only higher suns.)
+                if r < rt && sun_zenith_deg <= 80.0 {
+                    check_horizon_continuity(&case.name, &lut, r, mu_h, sun);
+                }
+            }
+        }
+    }
+    println!("{}", report.join("\n"));
+}
+
+/// No seam at the horizon: on each side, five views 1e-4 rad apart change smoothly. A real
+/// gradient (a 50 m scale height seen at grazing incidence changes 15 % per 1e-4 rad) gives
+/// steps of similar size; a seam or sparkle gives one step unlike its neighbours. Bound:
+/// consecutive steps differ by at most half the largest step plus 1 % of the radiance (plus
+/// 1e-6 of the brightest sky value, for skies that are black there).
+fn check_horizon_continuity(name: &str, lut: &LutSet, r: f64, mu_h: f64, sun: DVec3) {
+    let theta_h = mu_h.acos();
+    let zenith = radiance(lut, r, DVec3::Y, sun, NO_SUN);
+    let toward = radiance(lut, r, dir_mu(0.0, PI / 2.0), sun, NO_SUN);
+    let scale = zenith.iter().chain(&toward).cloned().fold(0.0, f64::max);
+    // Below the horizon from just above the ground, 1e-4 rad moves the ground point from 10 m
+    // to 5 m away (from 1 mm up): checked from 100 m up only.
+    let sides: &[f64] = if r - lut.shell.bottom_radius >= 100.0 {
+        &[-1.0, 1.0]
+    } else {
+        &[-1.0]
+    };
+    for &side in sides {
+        for az in [PI / 2.0, 0.0, -PI / 2.0] {
+            let ls: Vec<Vec<f64>> = (1..=5)
+                .map(|k| {
+                    radiance(
+                        lut,
+                        r,
+                        dir_mu((theta_h + side * k as f64 * 1e-4).cos(), az),
+                        sun,
+                        NO_SUN,
+                    )
+                })
+                .collect();
+            for c in 0..ls[0].len() {
+                let steps: Vec<f64> = ls.windows(2).map(|w| w[1][c] - w[0][c]).collect();
+                let largest = steps.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+                let level = ls.iter().fold(0.0f64, |m, l| m.max(l[c]));
+                let bound = 0.5 * largest + 0.01 * level + 1e-6 * scale;
+                for w in steps.windows(2) {
+                    assert!(
+                        (w[1] - w[0]).abs() <= bound,
+                        "{name}: seam at the horizon (side {side}, az {az}, r {r}): {:?}",
+                        ls.iter().map(|l| l[c]).collect::<Vec<_>>()
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Twilight: the zenith darkens monotonically and smoothly as the sun sinks (no steps as
+/// orders fade).
+#[test]
+fn twilight_zenith_luminance_falls_smoothly() {
+    for name in ["earth", "earth-hazy"] {
+        let p = preset(name).unwrap();
+        let lut = build(&p);
+        let conv = UnitConverter::new(&lut.atmosphere, Units::Luminance);
+        let mut ys = Vec::new();
+        let mut depression = 0.0;
+        while depression <= 12.0 {
+            let theta = (90.0f64 + depression).to_radians();
+            let sun = dir_mu(theta.cos(), PI / 2.0);
+            let l = radiance(&lut, p.bottom_radius_m, DVec3::Y, sun, NO_SUN);
+            ys.push(conv.luminance(&l));
+            depression += 0.5;
+        }
+        for (i, w) in ys.windows(2).enumerate() {
+            assert!(
+                w[1] <= w[0] * 1.0001,
+                "{name}: brighter at step {i}: {ys:?}"
+            );
+            assert!(
+                w[1] > 0.0,
+                "{name}: black zenith at {}°",
+                0.5 * (i + 1) as f64
+            );
+        }
+        // Smooth in log: no single step more than 3× the median log step.
+        let steps: Vec<f64> = ys.windows(2).map(|w| (w[0] / w[1]).ln()).collect();
+        let mut sorted = steps.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        for (i, s) in steps.iter().enumerate() {
+            assert!(
+                *s <= 3.0 * median + 0.05,
+                "{name}: step {i} is {s} (median {median}): {ys:?}"
+            );
+        }
+    }
+}
+
+/// Energy on a near plane-parallel planet (radius 1e8 m): with no absorption and a black
+/// ground, the flux leaving the top plus the flux reaching the ground is the incident
+/// `E · cos θs`; with albedo 1 everything leaves through the top.
+#[test]
+fn a_conservative_atmosphere_conserves_energy() {
+    for albedo in [0.0, 1.0] {
+        let mut p = earth();
+        p.ozone = None;
+        p.mie = None;
+        p.bottom_radius_m = 1e8;
+        p.top_radius_m = 1e8 + 60_000.0;
+        p.ground_albedo = vec![albedo; 3];
+        p.sun_angular_radius_rad = 0.0;
+        let lut = build(&p);
+        let mu_s: f64 = 0.6;
+        let sun = dir_mu(mu_s, PI / 2.0);
+        let rt = p.top_radius_m;
+        let rb = p.bottom_radius_m;
+        // Upward flux at the top: radiance seen looking down from the top, times |μ|.
+        let up = hemisphere_flux(|v| radiance(&lut, rt, v, sun, NO_SUN), -1.0);
+        // Downward flux at the ground: direct + diffuse.
+        let g = &lut.groups[0];
+        let direct = g.sun.direct_irradiance_factor(rb, mu_s) * g.coefficients.solar_irradiance;
+        let diffuse = hemisphere_flux(|v| radiance(&lut, rb + 0.01, v, sun, NO_SUN), 1.0);
+        for c in 0..3 {
+            let incident = p.solar_irradiance[c] * mu_s;
+            let ground = direct[c] as f64 + diffuse[c];
+            // With albedo 1 the ground returns what reaches it: it all leaves the top.
+            let balance = if albedo == 0.0 { up[c] + ground } else { up[c] };
+            let err = balance / incident - 1.0;
+            println!(
+                "energy: albedo {albedo} channel {c}: up {:.4} ground {ground:.4} \
+                 incident {incident:.4} ({err:+.4})",
+                up[c]
+            );
+            // Stated bounds at `balanced`: 3 % with a black ground, 10 % with albedo 1 (the
+            // excess is discretisation of the ground–sky exchange: in green 5.3 % at balanced,
+            // 4.1 % at high; see docs/accuracy.md).
+            let bound = if albedo == 0.0 { 0.03 } else { 0.10 };
+            assert!(
+                err.abs() < bound,
+                "albedo {albedo} channel {c}: up {:.4} ground {:.4} incident {incident:.4} ({err:+.3})",
+                up[c],
+                ground
+            );
+        }
+    }
+}
+
+/// `∫ L(ω) |μ| dω` over the hemisphere with sign(μ) = `side`, by a fine midpoint rule.
+fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> Vec<f64> {
+    let (nt, np) = (90, 72);
+    let mut sum = vec![0.0; 3];
+    for i in 0..nt {
+        let t = (i as f64 + 0.5) / nt as f64 * PI / 2.0;
+        let mu = side * t.cos();
+        for j in 0..np {
+            let phi = (j as f64 + 0.5) / np as f64 * 2.0 * PI;
+            let v = l(dir_mu(mu, phi));
+            let w = t.cos() * t.sin() * (PI / 2.0 / nt as f64) * (2.0 * PI / np as f64);
+            for c in 0..3 {
+                sum[c] += v[c] * w;
+            }
+        }
+    }
+    sum
+}

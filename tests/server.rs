@@ -1,0 +1,962 @@
+//! The HTTP service end to end: each test starts the real `skyserve serve` binary on
+//! 127.0.0.1:0 and talks HTTP/1.1 to it over TCP.
+
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A running server, killed when dropped.
+struct Server {
+    child: Child,
+    addr: String,
+    /// The lines it printed on start.
+    banner: Vec<String>,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_skyserve"))
+            .args(["serve", "--addr", "127.0.0.1:0"])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start skyserve");
+        let stdout = child.stdout.take().expect("stdout");
+        let mut lines = BufReader::new(stdout).lines();
+        let mut banner = Vec::new();
+        for _ in 0..2 {
+            banner.push(lines.next().expect("banner line").expect("read banner"));
+        }
+        let addr = banner[0]
+            .split("http://")
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .expect("address in the banner")
+            .to_string();
+        Server {
+            child,
+            addr,
+            banner,
+        }
+    }
+
+    /// A server that does not prebuild `earth`, so counters start from zero.
+    fn quiet(args: &[&str]) -> Server {
+        let mut a = vec!["--no-prewarm"];
+        a.extend_from_slice(args);
+        Server::start(&a)
+    }
+
+    fn request(&self, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
+        request(&self.addr, method, path, headers, body)
+    }
+
+    fn get(&self, path: &str) -> Resp {
+        self.request("GET", path, &[], b"")
+    }
+
+    fn post(&self, path: &str, body: &Value) -> Resp {
+        let text = serde_json::to_vec(body).expect("json");
+        self.request("POST", path, &[("Content-Type", "application/json")], &text)
+    }
+
+    /// One sample of `/metrics` (a metric without labels).
+    fn metric(&self, name: &str) -> f64 {
+        let text = self.get("/metrics").text();
+        metric(&text, name).unwrap_or_else(|| panic!("no metric {name} in\n{text}"))
+    }
+
+    /// Polls `/metrics` until `name` satisfies `ok` (at most `secs`).
+    fn wait_for_metric(&self, name: &str, secs: f64, ok: impl Fn(f64) -> bool) {
+        let t0 = Instant::now();
+        while !ok(self.metric(name)) {
+            assert!(
+                t0.elapsed().as_secs_f64() < secs,
+                "{name} never reached the expected value"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn metric(text: &str, name: &str) -> Option<f64> {
+    text.lines()
+        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
+}
+
+/// An HTTP answer.
+struct Resp {
+    status: u16,
+    headers: Vec<(String, String)>,
+    body: Vec<u8>,
+}
+
+impl Resp {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(name))
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn text(&self) -> String {
+        String::from_utf8_lossy(&self.body).into_owned()
+    }
+
+    fn json(&self) -> Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+    }
+}
+
+/// One request on a fresh connection (`Connection: close`), the answer read to the end.
+fn request(addr: &str, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
+    let mut s = TcpStream::connect(addr).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(120))).ok();
+    let mut head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        head.push_str(&format!("{k}: {v}\r\n"));
+    }
+    head.push_str("\r\n");
+    s.write_all(head.as_bytes()).expect("write head");
+    // Ignored: a server that refuses the body early may stop reading it; its answer follows.
+    let _ = s.write_all(body);
+    // A server that refuses a body may close before reading all of it; what it answered
+    // first still counts, so a reset after some bytes ends the answer rather than failing.
+    let mut raw = Vec::new();
+    if let Err(e) = s.read_to_end(&mut raw) {
+        assert!(!raw.is_empty(), "read answer: {e}");
+    }
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("end of head");
+    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
+    let mut rest = raw[split + 4..].to_vec();
+    let mut lines = head.split("\r\n");
+    let status = lines
+        .next()
+        .and_then(|l| l.split(' ').nth(1))
+        .and_then(|c| c.parse().ok())
+        .expect("status line");
+    let headers: Vec<(String, String)> = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    let chunked = headers
+        .iter()
+        .any(|(k, v)| k == "transfer-encoding" && v.contains("chunked"));
+    if chunked {
+        rest = dechunk(&rest);
+    }
+    Resp {
+        status,
+        headers,
+        body: rest,
+    }
+}
+
+fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    loop {
+        let Some(eol) = b.windows(2).position(|w| w == b"\r\n") else {
+            return out;
+        };
+        let size = usize::from_str_radix(
+            String::from_utf8_lossy(&b[..eol])
+                .split(';')
+                .next()
+                .unwrap_or("0")
+                .trim(),
+            16,
+        )
+        .unwrap_or(0);
+        if size == 0 {
+            return out;
+        }
+        out.extend_from_slice(&b[eol + 2..eol + 2 + size]);
+        b = &b[eol + 4 + size..];
+    }
+}
+
+/// The `earth` preset with another ground albedo: a new atmosphere, the same table sizes.
+fn earth_with_albedo(server: &Server, albedo: f64) -> Value {
+    let presets = server.get("/v1/presets").json();
+    let mut earth = presets["presets"]
+        .as_array()
+        .expect("presets")
+        .iter()
+        .find(|p| p["name"] == "earth")
+        .expect("earth")["atmosphere"]
+        .clone();
+    earth["ground_albedo"] = json!([albedo, albedo, albedo]);
+    earth
+}
+
+fn radiance_request(atmosphere: Value, views: usize) -> Value {
+    let views: Vec<Value> = (0..views)
+        .map(|i| json!({"zenith_deg": 5.0 + 80.0 * i as f64 / views.max(1) as f64, "azimuth_deg": 37.0 * i as f64}))
+        .collect();
+    json!({
+        "atmosphere": atmosphere,
+        "sun": {"zenith_deg": 50, "azimuth_deg": 120},
+        "views": views,
+        "quality": "draft"
+    })
+}
+
+fn assert_problem(r: &Resp, status: u16, mentions: &str, what: &str) {
+    assert_eq!(r.status, status, "{what}: {}", r.text());
+    assert_eq!(
+        r.header("content-type"),
+        Some("application/problem+json"),
+        "{what}"
+    );
+    let p = r.json();
+    for k in ["type", "title", "detail"] {
+        assert!(p[k].is_string(), "{what}: problem lacks {k}: {p}");
+    }
+    assert_eq!(p["status"], status, "{what}");
+    let detail = p["detail"].as_str().unwrap_or_default();
+    assert!(
+        detail.contains(mentions),
+        "{what}: detail {detail:?} should mention {mentions:?}"
+    );
+}
+
+#[test]
+fn operational_routes_and_presets_answer_as_documented() {
+    let s = Server::quiet(&[]);
+    assert!(
+        s.banner[1].contains("curl") && s.banner[1].contains(&s.addr),
+        "{:?}",
+        s.banner
+    );
+
+    let h = s.get("/healthz");
+    assert_eq!(h.status, 200);
+    assert_eq!(h.json(), json!({"status": "ok"}));
+
+    let p = s.get("/v1/presets");
+    assert_eq!(p.status, 200);
+    let presets = p.json();
+    let presets = presets["presets"].as_array().expect("array");
+    let names: Vec<&str> = presets.iter().filter_map(|x| x["name"].as_str()).collect();
+    assert_eq!(names, skyserve::atmosphere::PRESET_NAMES);
+    for x in presets {
+        let name = x["name"].as_str().unwrap_or_default();
+        // Through text both ways: the test's JSON parser rounds the same text the same way.
+        let core = skyserve::atmosphere::preset(name).expect("core preset");
+        let core: Value =
+            serde_json::from_str(&serde_json::to_string(&core).expect("json")).expect("json");
+        assert_eq!(x["atmosphere"], core, "{name}");
+    }
+
+    let m = s.get("/metrics");
+    assert_eq!(m.status, 200);
+    assert!(
+        m.header("content-type")
+            .unwrap_or_default()
+            .starts_with("text/plain")
+    );
+    let text = m.text();
+    for name in [
+        "skyserve_http_requests_total{",
+        "skyserve_http_request_duration_seconds_bucket{",
+        "skyserve_lut_cache_hits_total ",
+        "skyserve_lut_cache_misses_total ",
+        "skyserve_lut_cache_evictions_total ",
+        "skyserve_lut_cache_bytes ",
+        "skyserve_lut_builds_total ",
+        "skyserve_lut_build_seconds_count ",
+    ] {
+        assert!(text.contains(name), "/metrics lacks {name}:\n{text}");
+    }
+    assert!(
+        text.contains(r#"route="/healthz",status="200"} 1"#),
+        "{text}"
+    );
+
+    assert_problem(&s.get("/v2/nothing"), 404, "/v2/nothing", "unknown route");
+    let r = s.request("DELETE", "/healthz", &[], b"");
+    assert_problem(&r, 405, "DELETE", "wrong method");
+}
+
+#[test]
+fn luts_are_built_once_then_found() {
+    let s = Server::quiet(&[]);
+    let req = json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft"});
+    let a = s.post("/v1/luts", &req);
+    assert_eq!(a.status, 200, "{}", a.text());
+    let a = a.json();
+    assert_eq!(a["cache"], "miss");
+    assert_eq!(a["domain"], "full");
+    assert_eq!(a["quality"], "draft");
+    assert_eq!(a["kept"], true);
+    assert!(a["id"].as_str().is_some_and(|id| id.len() == 32), "{a}");
+    assert!(a["orders_computed"].as_u64().is_some_and(|n| n >= 2), "{a}");
+    assert!(a["bytes"].as_u64().is_some_and(|n| n > 0), "{a}");
+    assert!(a["build_ms"].as_f64().is_some_and(|t| t > 0.0), "{a}");
+    assert!(!a["plan"]["built"].as_array().expect("built").is_empty());
+    let skipped = a["plan"]["skipped"].to_string();
+    assert!(
+        skipped.contains("mie") && skipped.contains("ozone"),
+        "{skipped}"
+    );
+
+    let b = s.post("/v1/luts", &req).json();
+    assert_eq!(b["cache"], "hit");
+    assert_eq!(b["id"], a["id"]);
+
+    // A scene request is answered by the full set already cached.
+    let scene = json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft",
+        "domain": "scene", "sun": {"zenith_deg": 30}});
+    let c = s.post("/v1/luts", &scene).json();
+    assert_eq!(c["cache"], "hit", "{c}");
+    assert_eq!(c["id"], a["id"]);
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+
+    let no_sun = json!({"quality": "draft", "domain": "scene"});
+    assert_problem(
+        &s.post("/v1/luts", &no_sun),
+        422,
+        "sun",
+        "scene without sun",
+    );
+    let sun_full = json!({"quality": "draft", "sun": {"zenith_deg": 1}});
+    assert_problem(
+        &s.post("/v1/luts", &sun_full),
+        422,
+        "sun",
+        "sun with full domain",
+    );
+    let bad_domain = json!({"quality": "draft", "domain": "half"});
+    assert_problem(
+        &s.post("/v1/luts", &bad_domain),
+        422,
+        "domain",
+        "unknown domain",
+    );
+}
+
+#[test]
+fn radiance_answers_with_cache_hit_or_miss() {
+    let s = Server::quiet(&[]);
+    let req = radiance_request(json!({"preset": "earth"}), 4);
+    let a = s.post("/v1/radiance", &req);
+    assert_eq!(a.status, 200, "{}", a.text());
+    assert_eq!(a.header("x-sky-cache"), Some("miss"));
+    let a = a.json();
+    assert_eq!(a["cache"], "miss");
+    let rows = a["radiance"].as_array().expect("radiance");
+    assert_eq!(rows.len(), 4);
+    for row in rows {
+        let row = row.as_array().expect("row");
+        assert_eq!(row.len(), 3);
+        assert!(
+            row.iter()
+                .all(|v| v.as_f64().is_some_and(|x| x.is_finite() && x > 0.0)),
+            "{row:?}"
+        );
+    }
+    assert!(a["orders_computed"].as_u64().is_some_and(|n| n >= 2));
+
+    let b = s.post("/v1/radiance", &req);
+    assert_eq!(b.header("x-sky-cache"), Some("hit"));
+    let b = b.json();
+    assert_eq!(b["cache"], "hit");
+    assert_eq!(a["radiance"], b["radiance"]);
+
+    // More views than are answered inline: the same answer, from the worker pool.
+    let many = s.post(
+        "/v1/radiance",
+        &radiance_request(json!({"preset": "earth"}), 1500),
+    );
+    assert_eq!(many.status, 200, "{}", many.text());
+    assert_eq!(many.json()["radiance"].as_array().map(Vec::len), Some(1500));
+}
+
+/// Width, height and pixels of an OpenEXR file, read with the `exr` crate.
+fn decode_exr(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgb_channels(
+            |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
+            |(w, px): &mut (usize, Vec<[f32; 3]>), pos, (r, g, b): (f32, f32, f32)| {
+                px[pos.y() * *w + pos.x()] = [r, g, b];
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes.to_vec()))
+        .expect("decode exr");
+    let size = image.layer_data.size;
+    let (_, pixels) = image.layer_data.channel_data.pixels;
+    (size.width(), size.height(), pixels)
+}
+
+#[test]
+fn envmaps_decode_to_the_asked_size_with_finite_pixels() {
+    let s = Server::quiet(&[]);
+    let q = "sun_zenith_deg=60&sun_azimuth_deg=90&width=64&quality=draft";
+
+    let exr = s.get(&format!("/v1/envmap?{q}&format=exr"));
+    assert_eq!(exr.status, 200, "{}", exr.text());
+    assert_eq!(exr.header("content-type"), Some("image/x-exr"));
+    let (w, h, px) = decode_exr(&exr.body);
+    assert_eq!((w, h), (64, 32));
+    assert!(px.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
+    assert!(px.iter().flatten().any(|v| *v > 0.0), "a black sky");
+    for name in [
+        "x-sky-plan",
+        "x-sky-orders",
+        "x-sky-build-ms",
+        "x-sky-cache",
+        "etag",
+    ] {
+        assert!(exr.header(name).is_some(), "no {name} header");
+    }
+    assert_eq!(exr.header("cache-control"), Some("public, max-age=86400"));
+
+    let hdr = s.get(&format!("/v1/envmap?{q}&format=hdr"));
+    assert_eq!(hdr.status, 200, "{}", hdr.text());
+    assert_eq!(hdr.header("content-type"), Some("image/vnd.radiance"));
+    let img = image::load_from_memory_with_format(&hdr.body, image::ImageFormat::Hdr)
+        .expect("decode hdr")
+        .to_rgb32f();
+    assert_eq!(img.dimensions(), (64, 32));
+    assert!(img.pixels().flat_map(|p| p.0).all(f32::is_finite));
+
+    let png = s.get(&format!("/v1/envmap?{q}&format=png&exposure=0.0002"));
+    assert_eq!(png.status, 200, "{}", png.text());
+    assert_eq!(png.header("content-type"), Some("image/png"));
+    let img = image::load_from_memory_with_format(&png.body, image::ImageFormat::Png)
+        .expect("decode png");
+    assert_eq!((img.width(), img.height()), (64, 32));
+
+    // The JSON body names the same scene: same tag, same bytes.
+    let post = s.post(
+        "/v1/envmap",
+        &json!({"atmosphere": {"preset": "earth"}, "observer": {"altitude_m": 0},
+                "sun": {"zenith_deg": 60, "azimuth_deg": 90}, "width": 64, "format": "exr",
+                "quality": "draft"}),
+    );
+    assert_eq!(post.status, 200, "{}", post.text());
+    assert_eq!(post.header("etag"), exr.header("etag"));
+    assert!(post.body == exr.body, "POST and GET bodies differ");
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+}
+
+#[test]
+fn a_second_request_is_a_hit_with_the_same_bytes_and_if_none_match_gives_304() {
+    let s = Server::quiet(&[]);
+    let path =
+        "/v1/envmap?preset=rayleigh-only&sun_zenith_deg=80&width=32&format=hdr&quality=draft";
+    let a = s.get(path);
+    let b = s.get(path);
+    assert_eq!((a.status, b.status), (200, 200));
+    assert_eq!(a.header("x-sky-cache"), Some("miss"));
+    assert_eq!(b.header("x-sky-cache"), Some("hit"));
+    assert!(a.body == b.body, "bytes differ");
+    let etag = a.header("etag").expect("etag").to_string();
+    assert!(
+        etag.starts_with('"') && etag.ends_with('"'),
+        "strong tag: {etag}"
+    );
+    assert_eq!(b.header("etag"), Some(etag.as_str()));
+
+    let c = s.request("GET", path, &[("If-None-Match", &etag)], b"");
+    assert_eq!(c.status, 304);
+    assert!(c.body.is_empty());
+    assert_eq!(c.header("etag"), Some(etag.as_str()));
+    let list = format!("\"other\", {etag}");
+    assert_eq!(
+        s.request("GET", path, &[("If-None-Match", &list)], b"")
+            .status,
+        304
+    );
+    let d = s.request("GET", path, &[("If-None-Match", "\"other\"")], b"");
+    assert_eq!(d.status, 200);
+    // Another format is another image, another tag.
+    let png = s.get(&path.replace("format=hdr", "format=png"));
+    assert_ne!(png.header("etag"), Some(etag.as_str()));
+}
+
+#[test]
+fn fifty_concurrent_requests_for_a_new_atmosphere_build_once() {
+    let s = Server::quiet(&[]);
+    let req = radiance_request(earth_with_albedo(&s, 0.37), 3);
+    let body = serde_json::to_vec(&req).expect("json");
+    let barrier = std::sync::Barrier::new(50);
+    let answers: Vec<Resp> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..50)
+            .map(|_| {
+                scope.spawn(|| {
+                    barrier.wait();
+                    s.request(
+                        "POST",
+                        "/v1/radiance",
+                        &[("Content-Type", "application/json")],
+                        &body,
+                    )
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("client"))
+            .collect()
+    });
+    let first = answers[0].json();
+    for a in &answers {
+        assert_eq!(a.status, 200, "{}", a.text());
+        assert_eq!(a.json()["radiance"], first["radiance"]);
+    }
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+    let misses = s.metric("skyserve_lut_cache_misses_total");
+    let coalesced = s.metric("skyserve_lut_cache_coalesced_total");
+    let hits = s.metric("skyserve_lut_cache_hits_total");
+    assert_eq!(misses - coalesced, 1.0, "one miss started the build");
+    assert_eq!(misses + hits, 50.0);
+}
+
+#[test]
+fn bad_input_gets_a_problem_naming_the_field() {
+    let s = Server::quiet(&["--max-width", "1024", "--max-body-bytes", "16384"]);
+    let ok_scene = |extra: Value| {
+        let mut r =
+            json!({"sun": {"zenith_deg": 30}, "views": [{"zenith_deg": 10}], "quality": "draft"});
+        if let (Some(o), Some(e)) = (r.as_object_mut(), extra.as_object()) {
+            for (k, v) in e {
+                o.insert(k.clone(), v.clone());
+            }
+        }
+        serde_json::to_vec(&r).expect("json")
+    };
+    let raw = |s: &str| s.as_bytes().to_vec();
+    let cases: Vec<(&str, Vec<u8>, u16, &str)> = vec![
+        (
+            "non-finite number",
+            raw(r#"{"sun": {"zenith_deg": 1e999}, "views": [{"zenith_deg": 1}]}"#),
+            422,
+            "sun.zenith_deg",
+        ),
+        (
+            "non-finite in atmosphere",
+            raw(
+                r#"{"atmosphere": {"bottom_radius_m": -1e999}, "sun": {"zenith_deg": 1}, "views": [{"zenith_deg": 1}]}"#,
+            ),
+            422,
+            "atmosphere.bottom_radius_m",
+        ),
+        (
+            "string for a number",
+            ok_scene(json!({"sun": {"zenith_deg": "thirty"}})),
+            422,
+            "sun.zenith_deg",
+        ),
+        (
+            "out of range",
+            ok_scene(json!({"sun": {"zenith_deg": 200}})),
+            422,
+            "sun.zenith_deg",
+        ),
+        (
+            "view out of range",
+            ok_scene(json!({"views": [{"zenith_deg": 10}, {"zenith_deg": -5}]})),
+            422,
+            "views[1].zenith_deg",
+        ),
+        (
+            "unknown preset",
+            ok_scene(json!({"atmosphere": {"preset": "mars"}})),
+            422,
+            "atmosphere.preset",
+        ),
+        (
+            "unknown field",
+            ok_scene(json!({"colour": "blue"})),
+            422,
+            "colour",
+        ),
+        (
+            "unknown quality",
+            ok_scene(json!({"quality": "ultra"})),
+            422,
+            "quality",
+        ),
+        (
+            "missing field",
+            raw(r#"{"sun": {"zenith_deg": 1}}"#),
+            422,
+            "views",
+        ),
+        ("wrong type", ok_scene(json!({"views": "up"})), 422, "views"),
+        ("no views", ok_scene(json!({"views": []})), 422, "views"),
+        (
+            "bad atmosphere",
+            ok_scene(json!({"atmosphere": earth_bad_g(&s)})),
+            422,
+            "mie.g",
+        ),
+        (
+            "malformed JSON",
+            raw(r#"{"sun": {"zenith_deg": 1"#),
+            400,
+            "JSON",
+        ),
+        ("not JSON", raw("sun=1"), 400, "JSON"),
+        (
+            "trailing garbage",
+            raw(r#"{"sun": {"zenith_deg": 1}, "views": [{"zenith_deg": 1}]} x"#),
+            400,
+            "trailing",
+        ),
+    ];
+    for (what, body, status, mentions) in cases {
+        let r = s.request(
+            "POST",
+            "/v1/radiance",
+            &[("Content-Type", "application/json")],
+            &body,
+        );
+        assert_problem(&r, status, mentions, what);
+        if status == 422 {
+            assert!(
+                r.json()["field"].as_str().is_some_and(
+                    |f| f.contains(mentions.split('.').next_back().unwrap_or(mentions))
+                ),
+                "{what}: {}",
+                r.text()
+            );
+        }
+    }
+    let r = s.request(
+        "POST",
+        "/v1/radiance",
+        &[("Content-Type", "text/plain")],
+        b"{}",
+    );
+    assert_problem(&r, 415, "Content-Type", "not declared JSON");
+    let huge = radiance_request(json!({"preset": "earth"}), 600);
+    let r = s.post("/v1/radiance", &huge);
+    assert_problem(&r, 413, "body", "body over --max-body-bytes");
+
+    let base = "/v1/envmap?sun_zenith_deg=30&quality=draft";
+    let gets = [
+        ("width 0", format!("{base}&width=0"), 422, "width"),
+        (
+            "width 1e9",
+            format!("{base}&width=1000000000"),
+            413,
+            "width",
+        ),
+        (
+            "width over the limit",
+            format!("{base}&width=2048"),
+            413,
+            "1024",
+        ),
+        ("negative width", format!("{base}&width=-4"), 422, "width"),
+        (
+            "NaN",
+            "/v1/envmap?sun_zenith_deg=NaN".to_string(),
+            422,
+            "sun_zenith_deg",
+        ),
+        (
+            "inf",
+            "/v1/envmap?sun_zenith_deg=10&altitude_m=inf".to_string(),
+            422,
+            "altitude_m",
+        ),
+        (
+            "not a number",
+            "/v1/envmap?sun_zenith_deg=high".to_string(),
+            422,
+            "sun_zenith_deg",
+        ),
+        (
+            "missing sun",
+            "/v1/envmap?width=64".to_string(),
+            422,
+            "sun_zenith_deg",
+        ),
+        (
+            "unknown preset",
+            format!("{base}&preset=mars"),
+            422,
+            "preset",
+        ),
+        (
+            "unknown format",
+            format!("{base}&format=gif"),
+            422,
+            "format",
+        ),
+        (
+            "unknown parameter",
+            format!("{base}&colour=blue"),
+            422,
+            "colour",
+        ),
+        (
+            "repeated parameter",
+            format!("{base}&width=64&width=32"),
+            422,
+            "width",
+        ),
+        (
+            "bad exposure",
+            format!("{base}&format=png&exposure=-1"),
+            422,
+            "exposure",
+        ),
+        (
+            "bad bool",
+            format!("{base}&sun_disc=maybe"),
+            422,
+            "sun_disc",
+        ),
+    ];
+    for (what, path, status, mentions) in gets {
+        assert_problem(&s.get(&path), status, mentions, what);
+    }
+    let posts = [
+        (
+            "width 0",
+            json!({"sun": {"zenith_deg": 30}, "width": 0}),
+            422,
+            "width",
+        ),
+        (
+            "width 1e9",
+            json!({"sun": {"zenith_deg": 30}, "width": 1_000_000_000u64}),
+            413,
+            "width",
+        ),
+        (
+            "fractional width",
+            json!({"sun": {"zenith_deg": 30}, "width": 64.5}),
+            422,
+            "width",
+        ),
+        (
+            "unknown format",
+            json!({"sun": {"zenith_deg": 30}, "format": "gif"}),
+            422,
+            "format",
+        ),
+    ];
+    for (what, body, status, mentions) in posts {
+        assert_problem(&s.post("/v1/envmap", &body), status, mentions, what);
+    }
+    // Nothing above built anything, and the service still answers.
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 0.0);
+    assert_eq!(s.get("/healthz").status, 200);
+}
+
+/// A full atmosphere whose Mie asymmetry breaks its rule.
+fn earth_bad_g(s: &Server) -> Value {
+    let mut a = earth_with_albedo(s, 0.1);
+    a["mie"]["g"] = json!(1.5);
+    a
+}
+
+#[test]
+fn the_cache_stays_within_its_byte_bound() {
+    // A cache smaller than one set: served, not kept.
+    let tiny = Server::quiet(&["--cache-bytes", "1KiB"]);
+    let first = tiny.post(
+        "/v1/luts",
+        &json!({"atmosphere": earth_with_albedo(&tiny, 0.11), "quality": "draft"}),
+    );
+    assert_eq!(first.status, 200, "{}", first.text());
+    let first = first.json();
+    assert_eq!(first["kept"], false);
+    assert_eq!(tiny.metric("skyserve_lut_cache_bytes"), 0.0);
+    assert_eq!(tiny.metric("skyserve_lut_cache_not_kept_total"), 1.0);
+    let set_bytes = first["bytes"].as_u64().expect("bytes");
+
+    // Room for two and a half sets: five atmospheres leave the last two.
+    let bound = set_bytes * 5 / 2;
+    let s = Server::quiet(&["--cache-bytes", &bound.to_string()]);
+    let lut = |albedo: f64| {
+        let r = s.post(
+            "/v1/luts",
+            &json!({"atmosphere": earth_with_albedo(&s, albedo), "quality": "draft"}),
+        );
+        assert_eq!(r.status, 200, "{}", r.text());
+        r.json()
+    };
+    let albedos = [0.2, 0.3, 0.4, 0.5, 0.6];
+    for a in albedos {
+        let answer = lut(a);
+        assert_eq!(answer["bytes"].as_u64(), Some(set_bytes));
+        assert!(s.metric("skyserve_lut_cache_bytes") <= bound as f64);
+        assert!(s.metric("skyserve_lut_cache_entries") <= 2.0);
+    }
+    assert_eq!(s.metric("skyserve_lut_cache_evictions_total"), 3.0);
+    assert_eq!(s.metric("skyserve_lut_cache_bytes"), (2 * set_bytes) as f64);
+    assert_eq!(lut(0.6)["cache"], "hit", "the most recent set is kept");
+    assert_eq!(lut(0.2)["cache"], "miss", "the oldest set was evicted");
+    assert!(s.metric("skyserve_lut_cache_bytes") <= bound as f64);
+}
+
+#[test]
+fn a_full_queue_answers_503_with_retry_after() {
+    let s = Server::quiet(&["--workers", "1", "--queue", "0"]);
+    std::thread::scope(|scope| {
+        // A balanced build (about a second or more here) holds the only worker.
+        let slow = scope.spawn(|| s.post("/v1/luts", &json!({"atmosphere": {"preset": "earth"}})));
+        s.wait_for_metric("skyserve_work_running", 30.0, |v| v == 1.0);
+        // A scene request for the same set joins that build instead of queueing.
+        let joined = scope.spawn(|| {
+            s.post(
+                "/v1/radiance",
+                &json!({"sun": {"zenith_deg": 40}, "views": [{"zenith_deg": 0}]}),
+            )
+        });
+        s.wait_for_metric("skyserve_lut_cache_coalesced_total", 30.0, |v| v == 1.0);
+        let refused = s.post(
+            "/v1/luts",
+            &json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft"}),
+        );
+        assert_problem(&refused, 503, "busy", "queue full");
+        assert_eq!(refused.header("retry-after"), Some("1"));
+        let slow = slow.join().expect("slow");
+        assert_eq!(slow.status, 200, "{}", slow.text());
+        let joined = joined.join().expect("joined");
+        assert_eq!(joined.status, 200, "{}", joined.text());
+        assert_eq!(joined.json()["cache"], "miss");
+    });
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+    assert_eq!(s.metric("skyserve_work_rejected_total"), 1.0);
+    let again = s.post(
+        "/v1/luts",
+        &json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft"}),
+    );
+    assert_eq!(again.status, 200, "{}", again.text());
+}
+
+#[test]
+fn earth_is_ready_soon_after_start() {
+    let s = Server::start(&[]);
+    assert!(s.banner[0].contains("earth"), "{:?}", s.banner);
+    s.wait_for_metric("skyserve_lut_cache_entries", 120.0, |v| v == 1.0);
+    // Default quality (balanced), any sun: answered from the prebuilt full-domain set.
+    let r = s.get("/v1/envmap?sun_zenith_deg=70&sun_azimuth_deg=200&width=32&format=hdr");
+    assert_eq!(r.status, 200, "{}", r.text());
+    assert_eq!(r.header("x-sky-cache"), Some("hit"));
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+}
+
+#[test]
+fn sigterm_lets_in_flight_requests_finish_then_exits_zero() {
+    let mut s = Server::quiet(&[]);
+    let addr = s.addr.clone();
+    let in_flight = std::thread::spawn(move || {
+        let body = serde_json::to_vec(&json!({"atmosphere": {"preset": "earth"}})).expect("json");
+        request(
+            &addr,
+            "POST",
+            "/v1/luts",
+            &[("Content-Type", "application/json")],
+            &body,
+        )
+    });
+    s.wait_for_metric("skyserve_work_running", 30.0, |v| v == 1.0);
+    let pid = s.child.id().to_string();
+    let killed = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let r = in_flight.join().expect("client");
+    assert_eq!(r.status, 200, "{}", r.text());
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = s.child.try_wait().expect("wait") {
+            break st;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "did not exit");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(0));
+}
+
+/// (method, path) pairs of `openapi.yaml`: the keys under `paths:` and the HTTP methods
+/// under each.
+fn documented_routes(yaml: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut in_paths = false;
+    let mut path = None;
+    for line in yaml.lines() {
+        let indent = line.len() - line.trim_start().len();
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        if indent == 0 {
+            in_paths = t == "paths:";
+            continue;
+        }
+        if !in_paths {
+            continue;
+        }
+        if indent == 2 && t.ends_with(':') {
+            path = Some(
+                t.trim_end_matches(':')
+                    .trim_matches(['"', '\''])
+                    .to_string(),
+            );
+        } else if indent == 4 {
+            let key = t.trim_end_matches(':');
+            let methods = ["get", "post", "put", "patch", "delete", "head", "options"];
+            if let (true, Some(p)) = (methods.contains(&key), &path) {
+                out.push((key.to_ascii_uppercase(), p.clone()));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn openapi_documents_every_served_route_and_serves_every_documented_one() {
+    let yaml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi.yaml"))
+        .expect("openapi.yaml");
+    assert!(yaml.starts_with("openapi: 3.1"), "OpenAPI 3.1");
+    let mut documented = documented_routes(&yaml);
+    documented.sort();
+    let mut served: Vec<(String, String)> = skyserve::server::route_table()
+        .into_iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect();
+    served.sort();
+    assert_eq!(documented, served, "openapi.yaml and the router disagree");
+    // And each is answered over HTTP by its route, not by the 404/405 fallbacks.
+    let s = Server::quiet(&[]);
+    for (method, path) in &documented {
+        let r = s.request(method, path, &[("Content-Type", "application/json")], b"{}");
+        assert!(
+            ![404, 405].contains(&r.status),
+            "{method} {path}: {}",
+            r.status
+        );
+    }
+}
