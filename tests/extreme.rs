@@ -139,8 +139,8 @@ fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
         for &r in &observers {
             let mu_h = horizon_cosine(r, rb);
             let mu_top = horizon_cosine(r, rt);
-            for sun_zenith_deg in [0.0, 45.0, 89.0, 90.0, 91.0, 100.0, 120.0] {
-                let sun = dir_mu((sun_zenith_deg as f64).to_radians().cos(), PI / 2.0);
+            for sun_zenith_deg in [0.0f64, 45.0, 89.0, 90.0, 91.0, 100.0, 120.0] {
+                let sun = dir_mu(sun_zenith_deg.to_radians().cos(), PI / 2.0);
                 let mut views = vec![1.0, 0.5, 0.0, -0.5, -1.0, mu_h, mu_top];
                 for eps in [1e-4, 2e-4, 1e-3] {
                     views.push((mu_h + eps).min(1.0));

@@ -69,7 +69,7 @@ pub(crate) fn sun_disc(m: &Media, r: f64, cos_s: f64, sin_s: f64, ground: bool, 
         f(0.0, out);
         f(alpha, &mut plus);
         f(-alpha, &mut minus);
-        let limit = 1e30;
+        let limit = m.tol.sqrt();
         let mut smooth = true;
         for c in 0..n {
             let corr = (plus[c] + minus[c] - 2.0 * out[c]) / 8.0;
