@@ -191,7 +191,9 @@ mod tests {
         let rgb: [f64; 3] = [0, 1, 2].map(|k| weights.iter().map(|x| x[k]).sum());
         let y = 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
         assert!((y / (683.0 * 106.86) - 1.0).abs() < 0.01, "Y = {y}");
-        // Equal-energy white is close to neutral in sRGB (E is not D65, so only roughly).
-        assert!((rgb[0] / rgb[1] - 1.0).abs() < 0.25 && (rgb[2] / rgb[1] - 1.0).abs() < 0.25);
+        // Equal-energy white (illuminant E) in linear sRGB is (1.27, 1, 0.96) relative to G
+        // (from ∫x̄ = ∫ȳ = ∫z̄ and the matrix); 16 samples and hat functions land within 3 %.
+        assert!((rgb[0] / rgb[1] / 1.2705 - 1.0).abs() < 0.03, "{rgb:?}");
+        assert!((rgb[2] / rgb[1] / 0.9586 - 1.0).abs() < 0.03, "{rgb:?}");
     }
 }

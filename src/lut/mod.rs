@@ -183,9 +183,6 @@ impl LutSet {
         let mut order_reports = Vec::new();
         for coefficients in GroupCoefficients::groups(&atmosphere) {
             let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
-            let t1 = Instant::now();
-            let orders = orders::compute(&shell, &media, &coefficients, &columns, &sun, &options);
-            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
             let t2 = Instant::now();
             let single = single::build(
                 &shell,
@@ -201,6 +198,17 @@ impl LutSet {
                 mie: single.mie.map(|t| coords::into_log_table(&shell, t)),
             };
             timing.single += t2.elapsed().as_secs_f64() * 1e3;
+            let t1 = Instant::now();
+            let orders = orders::compute(
+                &shell,
+                &media,
+                &coefficients,
+                &columns,
+                &sun,
+                &single,
+                &options,
+            );
+            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
             order_reports.push(orders.report.clone());
             groups.push(GroupLut {
                 coefficients,

@@ -36,7 +36,7 @@ pub enum Field<'a> {
 
 impl Field<'_> {
     #[inline]
-    fn radiance(&self, at: &Lookup, nu: f64) -> Vec4 {
+    pub fn radiance(&self, at: &Lookup, nu: f64) -> Vec4 {
         match self {
             Field::Single { rayleigh, mie, g } => {
                 let mut l = Vec4::ZERO;
@@ -100,28 +100,64 @@ impl IrradianceTable {
     }
 }
 
-/// The quadrature of the sphere of directions: θ and φ midpoints, `dω = sin θ dθ dφ`.
-/// Directions are in a local frame with z up and the sun in the xz half-plane x ≥ 0.
+/// The quadrature of the sphere of directions: uniform rings in θ, midpoints in φ,
+/// `dω = sin θ dθ dφ`. Directions are in a local frame with z up and the sun in the xz
+/// half-plane x ≥ 0.
+///
+/// Each cell also carries [`SUBSAMPLES`] points spread over its θ band: the incident light of
+/// order 1 has features far narrower than a cell (the bright horizon band, the twilight arch),
+/// and a single midpoint either misses them or lands on them; averaging the cell (a box
+/// filter) makes the integral converge. With midpoints only, twilight multiple scattering came
+/// out 20–45 % off the reference at `balanced`.
 pub struct Directions {
     pub dirs: Vec<(Vec3, f32)>,
+    /// Per cell: sub-sample directions and their weights (summing to 1).
+    pub subs: Vec<[(Vec3, f32); SUBSAMPLES]>,
 }
 
+/// Sub-samples per quadrature cell, spread in θ.
+pub const SUBSAMPLES: usize = 4;
+
 impl Directions {
+    /// The whole sphere.
     pub fn new(n_theta: usize, n_phi: usize) -> Directions {
-        let dt = PI / n_theta as f64;
+        Directions::zone(n_theta, n_phi, PI)
+    }
+
+    /// The upper hemisphere (z > 0) only, for irradiance.
+    pub fn hemisphere(n_theta: usize, n_phi: usize) -> Directions {
+        Directions::zone(n_theta, n_phi, PI / 2.0)
+    }
+
+    /// θ ∈ [0, theta_max].
+    fn zone(n_theta: usize, n_phi: usize, theta_max: f64) -> Directions {
+        let dt = theta_max / n_theta as f64;
         let dp = 2.0 * PI / n_phi as f64;
+        let unit = |theta: f64, phi: f64| {
+            let (st, ct) = theta.sin_cos();
+            let (sp, cp) = phi.sin_cos();
+            Vec3::new((st * cp) as f32, (st * sp) as f32, ct as f32)
+        };
         let mut dirs = Vec::with_capacity(n_theta * n_phi);
+        let mut subs = Vec::with_capacity(n_theta * n_phi);
         for i in 0..n_theta {
             let theta = (i as f64 + 0.5) * dt;
-            let (st, ct) = theta.sin_cos();
+            // Exact solid angle of the ring cell: (cos θ0 − cos θ1) Δφ.
+            let t0 = i as f64 * dt;
+            let domega = ((t0.cos() - (t0 + dt).cos()) * dp) as f32;
+            let sub_theta: [f64; SUBSAMPLES] =
+                std::array::from_fn(|k| t0 + (k as f64 + 0.5) * dt / SUBSAMPLES as f64);
+            let total: f64 = sub_theta.iter().map(|t| t.sin()).sum();
             for j in 0..n_phi {
                 let phi = (j as f64 + 0.5) * dp;
-                let (sp, cp) = phi.sin_cos();
-                let v = Vec3::new((st * cp) as f32, (st * sp) as f32, ct as f32);
-                dirs.push((v, (st * dt * dp) as f32));
+                dirs.push((unit(theta, phi), domega));
+                subs.push(std::array::from_fn(|k| {
+                    let t = sub_theta[k];
+                    (unit(t, phi), (t.sin() / total) as f32)
+                }));
             }
         }
-        Directions { dirs }
+        Directions { dirs, subs }
     }
 }
 
@@ -147,6 +183,8 @@ pub struct OrderContext<'a> {
     pub grid: Grid4,
     pub steps: usize,
     pub directions: &'a Directions,
+    /// Upper-hemisphere directions of the irradiance integral.
+    pub hemisphere: &'a Directions,
 }
 
 /// Scattering density `J^(n)` on the coarse grid from the field `L^(n−1)` and the ground
@@ -169,22 +207,29 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
             let mu_s = cell_mu_s(shell, &grid, imu_s);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
             // Incident radiance L^(n−1)(x, ω') for every quadrature direction.
+            let incident_at = |w: Vec3| {
+                let mu_p = w.z as f64;
+                let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
+                let ground = ray_hits_sphere(r, mu_p, rb);
+                let at = Lookup::new(shell, r, mu_p, ground, mu_s, nu_p);
+                let mut l = field.radiance(&at, nu_p);
+                if ground {
+                    let d = distance_to_inner_sphere(r, mu_p, rb);
+                    let mu_s_g = mu_s_at(r, mu_s, nu_p, d, rb);
+                    let t = transmittance_of(g.optical_depth(ctx.columns.to_ground(r, mu_p)));
+                    l += t * albedo_over_pi * ground_irradiance.at(rb, mu_s_g);
+                }
+                l
+            };
             let incident: Vec<(Vec3, f32, Vec4)> = ctx
                 .directions
                 .dirs
                 .iter()
-                .map(|&(w, dw)| {
-                    let mu_p = w.z as f64;
-                    let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
-                    let ground = ray_hits_sphere(r, mu_p, rb);
-                    let at = Lookup::new(shell, r, mu_p, ground, mu_s, nu_p);
-                    let mut l = field.radiance(&at, nu_p);
-                    if ground {
-                        let d = distance_to_inner_sphere(r, mu_p, rb);
-                        let mu_s_g = mu_s_at(r, mu_s, nu_p, d, rb);
-                        let t = transmittance_of(g.optical_depth(ctx.columns.to_ground(r, mu_p)));
-                        l += t * albedo_over_pi * ground_irradiance.at(rb, mu_s_g);
-                    }
+                .zip(&ctx.directions.subs)
+                .map(|(&(w, dw), subs)| {
+                    let l = subs
+                        .iter()
+                        .fold(Vec4::ZERO, |acc, &(ws, k)| acc + incident_at(ws) * k);
                     (w, dw, l)
                 })
                 .collect();
@@ -303,11 +348,11 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
     // Normalise the cosine weights so that a uniform field of radiance 1 gives exactly π:
     // the midpoint rule alone is off by ~1 %, which every ground bounce would add again.
     let cos_sum: f32 = ctx
-        .directions
+        .hemisphere
         .dirs
         .iter()
-        .filter(|(w, _)| w.z > 0.0)
-        .map(|(w, dw)| w.z * dw)
+        .zip(&ctx.hemisphere.subs)
+        .map(|((_, dw), subs)| subs.iter().map(|(w, k)| w.z * dw * k).sum::<f32>())
         .sum();
     let norm = (PI as f32) / cos_sum.max(1e-30);
     let cells: Vec<Vec4> = (0..out.table.data.len())
@@ -316,14 +361,13 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
             let (r, mu_s) = like.cell(i % nx, i / nx);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
             let mut e = Vec4::ZERO;
-            for &(w, dw) in &ctx.directions.dirs {
-                if w.z <= 0.0 {
-                    continue;
+            for (&(_, dw), subs) in ctx.hemisphere.dirs.iter().zip(&ctx.hemisphere.subs) {
+                for &(w, k) in subs {
+                    let mu_p = w.z as f64;
+                    let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
+                    let at = Lookup::new(shell, r, mu_p, false, mu_s, nu_p);
+                    e += field.radiance(&at, nu_p) * (w.z * dw * k);
                 }
-                let mu_p = w.z as f64;
-                let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
-                let at = Lookup::new(shell, r, mu_p, false, mu_s, nu_p);
-                e += field.radiance(&at, nu_p) * (w.z * dw);
             }
             e * norm
         })

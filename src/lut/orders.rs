@@ -8,7 +8,7 @@
 //! (an Aitken-style acceleration, so a slow, stiff series is not cut short), and when the cap
 //! is reached first the answer says `converged: false` with the remaining error it estimates.
 
-use super::coords::{cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
     Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
@@ -17,7 +17,6 @@ use super::multiple::{
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{DEFAULT_MAX_ORDERS, LutOptions, single};
-use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::Shell;
 use serde::Serialize;
 
@@ -72,26 +71,19 @@ pub struct Orders {
     pub report: OrderReport,
 }
 
-/// L1 norm of the single-scattering radiance over the coarse grid (phase functions applied).
-fn single_norm(shell: &Shell, grid: &Grid4, ss: &single::SingleScattering, g: f64) -> f64 {
+/// L1 norm of a field over the coarse grid: the order-1 term of the convergence measure.
+fn field_norm(shell: &Shell, grid: &Grid4, field: &Field) -> f64 {
     let mut sum = 0.0;
     for ir in 0..grid.r {
         let r = cell_r(shell, grid, ir);
         for imu in 0..grid.mu {
-            let (mu, _) = cell_mu(shell, grid, r, imu);
+            let (mu, ground) = cell_mu(shell, grid, r, imu);
             for imu_s in 0..grid.mu_s {
                 let mu_s = cell_mu_s(shell, grid, imu_s);
                 for inu in 0..grid.nu {
                     let nu = cell_nu(grid, inu, mu, mu_s);
-                    let i = grid.index(ir, imu, imu_s, inu);
-                    if let Some(t) = &ss.rayleigh {
-                        let v = t.data[i] * phase_rayleigh(nu) as f32;
-                        sum += (v.x + v.y + v.z + v.w) as f64;
-                    }
-                    if let Some(t) = &ss.mie {
-                        let v = t.data[i] * phase_mie(nu, g) as f32;
-                        sum += (v.x + v.y + v.z + v.w) as f64;
-                    }
+                    let v = field.radiance(&Lookup::new(shell, r, mu, ground, mu_s, nu), nu);
+                    sum += (v.x + v.y + v.z + v.w) as f64;
                 }
             }
         }
@@ -99,12 +91,14 @@ fn single_norm(shell: &Shell, grid: &Grid4, ss: &single::SingleScattering, g: f6
     sum
 }
 
+/// The order loop for one channel group; `ss` is the (full-resolution) single scattering.
 pub fn compute(
     shell: &Shell,
     media: &Media,
     g: &GroupCoefficients,
     columns: &ColumnTable,
     sun: &SunTransmittance,
+    ss: &single::SingleScattering,
     options: &LutOptions,
 ) -> Orders {
     let spec = options.quality.spec();
@@ -125,7 +119,9 @@ pub fn compute(
         };
     }
     let directions = Directions::new(spec.directions.0, spec.directions.1);
+    let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
     let ctx = OrderContext {
+        hemisphere: &hemisphere,
         shell,
         media,
         group: g,
@@ -134,14 +130,13 @@ pub fn compute(
         steps: spec.multiple_steps,
         directions: &directions,
     };
-    // Order 1 on the coarse grid: the input of the order-2 density and of E^(1).
-    let ss = single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps);
+    // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
         rayleigh: ss.rayleigh.as_ref(),
         mie: ss.mie.as_ref(),
         g: media.mie_g,
     };
-    let mut total_norm = single_norm(shell, &spec.multiple, &ss, media.mie_g);
+    let mut total_norm = field_norm(shell, &spec.multiple, &field1);
     let mut e_prev1 = irradiance(&ctx, &field1, &total_irradiance); // E^(1)
     let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
     let mut prev: Option<Table4> = None; // L^(n−1) for n ≥ 3
@@ -220,6 +215,7 @@ pub fn compute(
         e_prev1 = e_n;
         prev = Some(order);
     }
+    total_irradiance.table = total_irradiance.table.into_log();
     Orders {
         multiple: Some(super::coords::into_log_table(shell, multiple)),
         irradiance: total_irradiance,

@@ -48,7 +48,8 @@ impl Quality {
                 },
                 multiple_steps: 20,
                 directions: (8, 16),
-                irradiance: (8, 32),
+                hemisphere: (8, 16),
+                irradiance: (1, 64),
             },
             Quality::Balanced => QualitySpec {
                 transmittance: (256, 64),
@@ -68,7 +69,8 @@ impl Quality {
                 },
                 multiple_steps: 32,
                 directions: (12, 24),
-                irradiance: (16, 64),
+                hemisphere: (12, 24),
+                irradiance: (1, 128),
             },
             Quality::High => QualitySpec {
                 transmittance: (512, 128),
@@ -88,7 +90,8 @@ impl Quality {
                 },
                 multiple_steps: 48,
                 directions: (16, 32),
-                irradiance: (32, 128),
+                hemisphere: (16, 32),
+                irradiance: (1, 256),
             },
         }
     }
@@ -109,6 +112,9 @@ pub struct QualitySpec {
     pub multiple_steps: usize,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
-    /// Ground irradiance table: (r texels, μs texels).
+    /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).
+    pub hemisphere: (usize, usize),
+    /// Ground irradiance table: (r texels, μs texels); one r texel = the ground only, which is
+    /// all the render and the ground bounce read.
     pub irradiance: (usize, usize),
 }

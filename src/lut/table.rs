@@ -23,6 +23,8 @@ pub struct Table2 {
     pub nx: usize,
     pub ny: usize,
     pub data: Vec<Vec4>,
+    /// `true` when the texels hold `ln v` (geometric interpolation; see [`Table2::into_log`]).
+    pub log: bool,
 }
 
 impl Table2 {
@@ -31,7 +33,24 @@ impl Table2 {
             nx,
             ny,
             data: vec![Vec4::ZERO; nx * ny],
+            log: false,
         }
+    }
+
+    /// Stores `ln(max(v, 1e-12 · max))`: for quantities that fall exponentially along an axis
+    /// (ground irradiance as the sun sinks), so that interpolation follows them.
+    pub fn into_log(mut self) -> Table2 {
+        if self.log {
+            return self;
+        }
+        let max = self.data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
+        let floor = (max * 1e-12).max(Vec4::splat(f32::MIN_POSITIVE));
+        for v in &mut self.data {
+            let c = v.max(floor);
+            *v = Vec4::new(c.x.ln(), c.y.ln(), c.z.ln(), c.w.ln());
+        }
+        self.log = true;
+        self
     }
 
     /// Bilinear interpolation at unit coordinates.
@@ -42,7 +61,12 @@ impl Table2 {
         let at = |i: usize, j: usize| self.data[j * self.nx + i];
         let a = at(x0, y0).lerp(at(x1, y0), wx);
         let b = at(x0, y1).lerp(at(x1, y1), wx);
-        a.lerp(b, wy)
+        let v = a.lerp(b, wy);
+        if self.log {
+            Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
+        } else {
+            v
+        }
     }
 
     pub fn bytes(&self) -> usize {

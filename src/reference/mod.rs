@@ -26,8 +26,11 @@
 //! thread count never changes a result. `std_error` is the sample standard deviation of the
 //! per-path estimates divided by √paths.
 //!
-//! Cost (release, one core of the development machine, `earth`, ground observer, sun at 30°,
-//! zenith view, 4096 paths): see the test `earth_zenith_sky_is_blue_with_a_plausible_ms_share`.
+//! Cost (release, one thread of the development machine, `earth`, ground observer, 4096
+//! paths): about 0.3 s per view (0.27–0.37 s over zenith, horizon, near-sun, anti-sun and
+//! ground views, sun at 30° or 85°), of which the order-1 quadrature is 5–40 ms; relative
+//! std_error 0.2–0.5 % at the zenith with the sun at 30°, up to 1.5 % (440 nm) at the horizon
+//! with the sun at 85°. `radiance_many` runs views and paths in parallel.
 
 mod medium;
 mod montecarlo;
@@ -37,6 +40,8 @@ mod rng;
 mod single;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_energy;
 
 use crate::atmosphere::Atmosphere;
 use glam::DVec3;

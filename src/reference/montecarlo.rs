@@ -2,7 +2,9 @@
 //! in the notation of Novák et al. 2018, "Monte Carlo methods for volumetric light transport
 //! simulation" (Computer Graphics Forum 37(2)).
 //!
-//! A path carries a throughput `w_c` per channel. Free flights are sampled by inverting the
+//! A path carries a throughput `w_c` per channel. Camera paths force every collision
+//! ([`camera_flight`]: escaping would carry no radiance); light paths (energy balance) use
+//! natural free flights ([`flight`]). Free flights are sampled by inverting the
 //! deterministic optical depth (regular tracking, Novák §4.1) of one channel k drawn with
 //! probability `q_k = w_k / Σw`: the distance pdf is the mixture `p(s) = Σ_k q_k μe_k T_k(s)`
 //! (one-sample MIS over channels, balance heuristic), the boundary is reached with
@@ -157,57 +159,66 @@ fn flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Event {
     }
 }
 
-/// The first vertex of a camera path: on the view ray a volume vertex is forced (pdf
-/// `P_v Σ_k q_k μe_k T_k(s) / (1 − T_k(L))`, q uniform over channels with `T_k(L) < 1`) with
-/// probability `P_v`, else the ground point (probability `1 − P_v`). `P_v = 1` for a view
-/// into the sky, `0` with no scattering, and the mean of `1 − T_k(L)` clamped to [0.2, 0.8]
-/// for a view to a reflecting ground.
-fn first_vertex(m: &Media, eye: DVec3, view: DVec3, rng: &mut Rng) -> Option<Event> {
+/// A free flight of a camera path from `x` along `dir` with throughput `w`, with forced
+/// collisions (escaping carries no radiance, the sun disc being excluded): a volume vertex is
+/// sampled with probability `P_v` and pdf `P_v Σ_k q_k μe_k T_k(s) / (1 − T_k(L))`
+/// (`q_k ∝ w_k` over the channels with `T_k(L) < 1`), the ground point with probability
+/// `1 − P_v`. `P_v = 1` for a ray into the sky or onto a black ground, `0` with no
+/// scattering, else the natural `Σ_k q_k (1 − T_k(L))` clamped to [0.2, 0.8]. Weights
+/// `u_c = w_c T_c(s) / (P_v pdf)` resp. `w_c T_c(L) / (1 − P_v)`. `None`: the path ends.
+fn camera_flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Option<Event> {
     let n = m.channels;
-    let line = Line::from_point(eye, view);
+    let line = Line::from_point(x, dir);
     let seg = segment(&line, m.bottom, m.top)?;
     let track = Track::new(m, line, seg);
     let total = track.total();
     let tau_l: Vec<f64> = (0..n).map(|c| m.optical_depth(c, &total)).collect();
     let mass: Vec<f64> = tau_l.iter().map(|t| -(-t).exp_m1()).collect();
-    let candidates: Vec<usize> = (0..n).filter(|&c| mass[c] > 0.0).collect();
-    let vol_ok = m.any_scattering() && !candidates.is_empty();
+    // q over the channels that can collide, ∝ throughput.
+    let q: Vec<f64> = (0..n)
+        .map(|c| if mass[c] > 0.0 { w[c].max(0.0) } else { 0.0 })
+        .collect();
+    let qsum: f64 = q.iter().sum();
+    let vol_ok = m.any_scattering() && positive(qsum);
     let ground_ok = seg.ground && m.max_albedo() > 0.0;
     let pv = match (vol_ok, ground_ok) {
         (false, false) => return None,
         (true, false) => 1.0,
         (false, true) => 0.0,
-        (true, true) => (mass.iter().sum::<f64>() / n as f64).clamp(0.2, 0.8),
+        (true, true) => {
+            let wsum: f64 = w.iter().sum();
+            let natural = (0..n).map(|c| w[c] * mass[c]).sum::<f64>() / wsum;
+            natural.clamp(0.2, 0.8)
+        }
     };
     let mut t = vec![0.0; n];
     if rng.uniform() < pv {
-        let nc = candidates.len();
-        let k = candidates[((rng.uniform() * nc as f64) as usize).min(nc - 1)];
+        let k = pick(&q, rng.uniform() * qsum);
         // τ* = −ln(1 − ξ (1 − T_k(L))), stable for thin rays.
         let tau_star = (-(rng.uniform() * (-tau_l[k]).exp_m1()).ln_1p()).min(tau_l[k]);
         let s = track.invert(m, k, tau_star);
         m.transmittance(&track.columns_at(m, s), &mut t);
         let d = m.densities(line.radius(s) - m.bottom);
-        let pdf = candidates
-            .iter()
-            .map(|&c| m.extinction(c, &d) * t[c] / mass[c])
+        let pdf = (0..n)
+            .filter(|&c| q[c] > 0.0)
+            .map(|c| q[c] * m.extinction(c, &d) * t[c] / mass[c])
             .sum::<f64>()
-            / nc as f64;
+            / qsum;
         if !positive(pdf) {
             return None;
         }
         Some(Event {
             kind: Kind::Volume,
-            x: above_ground(m, eye + view * s),
-            u: t.iter().map(|tc| tc / (pv * pdf)).collect(),
+            x: above_ground(m, x + dir * s),
+            u: (0..n).map(|c| w[c] * t[c] / (pv * pdf)).collect(),
             d,
         })
     } else {
         m.transmittance(&total, &mut t);
         Some(Event {
             kind: Kind::Ground,
-            x: on_ground(m, eye + view * seg.s1),
-            u: t.iter().map(|tc| tc / (1.0 - pv)).collect(),
+            x: on_ground(m, x + dir * seg.s1),
+            u: (0..n).map(|c| w[c] * t[c] / (1.0 - pv)).collect(),
             d: [0.0; SLOTS],
         })
     }
@@ -338,7 +349,8 @@ pub(crate) fn view_path(
     if last < first.max(1) {
         return;
     }
-    let Some(mut ev) = first_vertex(m, eye, view, rng) else {
+    let ones = vec![1.0; m.channels];
+    let Some(mut ev) = camera_flight(m, eye, view, &ones, rng) else {
         return;
     };
     let mut dir = view;
@@ -377,7 +389,10 @@ pub(crate) fn view_path(
         let Some(w) = roulette(w, scale, rng) else {
             break;
         };
-        ev = flight(m, ev.x, dir, &w, rng);
+        let Some(next) = camera_flight(m, ev.x, dir, &w, rng) else {
+            break;
+        };
+        ev = next;
         order += 1;
     }
 }

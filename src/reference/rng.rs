@@ -122,7 +122,7 @@ pub(crate) fn sample_hg_cos(g: f64, xi: f64) -> f64 {
     if g.abs() < 1e-4 {
         return 1.0 - 2.0 * xi;
     }
-    let g2 = g * g * 0.8;
+    let g2 = g * g;
     let f = (1.0 - g2) / (1.0 - g + 2.0 * g * xi);
     ((1.0 + g2 - f * f) / (2.0 * g)).clamp(-1.0, 1.0)
 }

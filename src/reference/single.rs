@@ -179,3 +179,64 @@ pub(crate) fn single_scattering(m: &Media, eye: DVec3, view: DVec3, sun: DVec3) 
     }
     result
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atmosphere::{Atmosphere, AtmosphereSpec};
+
+    /// ⟨T⟩ over the disc by brute force: polar grid, uniform in area, exact 3-D directions.
+    fn brute_disc(m: &Media, r: f64, theta_s: f64, rings: usize, spokes: usize) -> Vec<f64> {
+        let a = m.sun_radius;
+        let mut acc = vec![0.0; m.channels];
+        let mut t = vec![0.0; m.channels];
+        for i in 0..rings {
+            // equal-area rings: ρ² uniform
+            let rho = a * ((i as f64 + 0.5) / rings as f64).sqrt();
+            for j in 0..spokes {
+                let psi = 2.0 * PI * (j as f64 + 0.5) / spokes as f64;
+                let mu = rho.cos() * theta_s.cos() + rho.sin() * psi.cos() * theta_s.sin();
+                transmittance_to_top(m, r, mu, &mut t);
+                acc.iter_mut().zip(&t).for_each(|(s, v)| *s += v);
+            }
+        }
+        let n = (rings * spokes) as f64;
+        acc.iter().map(|v| v / n).collect()
+    }
+
+    #[test]
+    fn disc_average_matches_brute_force() {
+        let atm = Atmosphere::from_spec(&AtmosphereSpec::Preset {
+            preset: "earth".into(),
+        })
+        .expect("earth");
+        let m = Media::new(&atm, 1e-7);
+        let mut out = vec![0.0; 3];
+        // Sun low but whole (2° and 10° elevation) from the ground: smooth, 1e-5.
+        for elevation in [2.0f64, 10.0] {
+            let th = (90.0 - elevation).to_radians();
+            sun_disc(&m, m.bottom, th.cos(), th.sin(), false, &mut out);
+            let brute = brute_disc(&m, m.bottom, th, 24, 48);
+            for c in 0..3 {
+                let rel = (out[c] / brute[c] - 1.0).abs();
+                assert!(
+                    rel < 1e-5,
+                    "elevation {elevation}: {} vs {}",
+                    out[c],
+                    brute[c]
+                );
+            }
+        }
+        // Half set behind the horizon seen from 3 km: the occlusion cut (grid error ~0.3 %).
+        let r = m.bottom + 3000.0;
+        let dip = ((r - m.bottom) * (r + m.bottom)).sqrt() / r;
+        let th = std::f64::consts::FRAC_PI_2 + dip.asin() + 0.3 * m.sun_radius;
+        sun_disc(&m, r, th.cos(), th.sin(), false, &mut out);
+        let brute = brute_disc(&m, r, th, 300, 300);
+        for c in 0..3 {
+            let rel = (out[c] / brute[c] - 1.0).abs();
+            assert!(rel < 5e-3, "half set: {} vs {}", out[c], brute[c]);
+            assert!(out[c] > 0.0);
+        }
+    }
+}

@@ -6,11 +6,11 @@ use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, MieParams, OzoneParams
 use std::f64::consts::PI;
 use std::time::Instant;
 
-const R: f64 = 6_360_000.0;
-const TOP: f64 = 6_420_000.0;
-const RAYLEIGH: [f64; 3] = [5.802e-6, 13.558e-6, 33.1e-6];
+pub(super) const R: f64 = 6_360_000.0;
+pub(super) const TOP: f64 = 6_420_000.0;
+pub(super) const RAYLEIGH: [f64; 3] = [5.802e-6, 13.558e-6, 33.1e-6];
 
-fn base(bottom: f64, top: f64, albedo: f64) -> AtmosphereParams {
+pub(super) fn base(bottom: f64, top: f64, albedo: f64) -> AtmosphereParams {
     AtmosphereParams {
         bottom_radius_m: bottom,
         top_radius_m: top,
@@ -24,25 +24,25 @@ fn base(bottom: f64, top: f64, albedo: f64) -> AtmosphereParams {
     }
 }
 
-fn rayleigh(scale: f64, h: f64) -> Option<RayleighParams> {
+pub(super) fn rayleigh(scale: f64, h: f64) -> Option<RayleighParams> {
     Some(RayleighParams {
         scattering_per_m: RAYLEIGH.iter().map(|b| b * scale).collect(),
         scale_height_m: h,
     })
 }
 
-fn build(p: &AtmosphereParams) -> Atmosphere {
+pub(super) fn build(p: &AtmosphereParams) -> Atmosphere {
     Atmosphere::new(p).expect("valid test atmosphere")
 }
 
-fn earth() -> Atmosphere {
+pub(super) fn earth() -> Atmosphere {
     Atmosphere::from_spec(&AtmosphereSpec::Preset {
         preset: "earth".into(),
     })
     .expect("earth preset")
 }
 
-fn opts(paths: usize, seed: u64, max_orders: Option<u32>) -> ReferenceOptions {
+pub(super) fn opts(paths: usize, seed: u64, max_orders: Option<u32>) -> ReferenceOptions {
     ReferenceOptions {
         paths,
         seed,
@@ -51,11 +51,11 @@ fn opts(paths: usize, seed: u64, max_orders: Option<u32>) -> ReferenceOptions {
     }
 }
 
-fn rel(a: f64, b: f64) -> f64 {
+pub(super) fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
 
-fn sun_at(zenith_deg: f64) -> [f64; 3] {
+pub(super) fn sun_at(zenith_deg: f64) -> [f64; 3] {
     let t = zenith_deg.to_radians();
     [t.sin(), t.cos(), 0.0]
 }
@@ -156,8 +156,10 @@ fn vertical_transmittance_matches_the_closed_form() {
 
 #[test]
 fn slant_transmittance_matches_a_brute_force_sum() {
-    // A horizontal ray from 100 m with a 1200 m Mie layer and Rayleigh: midpoint sum of
-    // μe(h(s)) over 2·10⁶ steps.
+    // Rays through a 1200 m Mie layer, Rayleigh and an ozone tent: horizontal from 100 m, and
+    // from 30 km slightly down, passing their lowest point at 9.5 km and at 0.6 km (the
+    // twilight sun rays). Midpoint sum of μe(h(s)) over 2·10⁶ steps,
+    // h(s) = √(r₀² + 2 r₀ μ s + s²) − R.
     let mut p = base(R, TOP, 0.1);
     p.rayleigh = rayleigh(1.0, 8000.0);
     p.mie = Some(MieParams {
@@ -166,27 +168,35 @@ fn slant_transmittance_matches_a_brute_force_sum() {
         scale_height_m: 1200.0,
         g: 0.8,
     });
+    p.ozone = Some(OzoneParams {
+        absorption_per_m: vec![0.65e-6, 1.881e-6, 0.085e-6],
+        peak_altitude_m: 25_000.0,
+        half_width_m: 15_000.0,
+    });
     let atm = build(&p);
-    let r0 = R + 100.0;
-    let t = transmittance_to_top(&atm, r0, 0.0);
-    let length = ((TOP - r0) * (TOP + r0)).sqrt();
-    let n = 2_000_000;
-    let ds = length / n as f64;
-    let mut tau = [0.0; 3];
-    for i in 0..n {
-        let s = (i as f64 + 0.5) * ds;
-        let h = (r0 * r0 + s * s).sqrt() - R;
-        for (c, t) in tau.iter_mut().enumerate() {
-            *t += atm.extinction(c, h) * ds;
+    for (r0, mu) in [
+        (R + 100.0, 0.0),
+        (R + 30_000.0, -0.08),
+        (R + 30_000.0, -0.0965),
+    ] {
+        let t = transmittance_to_top(&atm, r0, mu);
+        let b = r0 * mu;
+        let length = -b + (b * b - (r0 - TOP) * (r0 + TOP)).sqrt();
+        let n = 2_000_000;
+        let ds = length / n as f64;
+        let mut tau = [0.0; 3];
+        for i in 0..n {
+            let s = (i as f64 + 0.5) * ds;
+            let h = (r0 * r0 + 2.0 * b * s + s * s).sqrt() - R;
+            assert!(h > 0.0);
+            for (c, t) in tau.iter_mut().enumerate() {
+                *t += atm.extinction(c, h) * ds;
+            }
         }
-    }
-    for c in 0..3 {
-        assert!(
-            rel(t[c], (-tau[c]).exp()) < 1e-6,
-            "{} vs {}",
-            t[c],
-            (-tau[c]).exp()
-        );
+        for c in 0..3 {
+            let e = (-tau[c]).exp();
+            assert!(rel(t[c], e) < 1e-6, "r0 {r0} μ {mu}: {} vs {e}", t[c]);
+        }
     }
 }
 
@@ -320,83 +330,44 @@ fn ground_bounce_order_two_matches_the_thin_limit() {
             "channel {c}: {ms} ± {} vs {expected}",
             r.std_error[c]
         );
-        eprintln!("ground bounce {c}: {ms} ± {} vs {expected}", r.std_error[c]);
         assert!(r.std_error[c] < 0.02 * expected);
     }
-}
-
-#[test]
-fn energy_is_conserved_on_a_near_plane_parallel_planet() {
-    let bottom = 1e8;
-    let mut p = base(bottom, bottom + 60_000.0, 0.0);
-    p.rayleigh = rayleigh(4.0, 8000.0); // vertical τ ≈ 0.19, 0.43, 1.06
-    p.mie = Some(MieParams {
-        // conservative aerosol, τ = 0.24: exercises the Cornette–Shanks / HG weights
-        scattering_per_m: vec![2e-4; 3],
-        extinction_per_m: vec![2e-4; 3],
-        scale_height_m: 1200.0,
-        g: 0.8,
-    });
-    let o = opts(8192, 3, None);
-    let black = energy_balance(&build(&p), 0.6, &o);
-    for c in 0..3 {
-        let sum = black.escaped_top[c] + black.absorbed_ground[c];
-        let sigma = (black.escaped_top_std_error[c].powi(2)
-            + black.absorbed_ground_std_error[c].powi(2))
-        .sqrt();
-        assert!(
-            (sum - 1.0).abs() < 4.0 * sigma + 1e-3,
-            "channel {c}: {black:?}"
-        );
-        assert!(black.absorbed_atmosphere[c].abs() < 1e-12);
-        // The direct beam alone reaches the ground with T = exp(−τ/μs); the diffuse part adds.
-        let tau = 4.0 * RAYLEIGH[c] * 8000.0 * (1.0 - (-7.5f64).exp()) + 2e-4 * 1200.0;
-        assert!(black.absorbed_ground[c] > (-tau / 0.6).exp());
-    }
-    assert!(
-        black.escaped_top[2] > black.escaped_top[0],
-        "blue is reflected more"
-    );
+    // From the top looking straight down, to first order in τ: order 2 twice over, the
+    // ground reflecting the diffuse sky (E_d = E τ/2: path eye → ground → volume, the bounce
+    // weight) and the layer scattering the ground's radiance up into the view (eye → volume
+    // → ground), a/π · E τ; and order 3, the ground reflecting its own light scattered back
+    // down (sun → ground → volume → ground → eye): diffuse light crosses the layer along
+    // 1/μ, so the ground's flux a·E meets optical depth 2τ on average, half of which scatters
+    // down: a/π · a E τ. So L − L⁽¹⁾ = a/π · E · τ · (1 + a).
+    // With a = 1 the once-reflected paths (bounce weight) are 3/4 of it.
     p.ground_albedo = vec![1.0; 3];
-    let white = energy_balance(&build(&p), 0.6, &o);
+    let white = build(&p);
+    let down = radiance(
+        &white,
+        bottom + 60_000.0,
+        [0.0, -1.0, 0.0],
+        [0.0, 1.0, 0.0],
+        &opts(32768, 22, None),
+    );
     for c in 0..3 {
-        let e = white.escaped_top[c];
+        let column = RAYLEIGH[c] * 1e-2 * 8000.0 * (1.0 - (-7.5f64).exp());
+        let expected = 1.0 / PI * atm.solar_irradiance[c] * column * 2.0;
+        let ms = down.radiance[c] - down.single[c];
         assert!(
-            (e - 1.0).abs() < 4.0 * white.escaped_top_std_error[c] + 1e-3,
-            "{white:?}"
+            (ms - expected).abs() < 4.0 * down.std_error[c] + 0.01 * expected,
+            "down, channel {c}: {ms} ± {} vs {expected}",
+            down.std_error[c]
         );
-        assert!(white.absorbed_ground[c].abs() < 1e-12);
-    }
-}
-
-#[test]
-fn absorbing_slab_follows_beer_lambert() {
-    // Ozone only, black ground: what reaches the ground is exp(−τ/μs) exactly, the rest is
-    // absorbed in the atmosphere, nothing escapes.
-    let bottom = 1e8;
-    let mut p = base(bottom, bottom + 60_000.0, 0.0);
-    p.ozone = Some(OzoneParams {
-        absorption_per_m: vec![1e-5, 3e-5, 6e-5],
-        peak_altitude_m: 25_000.0,
-        half_width_m: 15_000.0,
-    });
-    let e = energy_balance(&build(&p), 0.5, &opts(4096, 9, None));
-    for (c, b) in [1e-5f64, 3e-5, 6e-5].iter().enumerate() {
-        let t = (-b * 15_000.0 / 0.5f64).exp();
-        let sigma = e.absorbed_ground_std_error[c] + e.absorbed_atmosphere_std_error[c];
-        assert!(
-            (e.absorbed_ground[c] - t).abs() < 4.0 * sigma + 1e-3,
-            "{c}: {e:?}"
-        );
-        assert!((e.absorbed_atmosphere[c] - (1.0 - t)).abs() < 4.0 * sigma + 1e-3);
-        assert_eq!(e.escaped_top[c], 0.0);
+        assert!(down.std_error[c] < 0.025 * expected);
     }
 }
 
 #[test]
 fn earth_zenith_sky_is_blue_with_a_plausible_ms_share() {
-    // Measured on the development machine (2 cores, release): about 0.2 s per view for 4096
-    // paths, relative std_error ≈ 0.3–0.5 % of the radiance.
+    // Measured (release, one thread of the 2-core development machine, 4096 paths): about
+    // 0.34 s per view (order-1 quadrature 16 ms of it); relative std_error of the radiance
+    // 0.2 % (680 nm), 0.26 % (550 nm), 0.5 % (440 nm). Over other views and a sun at 85°:
+    // 0.27–0.37 s, relative std_error 0.05–1.5 %.
     let atm = earth();
     let start = Instant::now();
     let r = radiance(

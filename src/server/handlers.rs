@@ -22,8 +22,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Radiance requests with at most this many views are answered on the async thread (well
-/// under a millisecond); larger ones go to the worker pool like any heavy job.
+/// Radiance requests with at most this many views are answered on the async thread (1024
+/// views take about half a millisecond on 2 cores); larger ones go to the worker pool.
 pub const INLINE_VIEWS: usize = 1024;
 
 /// `Cache-Control` of images: the same query always gives the same bytes.

@@ -1,0 +1,608 @@
+openapi: 3.1.0
+info:
+  title: skyserve
+  version: 0.1.0
+  summary: Physically based sky radiance and HDR environment maps over HTTP.
+  description: |
+    Multi-order atmospheric scattering (Rayleigh, Mie, ozone) precomputed into look-up tables
+    (LUTs), cached by the canonical atmosphere, and answered as radiance values or baked
+    equirectangular environment maps (OpenEXR, Radiance .hdr, PNG preview).
+
+    Conventions: SI units at the boundary (metres, m⁻¹, W·m⁻²·sr⁻¹·nm⁻¹, cd/m²); observer
+    frame +Y up (zenith), −Z north, +X east; azimuth clockwise from north. Equirectangular
+    maps follow the Blender / three.js convention (width = 2·height, row 0 is the zenith,
+    u = 0.25 north, 0.5 east, 0.75 south).
+
+    Errors are `application/problem+json` (RFC 9457) with `type`, `title`, `status`,
+    `detail` (which names the field and the rule it broke) and, where there is one, `field`:
+
+    | status | type | when |
+    |---|---|---|
+    | 400 | `urn:skyserve:problem:malformed` | the body is not JSON (syntax error, truncated, trailing data) or the query string cannot be read |
+    | 413 | `urn:skyserve:problem:too-large` | the body is over `--max-body-bytes`, or `width` is over `--max-width` (default 4096, i.e. 4096×2048) |
+    | 415 | `urn:skyserve:problem:unsupported-media-type` | a JSON body sent without `Content-Type: application/json` |
+    | 422 | `urn:skyserve:problem:invalid` | well-formed, but a field is missing, unknown, of the wrong type, not finite (`1e999`), or out of its range |
+    | 404 | `urn:skyserve:problem:not-found` | no such route |
+    | 405 | `urn:skyserve:problem:method-not-allowed` | the route does not answer that method |
+    | 503 | `urn:skyserve:problem:busy` | every worker is busy and the wait queue (`--queue`) is full; see `Retry-After` |
+    | 500 | `urn:skyserve:problem:internal` | a fault of the server itself; never caused by what a client sent |
+  license:
+    name: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+    description: "`skyserve serve` with its default address"
+tags:
+  - name: operations
+  - name: sky
+paths:
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness.
+      responses:
+        "200":
+          description: The service is up.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status]
+                properties:
+                  status:
+                    type: string
+                    const: ok
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (text exposition format 0.0.4).
+      description: |
+        `skyserve_http_requests_total{method,route,status}`,
+        `skyserve_http_request_duration_seconds{method,route}` (histogram),
+        `skyserve_lut_cache_hits_total`, `skyserve_lut_cache_misses_total`,
+        `skyserve_lut_cache_coalesced_total` (misses that joined a build already running),
+        `skyserve_lut_cache_evictions_total`, `skyserve_lut_cache_not_kept_total`,
+        `skyserve_lut_cache_bytes`, `skyserve_lut_cache_capacity_bytes`,
+        `skyserve_lut_cache_entries`, `skyserve_lut_builds_total`,
+        `skyserve_lut_build_seconds` (histogram), `skyserve_lut_builds_in_flight`,
+        `skyserve_workers`, `skyserve_work_queue_capacity`, `skyserve_work_running`,
+        `skyserve_work_queued`, `skyserve_work_rejected_total`.
+      responses:
+        "200":
+          description: The metrics.
+          content:
+            text/plain:
+              schema:
+                type: string
+  /v1/presets:
+    get:
+      tags: [sky]
+      operationId: presets
+      summary: The named atmospheres with their full parameters.
+      responses:
+        "200":
+          description: Every preset, in a fixed order.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [presets]
+                properties:
+                  presets:
+                    type: array
+                    items:
+                      type: object
+                      required: [name, atmosphere]
+                      properties:
+                        name:
+                          type: string
+                          enum: [earth, earth-hazy, rayleigh-only, earth-spectral]
+                        atmosphere:
+                          $ref: "#/components/schemas/AtmosphereParams"
+  /v1/luts:
+    post:
+      tags: [sky]
+      operationId: buildLuts
+      summary: Build (or find in the cache) the LUT set of an atmosphere.
+      description: |
+        Answers once the set is ready. Concurrent requests for the same set share one build.
+        A `scene` request is answered by the full-domain set when that one is cached or
+        being built.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/LutRequest"
+            example:
+              atmosphere: {preset: earth-hazy}
+              quality: draft
+      responses:
+        "200":
+          description: The set, built or found.
+          headers:
+            X-Sky-Cache:
+              $ref: "#/components/headers/X-Sky-Cache"
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/LutAnswer"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+  /v1/radiance:
+    post:
+      tags: [sky]
+      operationId: radiance
+      summary: Sky radiance (or luminance) for view directions, one sun, one observer.
+      description: |
+        The same request as `skyserve radiance`. Requests with up to 1024 views are answered
+        on the event loop; larger ones go through the worker pool (and may get 503).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/RadianceRequest"
+            example:
+              atmosphere: {preset: earth}
+              observer: {altitude_m: 0}
+              sun: {zenith_deg: 60, azimuth_deg: 90}
+              views:
+                - {zenith_deg: 0}
+                - {zenith_deg: 80, azimuth_deg: 270}
+              units: luminance
+      responses:
+        "200":
+          description: One row of values per view.
+          headers:
+            X-Sky-Cache:
+              $ref: "#/components/headers/X-Sky-Cache"
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/RadianceAnswer"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+  /v1/envmap:
+    get:
+      tags: [sky]
+      operationId: envmapGet
+      summary: An equirectangular environment map (width × width/2) for a preset atmosphere.
+      description: |
+        The query names the same scene as the body of `POST /v1/envmap`, with a preset
+        atmosphere. Unknown or repeated parameters are refused (422). Errors name the query
+        parameter (`sun_zenith_deg`, not `sun.zenith_deg`).
+      parameters:
+        - name: preset
+          in: query
+          description: A preset name (see `GET /v1/presets`).
+          schema: {type: string, default: earth}
+        - name: sun_zenith_deg
+          in: query
+          required: true
+          description: Sun zenith angle, degrees, in [0, 180] (beyond 90 the sun is below the horizon).
+          schema: {type: number, minimum: 0, maximum: 180}
+        - name: sun_azimuth_deg
+          in: query
+          description: Sun azimuth, degrees clockwise from north.
+          schema: {type: number, default: 0}
+        - name: altitude_m
+          in: query
+          description: Observer altitude above the ground, m, in [0, 100 top radii].
+          schema: {type: number, minimum: 0, default: 0}
+        - name: width
+          in: query
+          description: Width in pixels (height is width / 2), at least 2; over `--max-width` is 413.
+          schema: {type: integer, minimum: 2, default: 1024}
+        - name: format
+          in: query
+          schema: {$ref: "#/components/schemas/Format"}
+        - name: quality
+          in: query
+          schema: {$ref: "#/components/schemas/Quality"}
+        - name: units
+          in: query
+          description: Pixel units; `radiance` needs an atmosphere with exactly 3 wavelengths.
+          schema: {$ref: "#/components/schemas/Units", default: luminance}
+        - name: exposure
+          in: query
+          description: Linear exposure before tone mapping (PNG only); > 0. Default 1/8000 for luminance, 8 for radiance.
+          schema: {type: number, exclusiveMinimum: 0}
+        - name: sun_disc
+          in: query
+          description: Draw the sun's disc (`true`/`false`, `1`/`0`).
+          schema: {type: boolean, default: false}
+        - name: max_orders
+          in: query
+          description: Cap on scattering orders, 1–256 (1 = single scattering). Absent, orders are added until the tolerance is met.
+          schema: {type: integer, minimum: 1, maximum: 256}
+        - name: tolerance
+          in: query
+          description: Relative tolerance of the order loop, in (0, 1).
+          schema: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        - name: If-None-Match
+          in: header
+          description: An ETag from an earlier answer; a match answers 304 without any work.
+          schema: {type: string}
+      responses:
+        "200":
+          $ref: "#/components/responses/Image"
+        "304":
+          $ref: "#/components/responses/NotModified"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+    post:
+      tags: [sky]
+      operationId: envmapPost
+      summary: An equirectangular environment map for any atmosphere (JSON body).
+      description: The same request as `skyserve render`; the same scene as a GET gives the same bytes and ETag.
+      parameters:
+        - name: If-None-Match
+          in: header
+          description: An ETag from an earlier answer; a match answers 304 without any work.
+          schema: {type: string}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/EnvmapRequest"
+            example:
+              atmosphere: {preset: earth}
+              observer: {altitude_m: 0}
+              sun: {zenith_deg: 60, azimuth_deg: 90}
+              width: 1024
+              format: exr
+      responses:
+        "200":
+          $ref: "#/components/responses/Image"
+        "304":
+          $ref: "#/components/responses/NotModified"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+components:
+  headers:
+    X-Sky-Cache:
+      description: Whether the LUT set was in the cache (`hit`) or had to be built (`miss`, also when joining a build already running).
+      schema: {type: string, enum: [hit, miss]}
+    ETag:
+      description: A strong validator computed from the canonical request (atmosphere key, exact numbers, options, format).
+      schema: {type: string}
+    Cache-Control:
+      description: "`public, max-age=86400`: the same request always gives the same bytes."
+      schema: {type: string}
+  responses:
+    Image:
+      description: The map. The same request always gives the same bytes.
+      headers:
+        ETag:
+          $ref: "#/components/headers/ETag"
+        Cache-Control:
+          $ref: "#/components/headers/Cache-Control"
+        X-Sky-Cache:
+          $ref: "#/components/headers/X-Sky-Cache"
+        X-Sky-Plan:
+          description: "What the LUT plan built and skipped: `built=a,b; skipped=c`."
+          schema: {type: string}
+        X-Sky-Orders:
+          description: Scattering orders computed.
+          schema: {type: integer}
+        X-Sky-Build-Ms:
+          description: Wall time of the LUT set's build, ms (of the original build on a hit).
+          schema: {type: number}
+        X-Sky-Bake-Ms:
+          description: Wall time of baking this map, ms.
+          schema: {type: number}
+        X-Sky-Encode-Ms:
+          description: Wall time of encoding this map, ms.
+          schema: {type: number}
+      content:
+        image/x-exr:
+          schema: {type: string, contentMediaType: image/x-exr}
+        image/vnd.radiance:
+          schema: {type: string, contentMediaType: image/vnd.radiance}
+        image/png:
+          schema: {type: string, contentMediaType: image/png}
+    NotModified:
+      description: "`If-None-Match` matched the ETag; no body."
+      headers:
+        ETag:
+          $ref: "#/components/headers/ETag"
+        Cache-Control:
+          $ref: "#/components/headers/Cache-Control"
+    Malformed:
+      description: The body is not JSON, or the query string cannot be read.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+          example:
+            type: urn:skyserve:problem:malformed
+            title: Malformed request
+            status: 400
+            detail: "malformed JSON: sun: EOF while parsing an object at line 1 column 23"
+    Invalid:
+      description: A field is missing, unknown, of the wrong type, not finite, or breaks a rule.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+          example:
+            type: urn:skyserve:problem:invalid
+            title: Invalid request
+            status: 422
+            detail: "sun.zenith_deg: must be in [0, 180], is 200"
+            field: sun.zenith_deg
+    TooLarge:
+      description: The body, or the image asked for, is over the configured limit.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+          example:
+            type: urn:skyserve:problem:too-large
+            title: Request too large
+            status: 413
+            detail: "width: 1000000000 is larger than the limit of 4096 (4096×2048)"
+            field: width
+    UnsupportedMediaType:
+      description: The body was not sent as `application/json`.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+    Busy:
+      description: Every worker is busy and the wait queue is full.
+      headers:
+        Retry-After:
+          description: Seconds to wait before trying again.
+          schema: {type: integer}
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, detail]
+      properties:
+        type: {type: string, description: "A URN naming the kind of problem (see the table above)."}
+        title: {type: string}
+        status: {type: integer}
+        detail: {type: string, description: "The field and the rule it broke, in words."}
+        field: {type: string, description: "The request field concerned (`sun.zenith_deg`, `views[3].zenith_deg`, `width`), where there is one."}
+    Quality:
+      type: string
+      enum: [draft, balanced, high]
+      default: balanced
+      description: Table sizes and sample counts (draft ≈ 0.2 s, balanced ≈ 1.5 s, high ≈ 10 s to build on 2 cores).
+    Units:
+      type: string
+      enum: [radiance, luminance]
+      description: "`radiance`: spectral radiance at each wavelength, W·m⁻²·sr⁻¹·nm⁻¹; `luminance`: linear sRGB with Y in cd/m²."
+    Format:
+      type: string
+      enum: [exr, hdr, png]
+      default: exr
+      description: "`exr` (f32 RGB, image/x-exr), `hdr` (Radiance RGBE, image/vnd.radiance), `png` (8-bit sRGB, tone-mapped preview)."
+    Observer:
+      type: object
+      additionalProperties: false
+      properties:
+        altitude_m:
+          type: number
+          minimum: 0
+          default: 0
+          description: Height above the ground sphere, m (up to 100 top radii).
+    Angles:
+      type: object
+      additionalProperties: false
+      required: [zenith_deg]
+      properties:
+        zenith_deg: {type: number, minimum: 0, maximum: 180}
+        azimuth_deg: {type: number, default: 0, description: "Degrees clockwise from north."}
+    PresetRef:
+      type: object
+      additionalProperties: false
+      required: [preset]
+      properties:
+        preset: {type: string, description: "A name from `GET /v1/presets`."}
+    AtmosphereSpec:
+      description: 'A preset by name, or a complete atmosphere. Default `{"preset": "earth"}`.'
+      oneOf:
+        - $ref: "#/components/schemas/PresetRef"
+        - $ref: "#/components/schemas/AtmosphereParams"
+    AtmosphereParams:
+      type: object
+      additionalProperties: false
+      description: Every per-wavelength array holds one value per entry of `wavelengths_nm`.
+      required: [bottom_radius_m, top_radius_m, wavelengths_nm, solar_irradiance, sun_angular_radius_rad, ground_albedo]
+      properties:
+        bottom_radius_m: {type: number, exclusiveMinimum: 0}
+        top_radius_m: {type: number, description: "> bottom_radius_m, ≤ 1e9."}
+        wavelengths_nm:
+          type: array
+          minItems: 1
+          maxItems: 64
+          items: {type: number, minimum: 360, maximum: 830}
+          description: No two alike.
+        solar_irradiance:
+          type: array
+          items: {type: number, minimum: 0, maximum: 1000000}
+          description: Extraterrestrial spectral irradiance, W·m⁻²·nm⁻¹.
+        sun_angular_radius_rad: {type: number, minimum: 0, maximum: 0.2}
+        ground_albedo:
+          type: array
+          items: {type: number, minimum: 0, maximum: 1}
+        rayleigh:
+          type: object
+          additionalProperties: false
+          required: [scattering_per_m, scale_height_m]
+          properties:
+            scattering_per_m: {type: array, items: {type: number, minimum: 0, maximum: 1}}
+            scale_height_m: {type: number, exclusiveMinimum: 0}
+        mie:
+          type: object
+          additionalProperties: false
+          required: [scattering_per_m, extinction_per_m, scale_height_m, g]
+          properties:
+            scattering_per_m: {type: array, items: {type: number, minimum: 0, maximum: 1}, description: "≤ extinction_per_m."}
+            extinction_per_m: {type: array, items: {type: number, minimum: 0, maximum: 1}}
+            scale_height_m: {type: number, exclusiveMinimum: 0}
+            g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1, description: "Cornette–Shanks asymmetry."}
+        ozone:
+          type: object
+          additionalProperties: false
+          required: [absorption_per_m, peak_altitude_m, half_width_m]
+          properties:
+            absorption_per_m: {type: array, items: {type: number, minimum: 0, maximum: 1}}
+            peak_altitude_m: {type: number}
+            half_width_m: {type: number, exclusiveMinimum: 0}
+    LutRequest:
+      type: object
+      additionalProperties: false
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        quality: {$ref: "#/components/schemas/Quality"}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        domain:
+          type: string
+          enum: [full, scene]
+          default: full
+          description: "`full`: every altitude and sun angle. `scene`: one observer and one sun (`sun` required, `observer` optional); not allowed with `full`."
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Angles"}
+    LutAnswer:
+      type: object
+      required: [id, quality, domain, orders_computed, converged, orders, plan, bytes, build_ms, timing_ms, cache, kept]
+      properties:
+        id: {type: string, description: "A stable identifier of the set: 32 hex digits of its cache key."}
+        quality: {$ref: "#/components/schemas/Quality"}
+        domain: {type: string, enum: [full, scene], description: "The domain of the set served."}
+        scene:
+          type: object
+          description: Present when `domain` is `scene`.
+          properties:
+            observer_radius_m: {type: number}
+            mu_s: {type: number}
+        orders_computed: {type: integer}
+        converged: {type: boolean}
+        orders: {$ref: "#/components/schemas/OrderReport"}
+        plan: {$ref: "#/components/schemas/Plan"}
+        bytes: {type: integer, description: "Memory held by the tables."}
+        build_ms: {type: number, description: "Wall time of the set's build (the original one on a hit)."}
+        timing_ms: {$ref: "#/components/schemas/StageTimings"}
+        cache: {type: string, enum: [hit, miss]}
+        kept: {type: boolean, description: "Whether the set is in the cache now (false when larger than the whole cache)."}
+    RadianceRequest:
+      type: object
+      additionalProperties: false
+      required: [sun, views]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Angles"}
+        views:
+          type: array
+          minItems: 1
+          maxItems: 1048576
+          items: {$ref: "#/components/schemas/Angles"}
+        units: {$ref: "#/components/schemas/Units", default: radiance}
+        quality: {$ref: "#/components/schemas/Quality"}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        include_sun_disc: {type: boolean, default: false}
+    RadianceAnswer:
+      type: object
+      required: [radiance, units, wavelengths_nm, channels, orders_computed, converged, orders, plan, timing_ms, cache]
+      properties:
+        radiance:
+          type: array
+          description: One row per view, one column per entry of `channels`.
+          items: {type: array, items: {type: number}}
+        units: {$ref: "#/components/schemas/Units"}
+        wavelengths_nm: {type: array, items: {type: number}}
+        channels: {type: array, items: {type: string}, description: "`680nm`, … (radiance) or `r`, `g`, `b` (luminance)."}
+        orders_computed: {type: integer}
+        converged: {type: boolean}
+        orders: {$ref: "#/components/schemas/OrderReport"}
+        plan: {$ref: "#/components/schemas/Plan"}
+        timing_ms:
+          type: object
+          properties:
+            precompute: {type: number, description: "Time this request waited for its LUT set, ms (≈ 0 on a hit)."}
+            query: {type: number}
+            stages: {$ref: "#/components/schemas/StageTimings"}
+        cache: {type: string, enum: [hit, miss]}
+    EnvmapRequest:
+      type: object
+      additionalProperties: false
+      required: [sun]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Angles"}
+        width: {type: integer, minimum: 2, default: 1024, description: "Height is width / 2; over `--max-width` is 413."}
+        format: {$ref: "#/components/schemas/Format"}
+        quality: {$ref: "#/components/schemas/Quality"}
+        units: {$ref: "#/components/schemas/Units", default: luminance}
+        exposure: {type: number, exclusiveMinimum: 0, description: "PNG only."}
+        sun_disc: {type: boolean, default: false}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+    OrderReport:
+      type: object
+      properties:
+        orders_computed: {type: integer}
+        converged: {type: boolean}
+        last_order_rel: {type: number}
+        ratio: {type: number}
+        tail_rel: {type: number}
+        estimated_remaining_rel: {type: number}
+        order_norms: {type: array, items: {type: number}}
+    PlanItem:
+      type: object
+      required: [what, why]
+      properties:
+        what: {type: string}
+        why: {type: string}
+    Plan:
+      type: object
+      required: [built, skipped]
+      properties:
+        built: {type: array, items: {$ref: "#/components/schemas/PlanItem"}}
+        skipped: {type: array, items: {$ref: "#/components/schemas/PlanItem"}}
+    StageTimings:
+      type: object
+      properties:
+        transmittance: {type: number}
+        orders: {type: number}
+        single: {type: number}
+        total: {type: number}

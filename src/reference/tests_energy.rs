@@ -1,0 +1,125 @@
+//! Energy bookkeeping tests: light paths against conservation, Beer–Lambert, and camera
+//! paths (reciprocity).
+#![allow(clippy::needless_range_loop)]
+
+use super::tests::{RAYLEIGH, base, build, opts, rayleigh};
+use super::*;
+use crate::atmosphere::{MieParams, OzoneParams};
+use std::f64::consts::PI;
+
+#[test]
+fn energy_is_conserved_on_a_near_plane_parallel_planet() {
+    let bottom = 1e8;
+    let mut p = base(bottom, bottom + 60_000.0, 0.0);
+    p.rayleigh = rayleigh(4.0, 8000.0); // vertical τ ≈ 0.19, 0.43, 1.06
+    p.mie = Some(MieParams {
+        // conservative aerosol, τ = 0.24: exercises the Cornette–Shanks / HG weights
+        scattering_per_m: vec![2e-4; 3],
+        extinction_per_m: vec![2e-4; 3],
+        scale_height_m: 1200.0,
+        g: 0.8,
+    });
+    let o = opts(8192, 3, None);
+    let black = energy_balance(&build(&p), 0.6, &o);
+    for c in 0..3 {
+        let sum = black.escaped_top[c] + black.absorbed_ground[c];
+        let sigma = (black.escaped_top_std_error[c].powi(2)
+            + black.absorbed_ground_std_error[c].powi(2))
+        .sqrt();
+        assert!(
+            (sum - 1.0).abs() < 4.0 * sigma + 1e-3,
+            "channel {c}: {black:?}"
+        );
+        assert!(black.absorbed_atmosphere[c].abs() < 1e-12);
+        // The direct beam alone reaches the ground with T = exp(−τ/μs); the diffuse part adds.
+        let tau = 4.0 * RAYLEIGH[c] * 8000.0 * (1.0 - (-7.5f64).exp()) + 2e-4 * 1200.0;
+        assert!(black.absorbed_ground[c] > (-tau / 0.6).exp());
+    }
+    assert!(
+        black.escaped_top[2] > black.escaped_top[0],
+        "blue is reflected more"
+    );
+    p.ground_albedo = vec![1.0; 3];
+    let white = energy_balance(&build(&p), 0.6, &o);
+    for c in 0..3 {
+        let e = white.escaped_top[c];
+        assert!(
+            (e - 1.0).abs() < 4.0 * white.escaped_top_std_error[c] + 1e-3,
+            "{white:?}"
+        );
+        assert!(white.absorbed_ground[c].abs() < 1e-12);
+    }
+}
+
+#[test]
+fn camera_paths_and_light_paths_agree_on_the_escaping_flux() {
+    // Reciprocity on a near plane-parallel planet: the flux leaving the top, ∫ L μ dω over
+    // the upward hemisphere, from camera paths (all orders, views drawn with pdf μ/π from
+    // the top: estimator π L) equals escaped_top · E μs from the light tracer.
+    let bottom = 1e8;
+    let mut p = base(bottom, bottom + 60_000.0, 0.6);
+    p.rayleigh = rayleigh(4.0, 8000.0);
+    p.mie = Some(MieParams {
+        scattering_per_m: vec![1.8e-4; 3],
+        extinction_per_m: vec![2e-4; 3],
+        scale_height_m: 1200.0,
+        g: 0.8,
+    });
+    p.sun_angular_radius_rad = 0.0;
+    let atm = build(&p);
+    let mu_s = 0.6;
+    let o = opts(16384, 31, None);
+    let light = energy_balance(&atm, mu_s, &o);
+    let m = medium::Media::new(&atm, o.quadrature_tolerance);
+    let eye = glam::DVec3::new(0.0, atm.top_radius, 0.0);
+    let sun = glam::DVec3::new((1.0 - mu_s * mu_s).sqrt(), mu_s, 0.0);
+    let samples: Vec<f64> = (0..o.paths)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let mut rng = Rng::new(o.seed, 7, i as u64);
+            let view = rng::sample_cosine(-glam::DVec3::Y, &mut rng);
+            let mut out = vec![0.0; 3];
+            montecarlo::view_path(&m, eye, view, sun, 1, u32::MAX, &mut rng, &mut out);
+            let e = &atm.solar_irradiance;
+            (0..3).map(move |c| PI * out[c] / (e[c] * mu_s))
+        })
+        .collect();
+    let camera = statistics(&samples, 3);
+    for c in 0..3 {
+        let sigma = (camera.std_error[c].powi(2) + light.escaped_top_std_error[c].powi(2)).sqrt();
+        let d = (camera.mean[c] - light.escaped_top[c]).abs();
+        assert!(
+            d < 4.0 * sigma + 1e-3,
+            "channel {c}: camera {} ± {} vs light {} ± {}",
+            camera.mean[c],
+            camera.std_error[c],
+            light.escaped_top[c],
+            light.escaped_top_std_error[c]
+        );
+        assert!(sigma < 0.02 * light.escaped_top[c]);
+    }
+}
+
+#[test]
+fn absorbing_slab_follows_beer_lambert() {
+    // Ozone only, black ground: what reaches the ground is exp(−τ/μs) exactly, the rest is
+    // absorbed in the atmosphere, nothing escapes.
+    let bottom = 1e8;
+    let mut p = base(bottom, bottom + 60_000.0, 0.0);
+    p.ozone = Some(OzoneParams {
+        absorption_per_m: vec![1e-5, 3e-5, 6e-5],
+        peak_altitude_m: 25_000.0,
+        half_width_m: 15_000.0,
+    });
+    let e = energy_balance(&build(&p), 0.5, &opts(4096, 9, None));
+    for (c, b) in [1e-5f64, 3e-5, 6e-5].iter().enumerate() {
+        let t = (-b * 15_000.0 / 0.5f64).exp();
+        let sigma = e.absorbed_ground_std_error[c] + e.absorbed_atmosphere_std_error[c];
+        assert!(
+            (e.absorbed_ground[c] - t).abs() < 4.0 * sigma + 1e-3,
+            "{c}: {e:?}"
+        );
+        assert!((e.absorbed_atmosphere[c] - (1.0 - t)).abs() < 4.0 * sigma + 1e-3);
+        assert_eq!(e.escaped_top[c], 0.0);
+    }
+}
