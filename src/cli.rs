@@ -141,3 +141,69 @@ pub fn render(a: RenderArgs) -> Result<(), String> {
     );
     Ok(())
 }
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// A subset (earth; 0 m and 30 km; four suns) that runs in under two minutes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Write the rows as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the error-against-time plot (SVG).
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+    /// Write the tables as Markdown.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// Monte Carlo paths per reference view (default 1024 quick, 4096 full).
+    #[arg(long)]
+    pub reference_paths: Option<usize>,
+    /// Only these quality levels (comma separated).
+    #[arg(long, value_delimiter = ',', value_parser = parse_quality)]
+    pub quality: Vec<Quality>,
+}
+
+pub fn bench(a: BenchArgs) -> Result<(), String> {
+    use skyserve::bench;
+    let mut opts = bench::BenchOptions::new(a.quick);
+    if let Some(p) = a.reference_paths {
+        opts.reference_paths = p.max(2);
+    }
+    if !a.quality.is_empty() {
+        opts.qualities = a.quality.clone();
+    }
+    // A progress bar on a terminal; indicatif draws nothing when stderr is not one.
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
+            .map_err(|e| e.to_string())?,
+    );
+    let rows = bench::run(&opts, |done, total, what| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    });
+    bar.finish_and_clear();
+    let summary = bench::summary_table(&rows);
+    let table = bench::markdown_table(&rows);
+    println!("{summary}\n{table}");
+    println!(
+        "reference: {} Monte Carlo paths per view (orders ≥ 2) + adaptive quadrature (order 1); \
+         its noise is the last column",
+        opts.reference_paths
+    );
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
+        std::fs::write(p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    if let Some(p) = &a.svg {
+        std::fs::write(p, bench::plot::error_vs_time_svg(&rows))
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    if let Some(p) = &a.markdown {
+        std::fs::write(p, format!("{summary}\n{table}"))
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}

@@ -11,3 +11,4 @@ pub mod lut;
 pub mod reference;
 pub mod render;
 pub mod server;
+pub mod bench;

@@ -22,6 +22,8 @@ enum Command {
     Radiance(cli::RadianceArgs),
     /// Bake an equirectangular environment map to .exr, .hdr or .png.
     Render(cli::RenderArgs),
+    /// Error against run time for every quality level (see docs/accuracy.md).
+    Bench(cli::BenchArgs),
     /// Serve sky radiance and environment maps over HTTP.
     Serve(skyserve::server::ServeArgs),
 }
@@ -32,6 +34,7 @@ fn main() -> ExitCode {
         Command::Radiance(a) => cli::radiance(a),
         Command::Render(a) => cli::render(a),
         Command::Serve(a) => skyserve::server::serve(a),
+        Command::Bench(a) => cli::bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -157,7 +157,7 @@ fn vertical_transmittance_matches_the_closed_form() {
 #[test]
 fn slant_transmittance_matches_a_brute_force_sum() {
     // Rays through a 1200 m Mie layer, Rayleigh and an ozone tent: horizontal from 100 m, and
-    // from 30 km slightly down, passing their lowest point at 9.5 km and at 0.6 km (the
+    // from 30 km slightly down, passing their lowest point at 9.5 km and at 0.2 km (the
     // twilight sun rays). Midpoint sum of μe(h(s)) over 2·10⁶ steps,
     // h(s) = √(r₀² + 2 r₀ μ s + s²) − R.
     let mut p = base(R, TOP, 0.1);
