@@ -3,11 +3,14 @@
 pub mod encode;
 pub mod request;
 
+use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::direction_from_angles;
+use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
 use crate::render::request::Scene;
+use crate::render::skyview::{SkyView, relative_azimuth, zero_components};
 use crate::render::units::{UnitConverter, Units};
-use crate::render::{RadianceParts, radiance_groups, spread};
+use crate::render::{Background, RadianceParts, add_sun_disc_for, combine, radiance_groups};
 use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -39,7 +42,15 @@ fn rgb_order(wavelengths: &[f64]) -> [usize; 3] {
     idx
 }
 
+/// Sky-view resolution used for maps: texels per zenith half and along the azimuth.
+pub const SKYVIEW_HALF: usize = 128;
+pub const SKYVIEW_AZIMUTH: usize = 64;
+
 /// Bakes the sky of `scene` seen from its observer into a `width × width/2` map.
+///
+/// Inside the atmosphere the map is read from a sky-view table of the scene (2-D lookups, the
+/// phase functions per pixel); from space, where the planet's limb is thinner than a sky-view
+/// texel, every pixel reads the 4-D tables.
 pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
     let height = (width / 2).max(1);
     let conv = UnitConverter::new(&scene.atmosphere, scene.units);
@@ -49,25 +60,88 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
     } else {
         [0, 0, 0]
     };
-    let parts = RadianceParts {
-        sun_disc: scene.sun_disc,
+    let r = scene.observer_radius;
+    let sun = scene.sun;
+    let rb = lut.shell.bottom_radius;
+    let skyview = (r <= lut.shell.top_radius)
+        .then(|| SkyView::from_luts(lut, r, sun.y, SKYVIEW_HALF, SKYVIEW_AZIMUTH));
+    let p_m_g = lut.media.mie_g;
+    let cos_disc = lut.atmosphere.sun_angular_radius.cos();
+    // Rows share a zenith angle, columns an azimuth: direction pieces computed once.
+    let columns: Vec<(f64, f64)> = (0..width)
+        .map(|i| {
+            let v = equirect_direction(i, 0, width, 2);
+            let h = (v.x * v.x + v.z * v.z).sqrt().max(1e-300);
+            (v.x / h, v.z / h)
+        })
+        .collect();
+    let col_az: Vec<(usize, f32)> = match &skyview {
+        Some(sv) => columns
+            .iter()
+            .map(|&(x, z)| sv.azimuth_at(relative_azimuth(DVec3::new(x, 0.0, z), sun)))
+            .collect(),
+        None => Vec::new(),
     };
+    let weights = conv.srgb_weights();
     let mut pixels = vec![[0.0f32; 3]; width * height];
     pixels.par_chunks_mut(width).enumerate().for_each_init(
-        || vec![Vec4::ZERO; lut.groups.len()],
-        |groups, (j, row)| {
+        || {
+            (
+                vec![Vec4::ZERO; lut.groups.len()],
+                zero_components(lut.groups.len()),
+            )
+        },
+        |(groups, comps), (j, row)| {
+            let theta = (j as f64 + 0.5) / height as f64 * PI;
+            let (st, ct) = theta.sin_cos();
+            let ground = ray_hits_sphere(r, ct, rb);
+            let z = skyview.as_ref().map(|sv| sv.zenith_at(theta, ground));
             for (i, px) in row.iter_mut().enumerate() {
-                let v = equirect_direction(i, j, width, height);
-                radiance_groups(lut, scene.observer_radius, v, scene.sun, parts, groups);
+                let (cx, cz) = columns[i];
+                let v = DVec3::new(st * cx, ct, st * cz);
+                match (&skyview, z) {
+                    (Some(sv), Some(z)) => {
+                        sv.sample_at(z, col_az[i], comps);
+                        let nu = v.dot(sun).clamp(-1.0, 1.0);
+                        let p_r = phase_rayleigh(nu) as f32;
+                        let p_m = phase_mie(nu, p_m_g) as f32;
+                        for (o, c) in groups.iter_mut().zip(comps.iter()) {
+                            *o = combine(c, p_r, p_m);
+                        }
+                        if scene.sun_disc && nu >= cos_disc {
+                            let bg = if ground {
+                                Background::Ground
+                            } else {
+                                Background::Sky { r, mu: v.y }
+                            };
+                            add_sun_disc_for(lut, bg, nu, groups);
+                        }
+                    }
+                    _ => radiance_groups(
+                        lut,
+                        r,
+                        v,
+                        sun,
+                        RadianceParts {
+                            sun_disc: scene.sun_disc,
+                        },
+                        groups,
+                    ),
+                }
+                let lane = |c: usize| groups[c / 4][c % 4];
                 *px = match conv.units() {
                     Units::Luminance => {
-                        let rgb = conv.to_srgb(&spread(groups, n));
-                        [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32]
+                        // rgb = Σ_c w_c L_c, without building a per-pixel spectrum.
+                        let mut rgb = [0.0f32; 3];
+                        for (c, w) in weights.iter().enumerate() {
+                            let l = lane(c);
+                            rgb[0] += w[0] * l;
+                            rgb[1] += w[1] * l;
+                            rgb[2] += w[2] * l;
+                        }
+                        rgb
                     }
-                    Units::Radiance => {
-                        let lane = |c: usize| groups[c / 4][c % 4];
-                        [lane(order[0]), lane(order[1]), lane(order[2])]
-                    }
+                    Units::Radiance => [lane(order[0]), lane(order[1]), lane(order[2])],
                 };
             }
         },

@@ -43,12 +43,21 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
         emin = emin.min(p.4);
         emax = emax.max(p.4);
     }
-    let (t0, t1) = ((tmin.log10()).floor(), (tmax.log10()).ceil().max(tmin.log10().floor() + 1.0));
-    let (e0, e1) = ((emin.log10()).floor(), (emax.log10()).ceil().max(emin.log10().floor() + 1.0));
+    let (t0, t1) = (
+        (tmin.log10()).floor(),
+        (tmax.log10()).ceil().max(tmin.log10().floor() + 1.0),
+    );
+    let (e0, e1) = (
+        (emin.log10()).floor(),
+        (emax.log10()).ceil().max(emin.log10().floor() + 1.0),
+    );
     let x = |t: f64| LEFT + (t.log10() - t0) / (t1 - t0) * (W - LEFT - RIGHT);
     let y = |e: f64| H - BOTTOM - (e.log10() - e0) / (e1 - e0) * (H - TOP - BOTTOM);
     let colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
-    let mut families: Vec<String> = points.iter().map(|p| format!("{} ({})", p.0, p.1)).collect();
+    let mut families: Vec<String> = points
+        .iter()
+        .map(|p| format!("{} ({})", p.0, p.1))
+        .collect();
     families.sort();
     families.dedup();
     let mut s = format!(
@@ -57,26 +66,71 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
     // Axes and decades.
     for d in (t0 as i32)..=(t1 as i32) {
         let xv = x(10f64.powi(d));
-        s += &format!("<line x1=\"{xv:.1}\" y1=\"{TOP}\" x2=\"{xv:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\n<text x=\"{xv:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n", H - BOTTOM, H - BOTTOM + 16.0, fmt_decade(d));
+        s += &format!(
+            "<line x1=\"{xv:.1}\" y1=\"{TOP}\" x2=\"{xv:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\n<text x=\"{xv:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
+            H - BOTTOM,
+            H - BOTTOM + 16.0,
+            fmt_decade(d)
+        );
     }
     for d in (e0 as i32)..=(e1 as i32) {
         let yv = y(10f64.powi(d));
-        s += &format!("<line x1=\"{LEFT}\" y1=\"{yv:.1}\" x2=\"{:.1}\" y2=\"{yv:.1}\" stroke=\"#ddd\"/>\n<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n", W - RIGHT, LEFT - 6.0, yv + 4.0, fmt_decade(d));
+        s += &format!(
+            "<line x1=\"{LEFT}\" y1=\"{yv:.1}\" x2=\"{:.1}\" y2=\"{yv:.1}\" stroke=\"#ddd\"/>\n<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            W - RIGHT,
+            LEFT - 6.0,
+            yv + 4.0,
+            fmt_decade(d)
+        );
     }
-    s += &format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">cold precompute, ms (2 cores)</text>\n", (LEFT + W - RIGHT) / 2.0, H - 12.0);
-    s += &format!("<text x=\"16\" y=\"{:.1}\" transform=\"rotate(-90 16 {:.1})\" text-anchor=\"middle\">sky luminance RMS error, % (median scene)</text>\n", (TOP + H - BOTTOM) / 2.0, (TOP + H - BOTTOM) / 2.0);
+    s += &format!(
+        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">cold precompute, ms (2 cores)</text>\n",
+        (LEFT + W - RIGHT) / 2.0,
+        H - 12.0
+    );
+    s += &format!(
+        "<text x=\"16\" y=\"{:.1}\" transform=\"rotate(-90 16 {:.1})\" text-anchor=\"middle\">sky luminance RMS error, % (median scene)</text>\n",
+        (TOP + H - BOTTOM) / 2.0,
+        (TOP + H - BOTTOM) / 2.0
+    );
     for (i, fam) in families.iter().enumerate() {
         let c = colours[i % colours.len()];
-        let mut pts: Vec<&(String, String, String, f64, f64)> =
-            points.iter().filter(|p| &format!("{} ({})", p.0, p.1) == fam).collect();
+        let mut pts: Vec<&(String, String, String, f64, f64)> = points
+            .iter()
+            .filter(|p| &format!("{} ({})", p.0, p.1) == fam)
+            .collect();
         pts.sort_by(|a, b| a.3.total_cmp(&b.3));
-        let path: Vec<String> = pts.iter().map(|p| format!("{:.1},{:.1}", x(p.3), y(p.4))).collect();
-        s += &format!("<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\"/>\n", path.join(" "));
+        let path: Vec<String> = pts
+            .iter()
+            .map(|p| format!("{:.1},{:.1}", x(p.3), y(p.4)))
+            .collect();
+        s += &format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\"/>\n",
+            path.join(" ")
+        );
         for p in pts {
-            s += &format!("<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{c}\"><title>{} {} {}: {:.0} ms, {:.2} %</title></circle>\n<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\">{}</text>\n", x(p.3), y(p.4), p.0, p.1, p.2, p.3, p.4, x(p.3) + 6.0, y(p.4) - 6.0, p.2);
+            s += &format!(
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{c}\"><title>{} {} {}: {:.0} ms, {:.2} %</title></circle>\n<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\">{}</text>\n",
+                x(p.3),
+                y(p.4),
+                p.0,
+                p.1,
+                p.2,
+                p.3,
+                p.4,
+                x(p.3) + 6.0,
+                y(p.4) - 6.0,
+                p.2
+            );
         }
         let ly = TOP + 16.0 * i as f64;
-        s += &format!("<rect x=\"{:.1}\" y=\"{:.1}\" width=\"10\" height=\"10\" fill=\"{c}\"/><text x=\"{:.1}\" y=\"{:.1}\">{fam}</text>\n", W - RIGHT + 12.0, ly, W - RIGHT + 26.0, ly + 9.0);
+        s += &format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"10\" height=\"10\" fill=\"{c}\"/><text x=\"{:.1}\" y=\"{:.1}\">{fam}</text>\n",
+            W - RIGHT + 12.0,
+            ly,
+            W - RIGHT + 26.0,
+            ly + 9.0
+        );
     }
     s += "</svg>\n";
     s
@@ -84,5 +138,9 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
 
 fn fmt_decade(d: i32) -> String {
     let v = 10f64.powi(d);
-    if v >= 1.0 { format!("{v:.0}") } else { format!("{v}") }
+    if v >= 1.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v}")
+    }
 }

@@ -17,6 +17,25 @@ fn axis(x: f64, n: usize) -> (usize, usize, f32) {
     (i, i + 1, (f - i as f64) as f32)
 }
 
+/// The floor of a log table (1e-12 of each lane's largest texel, never below 1e-30) and the
+/// mask of the lanes that hold anything.
+fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
+    let max = data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
+    let floor = (max * 1e-12).max(Vec4::splat(1e-30));
+    let live = Vec4::select(max.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
+    (floor, live)
+}
+
+#[inline]
+fn ln4(v: Vec4) -> Vec4 {
+    Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
+}
+
+#[inline]
+fn exp4(v: Vec4) -> Vec4 {
+    Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
+}
+
 /// A 2-D table over unit coordinates (x, y), x fastest.
 #[derive(Clone, Debug)]
 pub struct Table2 {
@@ -25,6 +44,10 @@ pub struct Table2 {
     pub data: Vec<Vec4>,
     /// `true` when the texels hold `ln v` (geometric interpolation; see [`Table2::into_log`]).
     pub log: bool,
+    /// Per lane, 1 where the table holds anything and 0 where it is empty (padding lanes of a
+    /// channel group): a log table's floor must come back as exactly 0 there, not as a tiny
+    /// number that turns subnormal downstream (subnormal f32 arithmetic is ~100× slower).
+    pub live: Vec4,
 }
 
 impl Table2 {
@@ -34,6 +57,7 @@ impl Table2 {
             ny,
             data: vec![Vec4::ZERO; nx * ny],
             log: false,
+            live: Vec4::ONE,
         }
     }
 
@@ -43,13 +67,12 @@ impl Table2 {
         if self.log {
             return self;
         }
-        let max = self.data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
-        let floor = (max * 1e-12).max(Vec4::splat(f32::MIN_POSITIVE));
+        let (floor, live) = log_floor(&self.data);
         for v in &mut self.data {
-            let c = v.max(floor);
-            *v = Vec4::new(c.x.ln(), c.y.ln(), c.z.ln(), c.w.ln());
+            *v = ln4(v.max(floor));
         }
         self.log = true;
+        self.live = live;
         self
     }
 
@@ -62,11 +85,7 @@ impl Table2 {
         let a = at(x0, y0).lerp(at(x1, y0), wx);
         let b = at(x0, y1).lerp(at(x1, y1), wx);
         let v = a.lerp(b, wy);
-        if self.log {
-            Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
-        } else {
-            v
-        }
+        if self.log { exp4(v) * self.live } else { v }
     }
 
     pub fn bytes(&self) -> usize {
@@ -129,6 +148,8 @@ pub struct Table4 {
     pub data: Vec<Vec4>,
     /// `true` when the texels hold `ln(L / d)`, d the ray's length (see [`Table4::into_log`]).
     pub log: bool,
+    /// Per lane, 1 where the table holds anything, 0 for empty (padding) lanes.
+    pub live: Vec4,
 }
 
 impl Table4 {
@@ -137,6 +158,7 @@ impl Table4 {
             grid,
             data: vec![Vec4::ZERO; grid.cells()],
             log: false,
+            live: Vec4::ONE,
         }
     }
 
@@ -163,13 +185,12 @@ impl Table4 {
                 }
             }
         }
-        let max = self.data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
-        let floor = (max * 1e-12).max(Vec4::splat(f32::MIN_POSITIVE));
+        let (floor, live) = log_floor(&self.data);
         for v in &mut self.data {
-            let c = v.max(floor);
-            *v = Vec4::new(c.x.ln(), c.y.ln(), c.z.ln(), c.w.ln());
+            *v = ln4(v.max(floor));
         }
         self.log = true;
+        self.live = live;
         self
     }
 
@@ -196,11 +217,7 @@ impl Table4 {
         let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
         let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
         let v = lo.lerp(hi, wr);
-        if self.log {
-            Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
-        } else {
-            v
-        }
+        if self.log { exp4(v) * self.live } else { v }
     }
 
     pub fn bytes(&self) -> usize {

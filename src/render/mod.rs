@@ -5,6 +5,7 @@
 //! solar radiance `T(x→top) · E_sun / Ω_sun` (Bruneton 2017, "Rendering").
 
 pub mod request;
+pub mod skyview;
 pub mod units;
 
 use crate::atmosphere::{phase_mie, phase_rayleigh};
@@ -21,17 +22,37 @@ pub struct RadianceParts {
     pub sun_disc: bool,
 }
 
-/// Radiance for each channel group (`out[g]` holds channels 4g..4g+4) seen from radius `r`
-/// (distance from the planet's centre) along the unit direction `view`, sun along `sun`, both
-/// in the observer frame (+Y up).
-pub fn radiance_groups(
+/// The parts of a view's radiance before the phase functions: `rayleigh` and `mie` are the
+/// single-scattering tables' values (`L = rayleigh · p_R(ν) + mie · p_M(ν) + rest`), `rest` is
+/// multiple scattering plus the light the ground sends along the view. Per channel group.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Components {
+    pub rayleigh: Vec4,
+    pub mie: Vec4,
+    pub rest: Vec4,
+}
+
+/// What the view sees beyond the atmosphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Background {
+    /// The ground: no sun disc along this view.
+    Ground,
+    /// Space, through the atmosphere from (r, μ) (the sun disc may shine through).
+    Sky { r: f64, mu: f64 },
+    /// Space, with no atmosphere on the way.
+    Space,
+}
+
+/// The [`Components`] of each channel group seen from radius `r` (distance from the planet's
+/// centre) along the unit direction `view`, sun along `sun`, both in the observer frame
+/// (+Y up).
+pub fn components_groups(
     lut: &LutSet,
     r: f64,
     view: DVec3,
     sun: DVec3,
-    parts: RadianceParts,
-    out: &mut [Vec4],
-) {
+    out: &mut [Components],
+) -> Background {
     let shell = &lut.shell;
     let rt = shell.top_radius;
     let rb = shell.bottom_radius;
@@ -40,15 +61,12 @@ pub fn radiance_groups(
     let mut mu_s = sun.y.clamp(-1.0, 1.0);
     let nu = view.dot(sun).clamp(-1.0, 1.0);
     for o in out.iter_mut() {
-        *o = Vec4::ZERO;
+        *o = Components::default();
     }
-    // From space: move the observer to where the ray enters the atmosphere, or see only the sun.
+    // From space: move the observer to where the ray enters the atmosphere.
     if r > rt {
         if !ray_hits_sphere(r, mu, rt) {
-            if parts.sun_disc {
-                add_sun_disc(lut, nu, |_| Vec4::ONE, out);
-            }
-            return;
+            return Background::Space;
         }
         let d = distance_to_inner_sphere(r, mu, rt);
         mu = ((r * mu + d) / rt).clamp(-1.0, 1.0);
@@ -59,8 +77,6 @@ pub fn radiance_groups(
     let ground = ray_hits_sphere(r, mu, rb);
     let nu_c = clamp_nu(nu, mu, mu_s);
     let at = Lookup::new(shell, r, mu, ground, mu_s, nu_c);
-    let p_r = phase_rayleigh(nu) as f32;
-    let p_m = phase_mie(nu, lut.media.mie_g) as f32;
     // Ground point, if the view hits it.
     let ground_hit = ground.then(|| {
         let d = distance_to_inner_sphere(r, mu, rb);
@@ -68,33 +84,74 @@ pub fn radiance_groups(
         (lut.columns.to_ground(r, mu), mu_s_g)
     });
     for (gl, o) in lut.groups.iter().zip(out.iter_mut()) {
-        let mut l = Vec4::ZERO;
         if let Some(t) = &gl.single.rayleigh {
-            l += at.sample(t) * p_r;
+            o.rayleigh = at.sample(t);
         }
         if let Some(t) = &gl.single.mie {
-            l += at.sample(t) * p_m;
+            o.mie = at.sample(t);
         }
         if let Some(t) = &gl.multiple {
-            l += at.sample(t);
+            o.rest = at.sample(t);
         }
         if let Some((cols, mu_s_g)) = ground_hit {
             let c = &gl.coefficients;
             let t = transmittance_of(c.optical_depth(cols));
             let e = gl.sun.direct_irradiance_factor(rb, mu_s_g) * c.solar_irradiance
                 + gl.irradiance.at(rb, mu_s_g);
-            l += t * e * c.ground_albedo / PI as f32;
+            o.rest += t * e * c.ground_albedo / PI as f32;
         }
-        *o = l.max(Vec4::ZERO);
     }
-    if parts.sun_disc && !ground {
-        let cols = lut.columns.to_top(r, mu);
-        add_sun_disc(
-            lut,
-            nu,
-            |g| transmittance_of(lut.groups[g].coefficients.optical_depth(cols)),
-            out,
-        );
+    if ground {
+        Background::Ground
+    } else {
+        Background::Sky { r, mu }
+    }
+}
+
+/// Combines components with the phase functions at ν: `R · p_R(ν) + M · p_M(ν) + rest`, ≥ 0.
+#[inline]
+pub fn combine(c: &Components, p_r: f32, p_m: f32) -> Vec4 {
+    (c.rayleigh * p_r + c.mie * p_m + c.rest).max(Vec4::ZERO)
+}
+
+/// Radiance for each channel group (`out[g]` holds channels 4g..4g+4); see
+/// [`components_groups`] for the frame.
+pub fn radiance_groups(
+    lut: &LutSet,
+    r: f64,
+    view: DVec3,
+    sun: DVec3,
+    parts: RadianceParts,
+    out: &mut [Vec4],
+) {
+    let mut comps = [Components::default(); 16];
+    let n = lut.groups.len().min(comps.len());
+    let background = components_groups(lut, r, view, sun, &mut comps[..n]);
+    let nu = view.dot(sun).clamp(-1.0, 1.0);
+    let p_r = phase_rayleigh(nu) as f32;
+    let p_m = phase_mie(nu, lut.media.mie_g) as f32;
+    for (o, c) in out.iter_mut().zip(&comps[..n]) {
+        *o = combine(c, p_r, p_m);
+    }
+    if parts.sun_disc {
+        add_sun_disc_for(lut, background, nu, out);
+    }
+}
+
+/// Adds the sun's disc where the view looks at it through `background`.
+pub fn add_sun_disc_for(lut: &LutSet, background: Background, nu: f64, out: &mut [Vec4]) {
+    match background {
+        Background::Ground => {}
+        Background::Space => add_sun_disc(lut, nu, |_| Vec4::ONE, out),
+        Background::Sky { r, mu } => {
+            let cols = lut.columns.to_top(r, mu);
+            add_sun_disc(
+                lut,
+                nu,
+                |g| transmittance_of(lut.groups[g].coefficients.optical_depth(cols)),
+                out,
+            );
+        }
     }
 }
 

@@ -70,6 +70,14 @@ impl UnitConverter {
         rgb
     }
 
+    /// The per-channel sRGB weights (empty in radiance units), as f32.
+    pub fn srgb_weights(&self) -> Vec<[f32; 3]> {
+        self.weights
+            .iter()
+            .map(|w| [w[0] as f32, w[1] as f32, w[2] as f32])
+            .collect()
+    }
+
     /// Relative luminance Y (cd/m²) of a spectral sample.
     pub fn luminance(&self, spectral: &[f64]) -> f64 {
         let rgb = self.to_srgb(spectral);
