@@ -36,7 +36,11 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
     let req: RadianceRequest = serde_json::from_str(&text).map_err(|e| format!("request: {e}"))?;
     let valid = req.validate().map_err(|e| e.to_string())?;
     let t0 = Instant::now();
-    let lut = LutSet::build(Arc::clone(&valid.scene.atmosphere), valid.scene.options);
+    let lut = LutSet::build_domain(
+        Arc::clone(&valid.scene.atmosphere),
+        valid.scene.options,
+        valid.scene.domain(),
+    );
     let precompute = t0.elapsed().as_secs_f64() * 1e3;
     let ans = answer(&valid, &lut, precompute);
     let out = serde_json::to_string_pretty(&ans).map_err(|e| e.to_string())?;
@@ -121,7 +125,11 @@ pub fn render(a: RenderArgs) -> Result<(), String> {
     };
     let valid = req.validate(usize::MAX).map_err(|e| e.to_string())?;
     let t0 = Instant::now();
-    let lut = LutSet::build(Arc::clone(&valid.scene.atmosphere), valid.scene.options);
+    let lut = LutSet::build_domain(
+        Arc::clone(&valid.scene.atmosphere),
+        valid.scene.options,
+        valid.scene.domain(),
+    );
     let t1 = Instant::now();
     let map = bake_equirect(&lut, &valid.scene, valid.width);
     let t2 = Instant::now();

@@ -6,9 +6,9 @@
 
 pub mod atmosphere;
 pub mod bake;
+pub mod bench;
 pub mod geometry;
 pub mod lut;
 pub mod reference;
 pub mod render;
 pub mod server;
-pub mod bench;

@@ -8,7 +8,7 @@ use crate::geometry::direction_from_angles;
 use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
 use crate::render::request::Scene;
-use crate::render::skyview::{SkyView, relative_azimuth, zero_components};
+use crate::render::skyview::{from_luts, relative_azimuth, zero_components};
 use crate::render::units::{UnitConverter, Units};
 use crate::render::{Background, RadianceParts, add_sun_disc_for, combine, radiance_groups};
 use glam::{DVec3, Vec4};
@@ -63,8 +63,16 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
     let r = scene.observer_radius;
     let sun = scene.sun;
     let rb = lut.shell.bottom_radius;
-    let skyview = (r <= lut.shell.top_radius)
-        .then(|| SkyView::from_luts(lut, r, sun.y, SKYVIEW_HALF, SKYVIEW_AZIMUTH));
+    // A scene set brings its own sky view; a full set gets one for this scene.
+    let own;
+    let skyview = match &lut.skyview {
+        Some(sv) => Some(sv),
+        None if r <= lut.shell.top_radius => {
+            own = from_luts(lut, r, sun.y, SKYVIEW_HALF, SKYVIEW_AZIMUTH);
+            Some(&own)
+        }
+        None => None,
+    };
     let p_m_g = lut.media.mie_g;
     let cos_disc = lut.atmosphere.sun_angular_radius.cos();
     // Rows share a zenith angle, columns an azimuth: direction pieces computed once.
@@ -75,7 +83,7 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
             (v.x / h, v.z / h)
         })
         .collect();
-    let col_az: Vec<(usize, f32)> = match &skyview {
+    let col_az: Vec<(usize, f32)> = match skyview {
         Some(sv) => columns
             .iter()
             .map(|&(x, z)| sv.azimuth_at(relative_azimuth(DVec3::new(x, 0.0, z), sun)))
@@ -95,11 +103,11 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
             let theta = (j as f64 + 0.5) / height as f64 * PI;
             let (st, ct) = theta.sin_cos();
             let ground = ray_hits_sphere(r, ct, rb);
-            let z = skyview.as_ref().map(|sv| sv.zenith_at(theta, ground));
+            let z = skyview.map(|sv| sv.zenith_at(theta, ground));
             for (i, px) in row.iter_mut().enumerate() {
                 let (cx, cz) = columns[i];
                 let v = DVec3::new(st * cx, ct, st * cz);
-                match (&skyview, z) {
+                match (skyview, z) {
                     (Some(sv), Some(z)) => {
                         sv.sample_at(z, col_az[i], comps);
                         let nu = v.dot(sun).clamp(-1.0, 1.0);

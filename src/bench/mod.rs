@@ -192,7 +192,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
     let views = view_grid();
     let mut families: Vec<&'static str> = scenes.iter().map(|s| s.family).collect();
     families.dedup();
-    let total = scenes.len() * (1 + opts.qualities.len());
+    let total = scenes.len() * (1 + 2 * opts.qualities.len());
     let mut done = 0;
     let mut rows = Vec::new();
     for family in families {
@@ -225,6 +225,28 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
                 rows.push(score(&lut, scene, sref, &views, precompute_ms, "full"));
                 done += 1;
                 progress(done, total, &format!("{} {}", quality.name(), scene.name()));
+            }
+            // The scene plan: one cold build per scene.
+            for (scene, sref) in fam_scenes.iter().zip(&refs) {
+                let domain = Domain::Scene {
+                    observer_radius: atm.bottom_radius + scene.altitude_m,
+                    mu_s: sun_dir(scene).y,
+                };
+                let t0 = Instant::now();
+                let lut = LutSet::build_domain(atm.clone(), options, domain);
+                let precompute_ms = t0.elapsed().as_secs_f64() * 1e3;
+                let label = if lut.skyview.is_some() {
+                    "scene"
+                } else {
+                    "scene→full"
+                };
+                rows.push(score(&lut, scene, sref, &views, precompute_ms, label));
+                done += 1;
+                progress(
+                    done,
+                    total,
+                    &format!("{} scene {}", quality.name(), scene.name()),
+                );
             }
         }
     }
@@ -277,7 +299,8 @@ fn score(
     let (mut all, mut sky, mut ground, mut noise) = (vec![], vec![], vec![], vec![]);
     for (i, v) in views.iter().enumerate() {
         let y_ref = sref.luminance[i];
-        if !(y_ref > SCORE_FLOOR * brightest) || sref.noise[i] > NOISE_CEILING * y_ref {
+        let bright_enough = y_ref > SCORE_FLOOR * brightest; // false for NaN too
+        if !bright_enough || sref.noise[i] > NOISE_CEILING * y_ref {
             continue;
         }
         let e = lum(*v, &mut groups) / y_ref - 1.0;

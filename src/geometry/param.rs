@@ -18,6 +18,9 @@ pub struct Shell {
     pub mu_s_min: f64,
     /// `A` of the μs map: the normalised distance to the top towards `mu_s_min`.
     mu_s_big_a: f64,
+    /// `Some((lo, hi))`: the μs axis is linear over [lo, hi] (a scene's narrow range of sun
+    /// angles) instead of Bruneton's map over [mu_s_min, 1].
+    mu_s_linear: Option<(f64, f64)>,
 }
 
 impl Shell {
@@ -31,7 +34,14 @@ impl Shell {
             horizon_length,
             mu_s_min,
             mu_s_big_a: (big_d - d_min) / (horizon_length - d_min),
+            mu_s_linear: None,
         }
+    }
+
+    /// The same shell with a linear μs axis over [lo, hi] (lo < hi).
+    pub fn with_linear_mu_s(mut self, lo: f64, hi: f64) -> Shell {
+        self.mu_s_linear = Some((lo, hi.max(lo + 1e-6)));
+        self
     }
 
     /// `ρ = sqrt(r² − rb²)`: distance to the horizon from radius r.
@@ -123,6 +133,9 @@ impl Shell {
     /// (normalised) and `A` the same for `mu_s_min`, `x = max(1 − a/A, 0) / (1 + a)`.
     #[inline]
     pub fn unit_from_mu_s(&self, mu_s: f64) -> f64 {
+        if let Some((lo, hi)) = self.mu_s_linear {
+            return ((mu_s - lo) / (hi - lo)).clamp(0.0, 1.0);
+        }
         let d_min = self.top_radius - self.bottom_radius;
         let d_max = self.horizon_length;
         let d = distance_to_outer_sphere(self.bottom_radius, mu_s, self.top_radius);
@@ -134,6 +147,9 @@ impl Shell {
     /// Inverse of [`Shell::unit_from_mu_s`].
     #[inline]
     pub fn mu_s_from_unit(&self, x: f64) -> f64 {
+        if let Some((lo, hi)) = self.mu_s_linear {
+            return lo + x * (hi - lo);
+        }
         let d_min = self.top_radius - self.bottom_radius;
         let d_max = self.horizon_length;
         let big_a = self.mu_s_big_a;

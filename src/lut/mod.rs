@@ -7,8 +7,10 @@ pub mod multiple;
 mod orders;
 pub mod plan;
 pub mod quality;
+pub mod scene;
 pub mod segments;
 pub mod single;
+pub mod skyview;
 pub mod table;
 pub mod transmittance;
 
@@ -134,6 +136,9 @@ pub struct LutSet {
     pub columns: ColumnTable,
     pub groups: Vec<GroupLut>,
     pub domain: Domain,
+    /// The scene's sky-view table (scene domain only): single scattering with the exact sun,
+    /// multiple scattering and the ground, for the scene's observer.
+    pub skyview: Option<skyview::SkyView>,
     pub orders: OrderReport,
     pub plan: Plan,
     pub timing_ms: StageTimings,
@@ -159,6 +164,144 @@ impl LutSet {
         options: LutOptions,
         domain: Domain,
     ) -> LutSet {
+        if let Domain::Scene {
+            observer_radius,
+            mu_s,
+        } = domain
+        {
+            if observer_radius <= atmosphere.top_radius {
+                return LutSet::build_scene(atmosphere, options, observer_radius, mu_s);
+            }
+            // From space the planet's limb is thinner than a sky-view texel: full tables.
+            let mut full = LutSet::build_full(atmosphere, options);
+            full.plan.skip(
+                "scene plan",
+                "observer outside the atmosphere: the sky-view table cannot resolve the limb, \
+                 so the full tables are built",
+            );
+            return full;
+        }
+        LutSet::build_full(atmosphere, options)
+    }
+
+    /// The scene plan (see [`scene`]).
+    fn build_scene(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        observer_radius: f64,
+        mu_s: f64,
+    ) -> LutSet {
+        let t0 = Instant::now();
+        let base = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(&atmosphere),
+        );
+        let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
+        let spec = options.quality.scene_spec((lo, hi));
+        let shell = base.with_linear_mu_s(lo, hi);
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r} (scene size)"),
+        );
+        let mut timing = StageTimings {
+            transmittance: t0.elapsed().as_secs_f64() * 1e3,
+            ..Default::default()
+        };
+        let mut groups = Vec::new();
+        let mut order_reports = Vec::new();
+        for coefficients in GroupCoefficients::groups(&atmosphere) {
+            let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
+            let t1 = Instant::now();
+            let ss = scene::coarse_single(&shell, &media, &coefficients, &sun, &spec);
+            let orders = orders::compute(
+                &shell,
+                &media,
+                &coefficients,
+                &columns,
+                &sun,
+                &ss,
+                &options,
+                &spec,
+            );
+            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
+            order_reports.push(orders.report.clone());
+            groups.push(GroupLut {
+                coefficients,
+                sun,
+                single: SingleScattering {
+                    rayleigh: None,
+                    mie: None,
+                },
+                multiple: orders.multiple,
+                irradiance: orders.irradiance,
+            });
+        }
+        let orders = OrderReport::merge(&order_reports);
+        plan.record_orders(&orders, &spec);
+        plan.built(
+            "multiple scattering sun range",
+            format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
+        );
+        let t2 = Instant::now();
+        let scene_groups: Vec<scene::SceneGroup> = groups
+            .iter()
+            .map(|g| scene::SceneGroup {
+                coefficients: &g.coefficients,
+                sun: &g.sun,
+                multiple: g.multiple.as_ref(),
+                irradiance: &g.irradiance,
+            })
+            .collect();
+        let sv = scene::skyview(
+            &shell,
+            &media,
+            &columns,
+            &scene_groups,
+            observer_radius,
+            mu_s,
+            spec.skyview,
+            spec.single_steps,
+        );
+        timing.single = t2.elapsed().as_secs_f64() * 1e3;
+        plan.built(
+            "sky view",
+            format!(
+                "{}×{} (zenith × azimuth) for this observer and sun, single scattering \
+                 integrated with the exact sun",
+                2 * spec.skyview.0,
+                spec.skyview.1
+            ),
+        );
+        plan.skip(
+            "4-D single scattering",
+            "one observer and one sun: the sky-view table replaces it",
+        );
+        timing.total = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Scene {
+                observer_radius,
+                mu_s,
+            },
+            skyview: Some(sv),
+            orders,
+            plan,
+            timing_ms: timing,
+        }
+    }
+
+    /// The full domain.
+    fn build_full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
         let t0 = Instant::now();
         let spec = options.quality.spec();
         let shell = Shell::new(
@@ -207,6 +350,7 @@ impl LutSet {
                 &sun,
                 &single,
                 &options,
+                &spec,
             );
             timing.orders += t1.elapsed().as_secs_f64() * 1e3;
             order_reports.push(orders.report.clone());
@@ -235,7 +379,8 @@ impl LutSet {
             media,
             columns,
             groups,
-            domain,
+            domain: Domain::Full,
+            skyview: None,
             orders,
             plan,
             timing_ms: timing,
@@ -248,7 +393,7 @@ impl LutSet {
 
     /// Memory held by the tables, bytes.
     pub fn bytes(&self) -> usize {
-        let mut b = self.columns.bytes();
+        let mut b = self.columns.bytes() + self.skyview.as_ref().map_or(0, |s| s.bytes());
         for g in &self.groups {
             b += g.sun.bytes() + g.irradiance.table.bytes();
             b += g.single.rayleigh.as_ref().map_or(0, Table4::bytes);

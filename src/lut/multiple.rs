@@ -71,18 +71,21 @@ impl GroundIrradiance<'_> {
     }
 }
 
-/// Irradiance over (μs, r): `x = (μs + 1) / 2`, `y = (r − rb) / (rt − rb)`.
+/// Irradiance over (μs, r): `x = (μs − lo) / (hi − lo)`, `y = (r − rb) / (rt − rb)`, with
+/// [lo, hi] = [−1, 1] for the full domain and the scene's sun range for a scene.
 #[derive(Clone, Debug)]
 pub struct IrradianceTable {
     pub shell: Shell,
     pub table: Table2,
+    pub mu_s_range: (f64, f64),
 }
 
 impl IrradianceTable {
-    pub fn zeros(shell: Shell, n_r: usize, n_mu_s: usize) -> Self {
+    pub fn zeros(shell: Shell, n_r: usize, n_mu_s: usize, mu_s_range: (f64, f64)) -> Self {
         IrradianceTable {
             shell,
             table: Table2::zeros(n_mu_s, n_r),
+            mu_s_range,
         }
     }
 
@@ -90,13 +93,15 @@ impl IrradianceTable {
     pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
         let s = &self.shell;
         let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
-        self.table.sample(0.5 * (mu_s + 1.0), y)
+        let (lo, hi) = self.mu_s_range;
+        self.table.sample((mu_s - lo) / (hi - lo), y)
     }
 
     fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
         let r = s.bottom_radius + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
-        (r, 2.0 * Grid4::unit(i_mu_s, self.table.nx) - 1.0)
+        let (lo, hi) = self.mu_s_range;
+        (r, lo + Grid4::unit(i_mu_s, self.table.nx) * (hi - lo))
     }
 }
 

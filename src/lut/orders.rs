@@ -16,7 +16,7 @@ use super::multiple::{
 };
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
-use super::{DEFAULT_MAX_ORDERS, LutOptions, single};
+use super::{DEFAULT_MAX_ORDERS, LutOptions, QualitySpec, single};
 use crate::geometry::param::Shell;
 use serde::Serialize;
 
@@ -91,7 +91,10 @@ fn field_norm(shell: &Shell, grid: &Grid4, field: &Field) -> f64 {
     sum
 }
 
-/// The order loop for one channel group; `ss` is the (full-resolution) single scattering.
+/// The order loop for one channel group; `ss` is the order-1 field (full-resolution single
+/// scattering, or a scene's coarse one) and `spec` the sizes to use.
+// Each argument is a distinct input of the physics; bundling them would only rename them.
+#[allow(clippy::too_many_arguments)]
 pub fn compute(
     shell: &Shell,
     media: &Media,
@@ -100,12 +103,13 @@ pub fn compute(
     sun: &SunTransmittance,
     ss: &single::SingleScattering,
     options: &LutOptions,
+    spec: &QualitySpec,
 ) -> Orders {
-    let spec = options.quality.spec();
     let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
     let extrapolate = options.max_orders.is_none();
     let (irr_r, irr_mu_s) = spec.irradiance;
-    let mut total_irradiance = IrradianceTable::zeros(*shell, irr_r, irr_mu_s);
+    let mut total_irradiance =
+        IrradianceTable::zeros(*shell, irr_r, irr_mu_s, spec.irradiance_mu_s_range);
     let no_scattering = media.rayleigh.is_none() && media.mie.is_none();
     if cap == 1 || no_scattering {
         return Orders {

@@ -28,6 +28,37 @@ impl Quality {
         Quality::ALL.into_iter().find(|q| q.name() == s)
     }
 
+    /// Sizes for one scene (one observer, one sun; [`super::Domain::Scene`]): a sky-view table
+    /// integrated directly replaces the 4-D single scattering, and the multiple-scattering
+    /// grid covers only the sun angles the scene's visible points can have.
+    /// `mu_s_range` is the scene's range of sun zenith cosines (see [`super::scene`]).
+    pub fn scene_spec(self, mu_s_range: (f64, f64)) -> QualitySpec {
+        let full = self.spec();
+        let (t_mu, t_r) = full.transmittance;
+        let m = full.multiple;
+        QualitySpec {
+            transmittance: (t_mu / 2, t_r / 2),
+            transmittance_steps: full.transmittance_steps / 2,
+            multiple: Grid4 {
+                r: (m.r / 2).max(6),
+                mu: (m.mu / 2).max(16),
+                mu_s: 8,
+                nu: m.nu,
+            },
+            multiple_steps: (full.multiple_steps * 3 / 4).max(12),
+            directions: (full.directions.0.max(8), full.directions.1 * 2 / 3),
+            hemisphere: (full.hemisphere.0.min(8), full.hemisphere.1.min(16)),
+            irradiance: (1, 16),
+            irradiance_mu_s_range: mu_s_range,
+            skyview: match self {
+                Quality::Draft => (48, 24),
+                Quality::Balanced => (72, 36),
+                Quality::High => (128, 64),
+            },
+            ..full
+        }
+    }
+
     pub fn spec(self) -> QualitySpec {
         match self {
             Quality::Draft => QualitySpec {
@@ -50,6 +81,8 @@ impl Quality {
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
+                skyview: (128, 64),
+                irradiance_mu_s_range: (-1.0, 1.0),
             },
             Quality::Balanced => QualitySpec {
                 transmittance: (256, 64),
@@ -71,6 +104,8 @@ impl Quality {
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
+                skyview: (128, 64),
+                irradiance_mu_s_range: (-1.0, 1.0),
             },
             Quality::High => QualitySpec {
                 transmittance: (512, 128),
@@ -92,6 +127,8 @@ impl Quality {
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
+                skyview: (128, 64),
+                irradiance_mu_s_range: (-1.0, 1.0),
             },
         }
     }
@@ -117,4 +154,8 @@ pub struct QualitySpec {
     /// Ground irradiance table: (r texels, μs texels); one r texel = the ground only, which is
     /// all the render and the ground bounce read.
     pub irradiance: (usize, usize),
+    /// Sky-view table of a scene: (texels per zenith half, azimuth texels).
+    pub skyview: (usize, usize),
+    /// Sun zenith cosines the irradiance table covers.
+    pub irradiance_mu_s_range: (f64, f64),
 }

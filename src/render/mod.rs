@@ -22,15 +22,7 @@ pub struct RadianceParts {
     pub sun_disc: bool,
 }
 
-/// The parts of a view's radiance before the phase functions: `rayleigh` and `mie` are the
-/// single-scattering tables' values (`L = rayleigh · p_R(ν) + mie · p_M(ν) + rest`), `rest` is
-/// multiple scattering plus the light the ground sends along the view. Per channel group.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Components {
-    pub rayleigh: Vec4,
-    pub mie: Vec4,
-    pub rest: Vec4,
-}
+pub use crate::lut::skyview::Components;
 
 /// What the view sees beyond the atmosphere.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +54,16 @@ pub fn components_groups(
     let nu = view.dot(sun).clamp(-1.0, 1.0);
     for o in out.iter_mut() {
         *o = Components::default();
+    }
+    // A scene set answers for its own observer and sun from its sky-view table.
+    if let Some(sv) = &lut.skyview {
+        let ground = ray_hits_sphere(r, mu, rb);
+        sv.sample(view, sun, ground, out);
+        return if ground {
+            Background::Ground
+        } else {
+            Background::Sky { r, mu }
+        };
     }
     // From space: move the observer to where the ray enters the atmosphere.
     if r > rt {

@@ -105,6 +105,16 @@ pub struct SceneFields<'a> {
     pub sun_disc: bool,
 }
 
+impl Scene {
+    /// The LUT domain this scene needs: its own observer and sun.
+    pub fn domain(&self) -> crate::lut::Domain {
+        crate::lut::Domain::Scene {
+            observer_radius: self.observer_radius,
+            mu_s: self.sun.y,
+        }
+    }
+}
+
 /// Validates the fields every scene request shares.
 pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
     let SceneFields {

@@ -1,0 +1,165 @@
+//! The scene plan: tables for one observer and one sun (DESIGN.md "leave out what a scene does
+//! not need").
+//!
+//! A scene sees only points within a few hundred kilometres of its observer, where the local
+//! sun angle spans a few degrees, so:
+//! - single scattering is integrated directly along each texel of a sky-view table with the
+//!   exact sun (no 4-D table, no interpolation in the sun angle: twilight stays right);
+//! - multiple scattering, every order still accounted for, runs on a coarse grid whose sun
+//!   axis covers only the sun angles of the points the scene's rays reach (plus a margin for
+//!   the light those points receive from further away);
+//! - the transmittance table is half the size of the full set's.
+
+use super::coords::{Lookup, clamp_nu, integrated_length};
+use super::medium::{GroupCoefficients, Media, transmittance_of};
+use super::multiple::IrradianceTable;
+use super::segments::{Segment, segment_weights, segments};
+use super::single::{self, SingleScattering};
+use super::skyview::{Components, SkyView};
+use super::table::Table4;
+use super::transmittance::{ColumnTable, SunTransmittance};
+use crate::geometry::param::Shell;
+use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere};
+use glam::{DVec3, Vec4};
+use std::f64::consts::PI;
+
+/// Extra sun angle covered beyond the scene's geometric reach, rad: the light the reached
+/// points receive comes from points further on (orders ≥ 2).
+pub const SUN_MARGIN_RAD: f64 = 0.15;
+
+/// The range of sun zenith cosines the points a scene's rays reach can have: the rays from an
+/// observer at r end within `ρ(r) + H` (to the horizon, then to the top), a central angle of
+/// at most `(ρ + H) / rb`.
+pub fn mu_s_range(shell: &Shell, observer_radius: f64, mu_s: f64) -> (f64, f64) {
+    let reach = (shell.rho(observer_radius) + shell.horizon_length) / shell.bottom_radius;
+    let delta = reach + SUN_MARGIN_RAD;
+    let theta_s = mu_s.clamp(-1.0, 1.0).acos();
+    let lo = (theta_s + delta)
+        .min(PI)
+        .cos()
+        .max(shell.mu_s_min.min(mu_s));
+    let hi = (theta_s - delta).max(0.0).cos();
+    (lo, hi)
+}
+
+/// Single-scattering components (Rayleigh, Mie; no phase) along one view of the scene, by
+/// direct integration with the exact sun.
+#[allow(clippy::too_many_arguments)]
+fn single_along(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    sun: &SunTransmittance,
+    r: f64,
+    mu: f64,
+    ground: bool,
+    mu_s: f64,
+    nu: f64,
+    steps: usize,
+    segs: &mut Vec<Segment>,
+    weights: &mut Vec<Vec4>,
+) -> (Vec4, Vec4) {
+    let d = integrated_length(shell, r, mu, ground);
+    segments(media, r, mu, d, steps, segs);
+    segment_weights(g, segs, weights);
+    let (mut sr, mut sm) = (Vec4::ZERO, Vec4::ZERO);
+    for (s, w) in segs.iter().zip(weights.iter()) {
+        let t_sun = sun.at(s.r_mid, mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+        let wt = *w * t_sun;
+        sr += wt * s.columns.x;
+        sm += wt * s.columns.y;
+    }
+    (
+        sr * g.rayleigh_scattering * g.solar_irradiance,
+        sm * g.mie_scattering * g.solar_irradiance,
+    )
+}
+
+/// What a scene build needs per channel group.
+pub struct SceneGroup<'a> {
+    pub coefficients: &'a GroupCoefficients,
+    pub sun: &'a SunTransmittance,
+    pub multiple: Option<&'a Table4>,
+    pub irradiance: &'a IrradianceTable,
+}
+
+/// Fills the scene's sky-view table.
+#[allow(clippy::too_many_arguments)]
+pub fn skyview(
+    shell: &Shell,
+    media: &Media,
+    columns: &ColumnTable,
+    groups: &[SceneGroup],
+    observer_radius: f64,
+    mu_s: f64,
+    (half, azimuth): (usize, usize),
+    steps: usize,
+) -> SkyView {
+    let r = observer_radius;
+    let rb = shell.bottom_radius;
+    SkyView::fill(
+        r,
+        rb,
+        mu_s,
+        half,
+        azimuth,
+        groups.len(),
+        |v: DVec3, sun: DVec3, out: &mut [Components]| {
+            let mu = v.y.clamp(-1.0, 1.0);
+            let nu = v.dot(sun).clamp(-1.0, 1.0);
+            let ground = ray_hits_sphere(r, mu, rb);
+            let at = Lookup::new(shell, r, mu, ground, mu_s, clamp_nu(nu, mu, mu_s));
+            let ground_hit = ground.then(|| {
+                let d = distance_to_inner_sphere(r, mu, rb);
+                (columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
+            });
+            let mut segs = Vec::with_capacity(steps);
+            let mut weights = Vec::with_capacity(steps);
+            for (sg, o) in groups.iter().zip(out.iter_mut()) {
+                let g = sg.coefficients;
+                let (sr, sm) = single_along(
+                    shell,
+                    media,
+                    g,
+                    sg.sun,
+                    r,
+                    mu,
+                    ground,
+                    mu_s,
+                    nu,
+                    steps,
+                    &mut segs,
+                    &mut weights,
+                );
+                let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
+                if let Some((cols, mu_s_g)) = ground_hit {
+                    let t = transmittance_of(g.optical_depth(cols));
+                    let e = sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance
+                        + sg.irradiance.at(rb, mu_s_g);
+                    rest += t * e * g.ground_albedo / PI as f32;
+                }
+                *o = Components {
+                    rayleigh: sr,
+                    mie: sm,
+                    rest,
+                };
+            }
+        },
+    )
+}
+
+/// The order-1 field of a scene's order loop: single scattering on its coarse grid.
+pub fn coarse_single(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    sun: &SunTransmittance,
+    spec: &super::QualitySpec,
+) -> SingleScattering {
+    let ss = single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps);
+    // Geometric interpolation, as the full set's tables: twilight falls exponentially.
+    SingleScattering {
+        rayleigh: ss.rayleigh.map(|t| super::coords::into_log_table(shell, t)),
+        mie: ss.mie.map(|t| super::coords::into_log_table(shell, t)),
+    }
+}
