@@ -116,7 +116,7 @@ impl BenchOptions {
     pub fn new(quick: bool) -> BenchOptions {
         BenchOptions {
             quick,
-            reference_paths: if quick { 1024 } else { 4096 },
+            reference_paths: if quick { 1024 } else { 2048 },
             qualities: Quality::ALL.to_vec(),
         }
     }
@@ -132,7 +132,7 @@ const NOISE_CEILING: f64 = 0.05;
 
 /// Twilight references take this many times the paths: light that reaches the eye after the
 /// sun has set comes down rare paths through the lit upper atmosphere.
-const TWILIGHT_PATHS: usize = 8;
+const TWILIGHT_PATHS: usize = 4;
 
 /// The reference for one scene, computed once and shared by every quality level.
 struct SceneReference {
