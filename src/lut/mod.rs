@@ -29,6 +29,15 @@ use std::time::Instant;
 use table::Table4;
 use transmittance::{ColumnTable, SunTransmittance};
 
+/// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density
+/// integrals evaluated. Only tests read it, to show that a sky without Mie does no Mie work.
+pub static MIE_WORK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Counts `n` units of Mie work.
+pub fn count_mie_work(n: usize) {
+    MIE_WORK.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// Default relative tolerance of the order loop.
 pub const DEFAULT_TOLERANCE: f64 = 1e-3;
 /// Default cap on the number of scattering orders.

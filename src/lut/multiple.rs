@@ -202,6 +202,9 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
     let mie_g = ctx.media.mie_g;
     let has_mie = ctx.media.mie.is_some();
     let albedo_over_pi = g.ground_albedo / PI as f32;
+    if has_mie {
+        super::count_mie_work(grid.cells());
+    }
     // One task per (r, μs): the incident field there is shared by every (μ, ν) cell.
     let blocks: Vec<Vec<Vec4>> = (0..grid.r * grid.mu_s)
         .into_par_iter()

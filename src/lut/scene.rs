@@ -60,6 +60,9 @@ fn single_along(
     weights: &mut Vec<Vec4>,
 ) -> (Vec4, Vec4) {
     let d = integrated_length(shell, r, mu, ground);
+    if media.mie.is_some() {
+        super::count_mie_work(1);
+    }
     segments(media, r, mu, d, steps, segs);
     segment_weights(g, segs, weights);
     let (mut sr, mut sm) = (Vec4::ZERO, Vec4::ZERO);

@@ -1,0 +1,117 @@
+//! The plan leaves out what a scene does not need (issue 6): each rule takes effect, says so,
+//! and leaves the answer unchanged within tolerance.
+//!
+//! One test function (this file is its own process): the Mie work counter is global.
+
+use glam::DVec3;
+use skyserve::atmosphere::{Atmosphere, preset};
+use skyserve::geometry::direction_from_angles;
+use skyserve::lut::{Domain, LutOptions, LutSet, MIE_WORK, Quality};
+use skyserve::render::{RadianceParts, radiance};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+fn dir(z: f64, a: f64) -> DVec3 {
+    DVec3::from_array(direction_from_angles(z.to_radians(), a.to_radians()))
+}
+
+fn options(quality: Quality, max_orders: Option<u32>) -> LutOptions {
+    LutOptions {
+        quality,
+        max_orders,
+        ..Default::default()
+    }
+}
+
+fn skipped(lut: &LutSet, what: &str) -> bool {
+    lut.plan.skipped.iter().any(|i| i.what == what)
+}
+
+#[test]
+fn leave_out_rules_take_effect() {
+    let earth = Arc::new(Atmosphere::new(&preset("earth").unwrap()).unwrap());
+    let rayleigh = Arc::new(Atmosphere::new(&preset("rayleigh-only").unwrap()).unwrap());
+    let rb = earth.bottom_radius;
+    let sun = dir(40.0, 90.0);
+    let scene = Domain::Scene {
+        observer_radius: rb + 100.0,
+        mu_s: sun.y,
+    };
+
+    // No Mie medium: no Mie table, no Mie phase in the density, no Mie work at all.
+    let before = MIE_WORK.load(Ordering::Relaxed);
+    let r_full = LutSet::build(rayleigh.clone(), options(Quality::Draft, None));
+    let r_scene = LutSet::build_domain(rayleigh.clone(), options(Quality::Draft, None), scene);
+    assert_eq!(
+        MIE_WORK.load(Ordering::Relaxed),
+        before,
+        "Rayleigh-only did Mie work"
+    );
+    assert!(r_full.groups[0].single.mie.is_none());
+    assert!(skipped(&r_full, "mie") && skipped(&r_full, "ozone"));
+    assert!(skipped(&r_scene, "mie"));
+    // ... while Earth does Mie work.
+    let e_full = LutSet::build(earth.clone(), options(Quality::Draft, None));
+    assert!(MIE_WORK.load(Ordering::Relaxed) > before);
+    assert!(!skipped(&e_full, "mie"));
+
+    // A thin sky stops early; a hazy one goes on as long as it needs.
+    assert!(r_full.orders.orders_computed <= 7, "{:?}", r_full.orders);
+    let hazy = Arc::new(Atmosphere::new(&preset("earth-hazy").unwrap()).unwrap());
+    let h = LutSet::build(hazy, options(Quality::Draft, None));
+    assert!(h.orders.orders_computed > e_full.orders.orders_computed);
+
+    // max_orders = 1: no multiple scattering table, and the plan says why.
+    let single = LutSet::build(earth.clone(), options(Quality::Draft, Some(1)));
+    assert!(single.groups[0].multiple.is_none());
+    assert!(skipped(&single, "multiple scattering"));
+
+    // The scene plan: a sky-view table instead of the 4-D single scattering, listed as
+    // skipped, and the same sky as the full set within the published error (docs/accuracy.md:
+    // balanced full and scene both within 2 % RMS of the reference in daylight).
+    let e_scene = LutSet::build_domain(earth.clone(), options(Quality::Balanced, None), scene);
+    let e_bal = LutSet::build(earth.clone(), options(Quality::Balanced, None));
+    assert!(e_scene.skyview.is_some() && e_scene.groups[0].single.rayleigh.is_none());
+    assert!(skipped(&e_scene, "4-D single scattering"));
+    assert!(e_scene.plan.built.iter().any(|i| i.what == "sky view"));
+    assert!(
+        e_scene.timing_ms.total * 5.0 < e_bal.timing_ms.total,
+        "scene {} ms vs full {} ms",
+        e_scene.timing_ms.total,
+        e_bal.timing_ms.total
+    );
+    let parts = RadianceParts { sun_disc: false };
+    let mut sq = 0.0;
+    let mut n = 0;
+    for z in [0.0, 30.0, 60.0, 80.0, 88.0, 95.0, 120.0, 180.0] {
+        for a in [90.0, 180.0, 270.0] {
+            let v = dir(z, a);
+            let s = radiance(&e_scene, rb + 100.0, v, sun, parts);
+            let f = radiance(&e_bal, rb + 100.0, v, sun, parts);
+            for c in 0..3 {
+                let e = s[c] / f[c] - 1.0;
+                assert!(
+                    e.abs() < 0.05,
+                    "view {z}/{a} channel {c}: scene {} full {}",
+                    s[c],
+                    f[c]
+                );
+                sq += e * e;
+                n += 1;
+            }
+        }
+    }
+    let rms = (sq / n as f64).sqrt();
+    assert!(rms < 0.02, "scene vs full RMS {rms}");
+
+    // From space the scene plan falls back to the full tables and says so.
+    let space = LutSet::build_domain(
+        earth.clone(),
+        options(Quality::Draft, None),
+        Domain::Scene {
+            observer_radius: 10.0 * rb,
+            mu_s: 0.5,
+        },
+    );
+    assert!(space.skyview.is_none() && skipped(&space, "scene plan"));
+}
