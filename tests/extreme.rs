@@ -326,3 +326,83 @@ fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> Vec<f64> {
     }
     sum
 }
+
+/// Stiff skies against the Monte Carlo reference (issue 5): `earth-hazy`, a ×50 Mie haze and a
+/// conservative atmosphere over an albedo-1 ground, within 2 % RMS luminance over daylight
+/// views (the reference's noise, about 0.5–1 % per view at 1024 paths, is included).
+///
+/// KNOWN TO FAIL, so ignored until fixed (issue 5 stays open): single scattering of the haze
+/// now agrees within 2 %, but orders ≥ 2 are too bright on short paths and too dark on long
+/// ones (earth-hazy RMS 23 %, ×50 Mie 13 %, conservative albedo 1 2.8 %). Run it with
+/// `cargo test --release --test extreme -- --ignored`.
+#[test]
+#[ignore = "known defect: multiple scattering in thick Mie haze (issue 5)"]
+fn stiff_skies_match_the_reference() {
+    use skyserve::reference::{ReferenceOptions, radiance_many};
+    let mut haze50 = earth();
+    let m = haze50.mie.as_mut().unwrap();
+    for v in m
+        .scattering_per_m
+        .iter_mut()
+        .chain(m.extinction_per_m.iter_mut())
+    {
+        *v *= 50.0;
+    }
+    let mut conservative = earth();
+    conservative.ozone = None;
+    let m = conservative.mie.as_mut().unwrap();
+    m.scattering_per_m = m.extinction_per_m.clone();
+    conservative.ground_albedo = vec![1.0; 3];
+    let cases = [
+        ("earth-hazy", preset("earth-hazy").unwrap()),
+        ("mie ×50", haze50),
+        ("conservative, albedo 1", conservative),
+    ];
+    let mut results = Vec::new();
+    for (name, p) in cases {
+        let lut = build(&p);
+        let conv = UnitConverter::new(&lut.atmosphere, Units::Luminance);
+        let r = p.bottom_radius_m + 10.0;
+        let sun = dir_mu(40f64.to_radians().cos(), PI / 2.0);
+        let views: Vec<DVec3> = [
+            (0.0, 0.0),
+            (30.0, 90.0),
+            (60.0, 270.0),
+            (80.0, 180.0),
+            (85.0, 90.0),
+            (89.0, 270.0),
+            (120.0, 90.0),
+            (170.0, 0.0),
+        ]
+        .iter()
+        .map(|&(z, a): &(f64, f64)| dir_mu(z.to_radians().cos(), a.to_radians()))
+        .collect();
+        let vs: Vec<[f64; 3]> = views.iter().map(|v| v.to_array()).collect();
+        let opts = ReferenceOptions {
+            paths: 1024,
+            seed: 11,
+            ..Default::default()
+        };
+        let refs = radiance_many(&lut.atmosphere, r, &vs, sun.to_array(), &opts);
+        let mut sq = 0.0;
+        for (v, rf) in views.iter().zip(&refs) {
+            let y = conv.luminance(&radiance(&lut, r, *v, sun, NO_SUN));
+            let y_ref = conv.luminance(&rf.radiance);
+            let e = y / y_ref - 1.0;
+            println!(
+                "{name}: view {v:?} error {e:+.4} (noise {:.4})",
+                conv.luminance(&rf.std_error) / y_ref
+            );
+            sq += e * e;
+        }
+        let rms = (sq / views.len() as f64).sqrt();
+        println!(
+            "{name}: RMS {rms:.4}, orders {}",
+            lut.orders.orders_computed
+        );
+        results.push((name, rms));
+    }
+    for (name, rms) in results {
+        assert!(rms < 0.02, "{name}: RMS {rms:.4} against the reference");
+    }
+}

@@ -40,9 +40,9 @@ impl Quality {
             transmittance: (t_mu / 2, t_r / 2),
             transmittance_steps: full.transmittance_steps / 2,
             multiple: Grid4 {
-                r: (m.r / 2).max(6),
+                r: m.r,
                 mu: (m.mu / 2).max(16),
-                mu_s: 8,
+                mu_s: 12,
                 nu: m.nu,
             },
             multiple_steps: (full.multiple_steps * 3 / 4).max(12),

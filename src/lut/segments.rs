@@ -24,17 +24,48 @@ pub struct Segment {
     pub columns_before: Columns,
 }
 
-/// Cuts the ray (r, μ) of length `d` into `n` equal segments.
+/// Cuts the ray (r, μ) of length `d` into `n` segments crowded quadratically towards the
+/// ray's lowest point (its start for upward rays, the ground for rays that hit it, the
+/// perigee for rays that dip and rise again), where the density is highest: a 1.2 km Mie
+/// layer under a 60 km ray gets segments of tens of metres, not 1.5 km. (With equal segments
+/// the sun's transmittance at a segment's middle stood for a layer whose light comes from
+/// its bottom: single scattering of a 5 km-visibility haze came out 10–40 % high.)
 pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<Segment>) {
     out.clear();
+    let n = n.max(1);
     let rb = media.bottom_radius;
-    let ds = d / n as f64;
+    // Distance to the lowest point along the ray: s_p = −r μ (the perigee) clamped to [0, d].
+    let s_p = (-r * mu).clamp(0.0, d);
+    // Segments before and after the lowest point, in proportion to the lengths.
+    let n_before = if s_p <= 0.0 {
+        0
+    } else if s_p >= d {
+        n
+    } else {
+        (((s_p / d) * n as f64).round() as usize).clamp(1, n - 1)
+    };
+    let n_after = n - n_before;
+    // Boundary k of n: dense near s_p on both sides.
+    let boundary = |k: usize| -> f64 {
+        if k <= n_before {
+            let u = k as f64 / n_before.max(1) as f64;
+            s_p * (1.0 - (1.0 - u) * (1.0 - u))
+        } else {
+            let u = (k - n_before) as f64 / n_after.max(1) as f64;
+            s_p + (d - s_p) * u * u
+        }
+    };
+    let mut s0 = 0.0;
     let mut h0 = r - rb;
     let mut before = Vec4::ZERO;
-    for i in 0..n {
-        let d1 = ds * (i + 1) as f64;
-        let h1 = radius_at(r, mu, d1) - rb;
-        let d_mid = ds * (i as f64 + 0.5);
+    for k in 1..=n {
+        let s1 = if k == n { d } else { boundary(k) };
+        let ds = s1 - s0;
+        if ds <= 0.0 {
+            continue;
+        }
+        let h1 = radius_at(r, mu, s1) - rb;
+        let d_mid = 0.5 * (s0 + s1);
         let r_mid = radius_at(r, mu, d_mid);
         let columns = media.segment_columns(h0, h1, ds);
         out.push(Segment {
@@ -46,6 +77,7 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
             columns_before: before,
         });
         before += columns;
+        s0 = s1;
         h0 = h1;
     }
 }

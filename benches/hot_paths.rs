@@ -1,0 +1,112 @@
+//! Criterion benchmarks of the hot paths: `cargo bench`.
+//!
+//! Transmittance table, one scattering order (density + integral), a radiance lookup, a
+//! 1024×512 bake from a warm LUT set, EXR and HDR encoding. Small (`draft`) tables keep each
+//! benchmark short; `skyserve bench` measures whole builds at every quality level.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::DVec3;
+use skyserve::atmosphere::{Atmosphere, preset};
+use skyserve::bake::bake_equirect;
+use skyserve::bake::encode::{encode_exr, encode_hdr};
+use skyserve::lut::medium::{GroupCoefficients, Media};
+use skyserve::lut::multiple::{
+    Directions, Field, GroundIrradiance, OrderContext, density, scattering,
+};
+use skyserve::lut::transmittance::ColumnTable;
+use skyserve::lut::{LutOptions, LutSet, Quality, mu_s_min};
+use skyserve::render::request::Scene;
+use skyserve::render::units::Units;
+use skyserve::render::{RadianceParts, radiance};
+use std::hint::black_box;
+use std::sync::Arc;
+
+fn earth() -> Arc<Atmosphere> {
+    Arc::new(Atmosphere::new(&preset("earth").expect("earth")).expect("valid"))
+}
+
+fn bench(c: &mut Criterion) {
+    let atm = earth();
+    let draft = LutSet::build(
+        atm.clone(),
+        LutOptions {
+            quality: Quality::Draft,
+            ..Default::default()
+        },
+    );
+    let shell = draft.shell;
+    let media = Media::new(&atm);
+    let spec = Quality::Balanced.spec();
+
+    c.bench_function("transmittance table 256×64 (balanced)", |b| {
+        b.iter(|| ColumnTable::build(shell, &media, 256, 64, spec.transmittance_steps))
+    });
+
+    let g: GroupCoefficients = GroupCoefficients::groups(&atm)[0];
+    let directions = Directions::new(spec.directions.0, spec.directions.1);
+    let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
+    let ctx = OrderContext {
+        shell: &shell,
+        media: &media,
+        group: &g,
+        columns: &draft.columns,
+        grid: spec.multiple,
+        steps: spec.multiple_steps,
+        directions: &directions,
+        hemisphere: &hemisphere,
+    };
+    let gl = &draft.groups[0];
+    let field = Field::Single {
+        rayleigh: gl.single.rayleigh.as_ref(),
+        mie: gl.single.mie.as_ref(),
+        g: atm.mie_g,
+    };
+    let ground = GroundIrradiance::Direct(&gl.sun, g.solar_irradiance);
+    c.bench_function(
+        "one scattering order (density + integral, balanced grid)",
+        |b| {
+            b.iter(|| {
+                let j = density(&ctx, &field, &ground);
+                scattering(&ctx, &j)
+            })
+        },
+    );
+
+    let sun = DVec3::new(0.5, 0.866, 0.0);
+    let view = DVec3::new(0.0, 0.3, -0.954).normalize();
+    let parts = RadianceParts { sun_disc: false };
+    c.bench_function("radiance lookup (one view, 4-D tables)", |b| {
+        b.iter(|| {
+            radiance(
+                &draft,
+                black_box(atm.bottom_radius + 10.0),
+                black_box(view),
+                sun,
+                parts,
+            )
+        })
+    });
+
+    let scene = Scene {
+        atmosphere: atm.clone(),
+        observer_radius: atm.bottom_radius,
+        sun,
+        options: draft.options,
+        units: Units::Luminance,
+        sun_disc: false,
+    };
+    c.bench_function("bake 1024×512 (warm full set)", |b| {
+        b.iter(|| bake_equirect(&draft, &scene, 1024))
+    });
+    let map = bake_equirect(&draft, &scene, 1024);
+    c.bench_function("encode EXR 1024×512", |b| b.iter(|| encode_exr(&map)));
+    c.bench_function("encode HDR 1024×512", |b| b.iter(|| encode_hdr(&map)));
+    let _ = mu_s_min(&atm);
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = bench
+}
+criterion_main!(benches);
