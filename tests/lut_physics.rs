@@ -256,3 +256,33 @@ fn space_observers_see_the_lit_planet_and_black_space() {
     assert!(down.iter().all(|&v| v > 0.0), "{down:?}");
     assert!(down[2] > down[0]);
 }
+
+#[test]
+fn spectral_mode_agrees_with_rgb_mode_in_luminance() {
+    use skyserve::render::units::{UnitConverter, Units};
+    // 16 wavelengths integrated against the CIE functions vs the three RGB samples: the same
+    // sky, so luminance agrees to the accuracy of the 3-sample approximation (a few per cent).
+    let rgb = build(&preset("earth").unwrap(), Quality::Draft, None);
+    let spec = build(&preset("earth-spectral").unwrap(), Quality::Draft, None);
+    assert_eq!(spec.groups.len(), 4);
+    let sun = dir(40.0, 90.0);
+    let rb = 6_360_000.0;
+    let (c_rgb, c_spec) = (
+        UnitConverter::new(&rgb.atmosphere, Units::Luminance),
+        UnitConverter::new(&spec.atmosphere, Units::Luminance),
+    );
+    for (z, a) in [(0.0, 0.0), (60.0, 270.0), (85.0, 90.0)] {
+        let y_rgb = c_rgb.luminance(&radiance(&rgb, rb, dir(z, a), sun, NO_SUN));
+        let l = radiance(&spec, rb, dir(z, a), sun, NO_SUN);
+        assert_eq!(l.len(), 16);
+        let y_spec = c_spec.luminance(&l);
+        assert!(
+            (y_spec / y_rgb - 1.0).abs() < 0.08,
+            "view {z}/{a}: {y_spec} vs {y_rgb}"
+        );
+        // Blue sky: the spectral radiance falls with wavelength away from the sun.
+        if z < 70.0 {
+            assert!(l[1] > l[14], "{l:?}");
+        }
+    }
+}
