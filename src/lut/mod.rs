@@ -153,6 +153,49 @@ pub struct LutSet {
     pub timing_ms: StageTimings,
 }
 
+/// What every channel group's order loop shares.
+struct GroupBuild<'a> {
+    shell: &'a Shell,
+    media: &'a Media,
+    columns: &'a ColumnTable,
+    options: &'a LutOptions,
+    spec: &'a QualitySpec,
+}
+
+impl GroupBuild<'_> {
+    /// Runs the order loop of one group, from `order1` (or from the stored `single` when
+    /// `None`), and assembles the group's tables.
+    fn finish(
+        &self,
+        coefficients: GroupCoefficients,
+        sun: SunTransmittance,
+        single: SingleScattering,
+        order1: Option<&SingleScattering>,
+    ) -> (GroupLut, OrderReport) {
+        let orders = orders::compute(
+            self.shell,
+            self.media,
+            &coefficients,
+            self.columns,
+            &sun,
+            order1.unwrap_or(&single),
+            self.options,
+            self.spec,
+        );
+        let report = orders.report.clone();
+        (
+            GroupLut {
+                coefficients,
+                sun,
+                single,
+                multiple: orders.multiple,
+                irradiance: orders.irradiance,
+            },
+            report,
+        )
+    }
+}
+
 /// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
 /// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
 /// so that every point that can see the sun is in the table.
@@ -227,28 +270,21 @@ impl LutSet {
             let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
             let t1 = Instant::now();
             let ss = scene::coarse_single(&shell, &media, &coefficients, &sun, &spec);
-            let orders = orders::compute(
-                &shell,
-                &media,
-                &coefficients,
-                &columns,
-                &sun,
-                &ss,
-                &options,
-                &spec,
-            );
+            let none = SingleScattering {
+                rayleigh: None,
+                mie: None,
+            };
+            let ctx = GroupBuild {
+                shell: &shell,
+                media: &media,
+                columns: &columns,
+                options: &options,
+                spec: &spec,
+            };
+            let (group, report) = ctx.finish(coefficients, sun, none, Some(&ss));
             timing.orders += t1.elapsed().as_secs_f64() * 1e3;
-            order_reports.push(orders.report.clone());
-            groups.push(GroupLut {
-                coefficients,
-                sun,
-                single: SingleScattering {
-                    rayleigh: None,
-                    mie: None,
-                },
-                multiple: orders.multiple,
-                irradiance: orders.irradiance,
-            });
+            order_reports.push(report);
+            groups.push(group);
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
@@ -351,25 +387,17 @@ impl LutSet {
             };
             timing.single += t2.elapsed().as_secs_f64() * 1e3;
             let t1 = Instant::now();
-            let orders = orders::compute(
-                &shell,
-                &media,
-                &coefficients,
-                &columns,
-                &sun,
-                &single,
-                &options,
-                &spec,
-            );
+            let ctx = GroupBuild {
+                shell: &shell,
+                media: &media,
+                columns: &columns,
+                options: &options,
+                spec: &spec,
+            };
+            let (group, report) = ctx.finish(coefficients, sun, single, None);
             timing.orders += t1.elapsed().as_secs_f64() * 1e3;
-            order_reports.push(orders.report.clone());
-            groups.push(GroupLut {
-                coefficients,
-                sun,
-                single,
-                multiple: orders.multiple,
-                irradiance: orders.irradiance,
-            });
+            order_reports.push(report);
+            groups.push(group);
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
