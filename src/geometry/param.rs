@@ -78,14 +78,7 @@ impl Shell {
     /// distance to the top, `d_min = rt − r` (straight up) and `d_max = ρ + H` (horizon).
     #[inline]
     pub fn unit_from_mu_sky(&self, r: f64, mu: f64) -> f64 {
-        let rho = self.rho(r);
-        let d = distance_to_outer_sphere(r, mu, self.top_radius);
-        let d_min = self.top_radius - r;
-        let d_max = rho + self.horizon_length;
-        if d_max <= d_min {
-            return 0.0;
-        }
-        ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0)
+        self.unit_from_mu_sky_rho(r, self.rho(r), mu)
     }
 
     /// Inverse of [`Shell::unit_from_mu_sky`]: `μ = (H² − ρ² − d²) / (2 r d)`.

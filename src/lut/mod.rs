@@ -264,6 +264,13 @@ impl LutSet {
             transmittance: t0.elapsed().as_secs_f64() * 1e3,
             ..Default::default()
         };
+        let ctx = GroupBuild {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            options: &options,
+            spec: &spec,
+        };
         let mut groups = Vec::new();
         let mut order_reports = Vec::new();
         for coefficients in GroupCoefficients::groups(&atmosphere) {
@@ -273,13 +280,6 @@ impl LutSet {
             let none = SingleScattering {
                 rayleigh: None,
                 mie: None,
-            };
-            let ctx = GroupBuild {
-                shell: &shell,
-                media: &media,
-                columns: &columns,
-                options: &options,
-                spec: &spec,
             };
             let (group, report) = ctx.finish(coefficients, sun, none, Some(&ss));
             timing.orders += t1.elapsed().as_secs_f64() * 1e3;
@@ -367,6 +367,13 @@ impl LutSet {
             transmittance: t_trans,
             ..Default::default()
         };
+        let ctx = GroupBuild {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            options: &options,
+            spec: &spec,
+        };
         let mut groups = Vec::new();
         let mut order_reports = Vec::new();
         for coefficients in GroupCoefficients::groups(&atmosphere) {
@@ -387,13 +394,6 @@ impl LutSet {
             };
             timing.single += t2.elapsed().as_secs_f64() * 1e3;
             let t1 = Instant::now();
-            let ctx = GroupBuild {
-                shell: &shell,
-                media: &media,
-                columns: &columns,
-                options: &options,
-                spec: &spec,
-            };
             let (group, report) = ctx.finish(coefficients, sun, single, None);
             timing.orders += t1.elapsed().as_secs_f64() * 1e3;
             order_reports.push(report);
