@@ -74,11 +74,13 @@ fn leave_out_rules_take_effect() {
     assert!(e_scene.skyview.is_some() && e_scene.groups[0].single.rayleigh.is_none());
     assert!(skipped(&e_scene, "4-D single scattering"));
     assert!(e_scene.plan.built.iter().any(|i| i.what == "sky view"));
+    // Far less built: measured in table bytes, not wall time (a timed assertion flakes on
+    // a shared 2-core machine; `skyserve bench` measures the time: 245 ms against 1.76 s).
     assert!(
-        e_scene.timing_ms.total * 5.0 < e_bal.timing_ms.total,
-        "scene {} ms vs full {} ms",
-        e_scene.timing_ms.total,
-        e_bal.timing_ms.total
+        e_scene.bytes() * 10 < e_bal.bytes(),
+        "scene {} bytes vs full {} bytes",
+        e_scene.bytes(),
+        e_bal.bytes()
     );
     let parts = RadianceParts { sun_disc: false };
     let mut sq = 0.0;
