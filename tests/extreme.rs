@@ -360,6 +360,12 @@ fn stiff_skies_match_the_reference() {
     ];
     let mut results = Vec::new();
     for (name, p) in cases {
+        // SKY_CASE=prefix runs one case; REF_PATHS sets the reference's paths per view.
+        if let Ok(c) = std::env::var("SKY_CASE")
+            && !name.starts_with(c.as_str())
+        {
+            continue;
+        }
         let lut = build(&p);
         let conv = UnitConverter::new(&lut.atmosphere, Units::Luminance);
         let r = p.bottom_radius_m + 10.0;
@@ -379,7 +385,10 @@ fn stiff_skies_match_the_reference() {
         .collect();
         let vs: Vec<[f64; 3]> = views.iter().map(|v| v.to_array()).collect();
         let opts = ReferenceOptions {
-            paths: 1024,
+            paths: std::env::var("REF_PATHS")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(1024),
             seed: 11,
             ..Default::default()
         };

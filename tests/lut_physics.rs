@@ -153,7 +153,44 @@ fn orders_shrink_and_thin_skies_stop_early() {
         assert!(w[1] < w[0], "each order smaller than the last: {norms:?}");
     }
     assert!(lut.orders.converged);
-    assert!(lut.orders.last_order_rel < 1e-3);
+    // Stopped either by the last order or by a geometric tail whose error is below tolerance.
+    assert!(
+        lut.orders.last_order_rel < 1e-3 || lut.orders.estimated_remaining_rel < 1e-3,
+        "{:?}",
+        lut.orders
+    );
+    // The early stop changes no radiance by more than the tolerance: against a loop run to
+    // 1e-6 (every order computed, no early tail), views from the zenith to below the horizon.
+    let a = Arc::new(Atmosphere::new(&preset("earth").unwrap()).expect("valid"));
+    let exact = LutSet::build(
+        a,
+        LutOptions {
+            quality: Quality::Draft,
+            tolerance: 1e-6,
+            max_orders: None,
+        },
+    );
+    assert!(exact.orders.orders_computed > lut.orders.orders_computed);
+    let sun = dir(50.0, 90.0);
+    for (z, az) in [
+        (0.0, 0.0),
+        (45.0, 90.0),
+        (80.0, 270.0),
+        (89.5, 90.0),
+        (120.0, 0.0),
+    ] {
+        let r = 6_360_000.0 + 10.0;
+        let l = radiance(&lut, r, dir(z, az), sun, NO_SUN);
+        let e = radiance(&exact, r, dir(z, az), sun, NO_SUN);
+        for c in 0..3 {
+            assert!(
+                (l[c] / e[c] - 1.0).abs() < 1e-3,
+                "view {z}°: {} vs {}",
+                l[c],
+                e[c]
+            );
+        }
+    }
     // A thin Rayleigh-only sky (a tenth of Earth's air) converges in at most five orders.
     let thin = build(&rayleigh_scaled(0.1), Quality::Draft, None);
     assert!(thin.orders.orders_computed <= 5, "{:?}", thin.orders);

@@ -7,6 +7,12 @@
 //! geometric series is `L^(n) · q / (1 − q)`: with the default cap that tail is added
 //! (an Aitken-style acceleration, so a slow, stiff series is not cut short), and when the cap
 //! is reached first the answer says `converged: false` with the remaining error it estimates.
+//!
+//! With the tail added the loop may also stop before `δ_n` itself is below the tolerance:
+//! what the tail gets wrong is the change of the ratio, so when
+//! `δ_n · |q_n − q_{n−1}| / (1 − q_n)² < tolerance / 4` (the tail's error if the next ratio
+//! moves as much as the last one did) the remaining orders are already accounted for. A clear
+//! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
 
 use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r};
 use super::medium::{GroupCoefficients, Media};
@@ -150,6 +156,7 @@ pub fn compute(
         ..Default::default()
     };
     let mut prev_norm = 0.0;
+    let mut prev_ratio = 0.0;
     for n in 2..=cap {
         let ground = match &e_prev2 {
             None => GroundIrradiance::Direct(sun, g.solar_irradiance),
@@ -183,11 +190,20 @@ pub fn compute(
             0.0
         };
         prev_norm = norm;
+        let q = report.ratio;
+        let tail_error = if extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
+            report.last_order_rel * (q - prev_ratio).abs() / ((1.0 - q) * (1.0 - q))
+        } else {
+            f64::INFINITY
+        };
+        prev_ratio = q;
         let e_n = irradiance(&ctx, &Field::Order(&order), &total_irradiance);
-        let done = report.last_order_rel < options.tolerance || norm == 0.0;
+        // A quarter of the tolerance: the ratio still grows from order to order (Earth:
+        // 0.27, 0.30, 0.32, 0.33 …), so a tail from q_n falls a little short.
+        let by_tail = tail_error < 0.25 * options.tolerance;
+        let done = report.last_order_rel < options.tolerance || norm == 0.0 || by_tail;
         if done || n == cap {
             report.converged = done;
-            let q = report.ratio;
             let tail = if q > 0.0 && q < 0.999 {
                 q / (1.0 - q)
             } else {
@@ -205,7 +221,9 @@ pub fn compute(
                 total_irradiance.table.add_assign(&e_tail.table);
                 report.tail_rel = report.last_order_rel * tail;
             }
-            report.estimated_remaining_rel = if done {
+            report.estimated_remaining_rel = if by_tail {
+                tail_error
+            } else if done {
                 // Beyond the tail, the error is that of the geometric model: one more order.
                 report.last_order_rel * q
             } else if q < 1.0 && q > 0.0 {
