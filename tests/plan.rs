@@ -106,6 +106,56 @@ fn leave_out_rules_take_effect() {
     let rms = (sq / n as f64).sqrt();
     assert!(rms < 0.02, "scene vs full RMS {rms}");
 
+    // The sun 12° below the horizon of an observer on the ground: the direct term (the disc,
+    // the direct light on the ground) is left out and the plan says why. Unchanged: the full
+    // set's direct factor is exactly 0 at every ground point the observer sees, and the disc
+    // is behind the ground.
+    let deep = dir(102.0, 90.0);
+    let night = LutSet::build_domain(
+        earth.clone(),
+        options(Quality::Draft, None),
+        Domain::Scene {
+            observer_radius: rb + 2.0,
+            mu_s: deep.y,
+        },
+    );
+    assert!(skipped(&night, "direct sun") && !night.direct_sun);
+    for z in [90.001, 91.0, 100.0, 135.0, 180.0] {
+        for a in [0.0, 90.0, 180.0, 270.0] {
+            let v = dir(z, a);
+            let r0 = rb + 2.0;
+            let d = skyserve::geometry::distance_to_inner_sphere(r0, v.y, rb);
+            let mu_s_g = skyserve::geometry::mu_s_at(r0, deep.y, v.dot(deep), d, rb);
+            let f = e_full.groups[0].sun.direct_irradiance_factor(rb, mu_s_g);
+            assert_eq!(f, glam::Vec4::ZERO, "view {z}/{a}: direct factor {f}");
+        }
+    }
+    let with_disc = RadianceParts { sun_disc: true };
+    let full_at_sun = radiance(&e_full, rb + 2.0, deep, deep, with_disc);
+    let night_at_sun = radiance(&night, rb + 2.0, deep, deep, with_disc);
+    assert!(
+        night_at_sun
+            .iter()
+            .zip(&full_at_sun)
+            .all(|(a, b)| *a <= b * 1.5 + 1e-9)
+    );
+    // The rule holds back where the sun still reaches: 2° below the horizon seen from
+    // 10 km (the horizon dips 3.2° there), or at the horizon from the ground.
+    for (h, z) in [(10_000.0, 92.0f64), (2.0, 90.2)] {
+        let s = LutSet::build_domain(
+            earth.clone(),
+            options(Quality::Draft, None),
+            Domain::Scene {
+                observer_radius: rb + h,
+                mu_s: z.to_radians().cos(),
+            },
+        );
+        assert!(
+            s.direct_sun && !skipped(&s, "direct sun"),
+            "altitude {h}, sun {z}°"
+        );
+    }
+
     // From space the scene plan falls back to the full tables and says so.
     let space = LutSet::build_domain(
         earth.clone(),

@@ -151,6 +151,10 @@ pub struct LutSet {
     pub orders: OrderReport,
     pub plan: Plan,
     pub timing_ms: StageTimings,
+    /// Whether the sun's direct light (its disc, the direct light on the ground) reaches
+    /// anything this set answers for; false only for a scene whose sun is below every
+    /// horizon it sees ([`scene::direct_sun_reaches`]).
+    pub direct_sun: bool,
 }
 
 /// What every channel group's order loop shares.
@@ -292,6 +296,19 @@ impl LutSet {
             "multiple scattering sun range",
             format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
         );
+        let direct_sun =
+            scene::direct_sun_reaches(&shell, observer_radius, mu_s, atmosphere.sun_angular_radius);
+        if !direct_sun {
+            plan.skip(
+                "direct sun",
+                format!(
+                    "the sun ({:.1}° below the horizon) is below the horizon of the observer \
+                     and of every ground point it sees: no sun disc, no direct light on the \
+                     ground",
+                    mu_s.clamp(-1.0, 1.0).acos().to_degrees() - 90.0
+                ),
+            );
+        }
         let t2 = Instant::now();
         let scene_groups: Vec<scene::SceneGroup> = groups
             .iter()
@@ -311,6 +328,7 @@ impl LutSet {
             mu_s,
             spec.skyview,
             spec.single_steps,
+            direct_sun,
         );
         timing.single = t2.elapsed().as_secs_f64() * 1e3;
         plan.built(
@@ -342,6 +360,7 @@ impl LutSet {
             orders,
             plan,
             timing_ms: timing,
+            direct_sun,
         }
     }
 
@@ -421,6 +440,7 @@ impl LutSet {
             orders,
             plan,
             timing_ms: timing,
+            direct_sun: true,
         }
     }
 

@@ -42,6 +42,22 @@ pub fn mu_s_range(shell: &Shell, observer_radius: f64, mu_s: f64) -> (f64, f64) 
     (lo, hi)
 }
 
+/// Whether the sun's direct light reaches anything a scene at `observer_radius` sees. The
+/// visible ground spans central angles up to `c = acos(rb / r)`, and the observer's horizon
+/// dips by the same `c`, so the sun's disc and the direct light on every visible ground point
+/// are gone together once `θs − α > π/2 + c` (α the sun's angular radius). Past that the
+/// plan leaves the direct term out: the answer is the same, as every factor it would
+/// multiply is 0 ([`SunTransmittance::direct_irradiance_factor`] below `μs = −α`).
+pub fn direct_sun_reaches(shell: &Shell, observer_radius: f64, mu_s: f64, sun_radius: f64) -> bool {
+    let c = (shell.bottom_radius / observer_radius.max(shell.bottom_radius))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let theta_s = mu_s.clamp(-1.0, 1.0).acos();
+    // asin(α) ≥ α: the margin the direct factor's `μs < −α` cut-off needs.
+    let alpha = sun_radius.clamp(0.0, 1.0).asin();
+    theta_s - alpha <= PI / 2.0 + c + 1e-9
+}
+
 /// Single-scattering components (Rayleigh, Mie; no phase) along one view of the scene, by
 /// direct integration with the exact sun.
 #[allow(clippy::too_many_arguments)]
@@ -97,6 +113,7 @@ pub fn skyview(
     mu_s: f64,
     (half, azimuth): (usize, usize),
     steps: usize,
+    direct_sun: bool,
 ) -> SkyView {
     let r = observer_radius;
     let rb = shell.bottom_radius;
@@ -137,8 +154,10 @@ pub fn skyview(
                 let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
                 if let Some((cols, mu_s_g)) = ground_hit {
                     let t = transmittance_of(g.optical_depth(cols));
-                    let e = sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance
-                        + sg.irradiance.at(rb, mu_s_g);
+                    let mut e = sg.irradiance.at(rb, mu_s_g);
+                    if direct_sun {
+                        e += sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance;
+                    }
                     rest += t * e * g.ground_albedo / PI as f32;
                 }
                 *o = Components {

@@ -142,6 +142,9 @@ pub fn radiance_groups(
 
 /// Adds the sun's disc where the view looks at it through `background`.
 pub fn add_sun_disc_for(lut: &LutSet, background: Background, nu: f64, out: &mut [Vec4]) {
+    if !lut.direct_sun {
+        return; // the plan left the direct term out: the disc is below every horizon
+    }
     match background {
         Background::Ground => {}
         Background::Space => add_sun_disc(lut, nu, |_| Vec4::ONE, out),
