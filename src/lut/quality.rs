@@ -40,11 +40,9 @@ impl Quality {
             transmittance: (t_mu / 2, t_r / 2),
             transmittance_steps: full.transmittance_steps / 2,
             multiple: Grid4 {
-                // Multiple scattering is smooth in altitude: 10 rows at `balanced` held the
-                // scene plan's error against the reference (0.96 → 0.97 % RMS) at 2/3 the time.
-                r: (m.r * 5 / 8).max(8),
+                r: m.r,
                 mu: (m.mu / 2).max(16),
-                mu_s: scene_mu_s_texels(mu_s_range),
+                mu_s: 12,
                 nu: m.nu,
             },
             multiple_steps: (full.multiple_steps * 3 / 4).max(12),
@@ -134,18 +132,6 @@ impl Quality {
             },
         }
     }
-}
-
-/// Sun-angle texels of a scene's multiple-scattering grid: by day (every point of the scene
-/// has the sun above μs = 0.1) one per 8° of the scene's sun range, at least 4; across the
-/// terminator 12, where light falls exponentially with the sun angle (6 texels there put a
-/// dark ground seen from 10 km at 4.6× the reference).
-fn scene_mu_s_texels((lo, hi): (f64, f64)) -> usize {
-    if lo <= 0.1 {
-        return 12;
-    }
-    let width_deg = (lo.acos() - hi.acos()).to_degrees();
-    ((width_deg / 8.0).ceil() as usize + 1).clamp(4, 12)
 }
 
 /// Every size and count a LUT build uses.
