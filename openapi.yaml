@@ -34,6 +34,7 @@ servers:
 tags:
   - name: operations
   - name: sky
+  - name: medium
 paths:
   /healthz:
     get:
@@ -170,6 +171,51 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/RadianceAnswer"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+  /v1/transmittance:
+    post:
+      tags: [medium]
+      operationId: transmittance
+      summary: Transmittance of the atmosphere along view rays (the medium a ray tracer's fog needs).
+      description: |
+        `T = exp(−Σ σ_k N_k)` per wavelength, `N_k` the column density of each medium between
+        the observer and the ground, the top of the atmosphere, or `distance_m` along the ray.
+        Only the transmittance table is built (the plan lists the scattering tables as
+        skipped); a cached full set answers too, with the same table.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/TransmittanceRequest"
+            example:
+              atmosphere: {preset: earth}
+              observer: {altitude_m: 0}
+              views:
+                - {zenith_deg: 0}
+                - {zenith_deg: 89, azimuth_deg: 90}
+              distance_m: 10000
+      responses:
+        "200":
+          description: One row of transmittances per view.
+          headers:
+            X-Sky-Cache:
+              $ref: "#/components/headers/X-Sky-Cache"
+            X-Sky-Plan:
+              $ref: "#/components/headers/X-Sky-Plan"
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/TransmittanceAnswer"
         "400":
           $ref: "#/components/responses/Malformed"
         "413":
@@ -560,6 +606,37 @@ components:
             precompute: {type: number, description: "Time this request waited for its LUT set, ms (≈ 0 on a hit)."}
             query: {type: number}
             stages: {$ref: "#/components/schemas/StageTimings"}
+        cache: {type: string, enum: [hit, miss]}
+    TransmittanceRequest:
+      type: object
+      additionalProperties: false
+      required: [views]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        views:
+          type: array
+          minItems: 1
+          maxItems: 1048576
+          items: {$ref: "#/components/schemas/Angles"}
+        distance_m: {type: number, exclusiveMinimum: 0, description: "Length of each view's segment; absent: to the ground or out of the atmosphere."}
+        quality: {$ref: "#/components/schemas/Quality"}
+    TransmittanceAnswer:
+      type: object
+      required: [transmittance, wavelengths_nm, channels, plan, timing_ms, cache]
+      properties:
+        transmittance:
+          type: array
+          description: One row per view, one column per wavelength, each in [0, 1].
+          items: {type: array, items: {type: number, minimum: 0, maximum: 1}}
+        wavelengths_nm: {type: array, items: {type: number}}
+        channels: {type: array, items: {type: string}}
+        plan: {$ref: "#/components/schemas/Plan"}
+        timing_ms:
+          type: object
+          properties:
+            precompute: {type: number}
+            query: {type: number}
         cache: {type: string, enum: [hit, miss]}
     EnvmapRequest:
       type: object

@@ -39,7 +39,7 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
     let lut = LutSet::build_domain(
         Arc::clone(&valid.scene.atmosphere),
         valid.scene.options,
-        valid.scene.domain(),
+        valid.domain(),
     );
     let precompute = t0.elapsed().as_secs_f64() * 1e3;
     let ans = answer(&valid, &lut, precompute);

@@ -7,6 +7,7 @@ use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, preset};
 use skyserve::geometry::direction_from_angles;
 use skyserve::lut::{Domain, LutOptions, LutSet, MIE_WORK, Quality};
+use skyserve::render::transmittance::transmittance;
 use skyserve::render::{RadianceParts, radiance};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -36,6 +37,7 @@ fn leave_out_rules_take_effect() {
     let scene = Domain::Scene {
         observer_radius: rb + 100.0,
         mu_s: sun.y,
+        ground_views: true,
     };
 
     // No Mie medium: no Mie table, no Mie phase in the density, no Mie work at all.
@@ -117,6 +119,7 @@ fn leave_out_rules_take_effect() {
         Domain::Scene {
             observer_radius: rb + 2.0,
             mu_s: deep.y,
+            ground_views: true,
         },
     );
     assert!(skipped(&night, "direct sun") && !night.direct_sun);
@@ -148,12 +151,80 @@ fn leave_out_rules_take_effect() {
             Domain::Scene {
                 observer_radius: rb + h,
                 mu_s: z.to_radians().cos(),
+                ground_views: true,
             },
         );
         assert!(
             s.direct_sun && !skipped(&s, "direct sun"),
             "altitude {h}, sun {z}°"
         );
+    }
+
+    // Views that cannot reach the ground skip it: the sky-view's ground half is not
+    // integrated, the plan says so, and every sky view is the same to the last bit.
+    let sky_only = LutSet::build_domain(
+        earth.clone(),
+        options(Quality::Balanced, None),
+        Domain::Scene {
+            observer_radius: rb + 100.0,
+            mu_s: sun.y,
+            ground_views: false,
+        },
+    );
+    assert!(skipped(&sky_only, "ground views") && !skipped(&e_scene, "ground views"));
+    let sv = sky_only.skyview.as_ref().expect("sky view");
+    let ground_half = &sv.cells[sv.half * sv.azimuth * sv.groups..];
+    assert!(ground_half.iter().all(|c| *c == Default::default()));
+    for z in [0.0, 30.0, 60.0, 85.0, 89.9] {
+        for a in [0.0, 90.0, 200.0] {
+            let v = dir(z, a);
+            assert_eq!(
+                radiance(&sky_only, rb + 100.0, v, sun, parts),
+                radiance(&e_scene, rb + 100.0, v, sun, parts),
+                "view {z}/{a}"
+            );
+        }
+    }
+
+    // A transmittance-only question builds only the transmittance table and says so; its
+    // answers are the full set's to the last bit (the same table at the same size).
+    let t_only = LutSet::build_domain(
+        earth.clone(),
+        options(Quality::Draft, None),
+        Domain::Transmittance,
+    );
+    for what in [
+        "single scattering",
+        "multiple scattering",
+        "ground irradiance",
+    ] {
+        assert!(skipped(&t_only, what), "{what}");
+    }
+    assert!(t_only.groups[0].single.rayleigh.is_none() && t_only.groups[0].multiple.is_none());
+    assert!(t_only.bytes() * 10 < e_full.bytes());
+    for (z, d) in [
+        (0.0, None),
+        (89.0, None),
+        (95.0, None),
+        (60.0, Some(5_000.0)),
+        (89.9, Some(50_000.0)),
+    ] {
+        let v = dir(z, 90.0);
+        let a = transmittance(&t_only, rb + 100.0, v, d);
+        assert_eq!(a, transmittance(&e_full, rb + 100.0, v, d), "view {z}°");
+        assert!(a.iter().all(|t| *t > 0.0 && *t <= 1.0), "view {z}°: {a:?}");
+        // T(x→x+d) · T(x+d→end) = T(x→end): column densities add along a ray.
+        if let Some(d) = d {
+            let whole = transmittance(&t_only, rb + 100.0, v, None);
+            let r_d = ((rb + 100.0f64).powi(2) + d * d + 2.0 * (rb + 100.0) * d * v.y).sqrt();
+            let up = (v.y * (rb + 100.0) + d) / r_d;
+            let far = dir(up.clamp(-1.0, 1.0).acos().to_degrees(), 90.0);
+            let rest = transmittance(&t_only, r_d, far, None);
+            for c in 0..3 {
+                let e = a[c] * rest[c] / whole[c] - 1.0;
+                assert!(e.abs() < 2e-3, "view {z}°, {d} m: product off by {e:+.2e}");
+            }
+        }
     }
 
     // From space the scene plan falls back to the full tables and says so.
@@ -163,6 +234,7 @@ fn leave_out_rules_take_effect() {
         Domain::Scene {
             observer_radius: 10.0 * rb,
             mu_s: 0.5,
+            ground_views: true,
         },
     );
     assert!(space.skyview.is_none() && skipped(&space, "scene plan"));

@@ -114,6 +114,7 @@ fn lut_radiance_matches_the_reference_on_twelve_scenes() {
                 Domain::Scene {
                     observer_radius: r,
                     mu_s: sun[1],
+                    ground_views: true,
                 },
             );
             for (v, rf) in views.iter().zip(&refs) {

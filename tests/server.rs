@@ -389,6 +389,57 @@ fn radiance_answers_with_cache_hit_or_miss() {
     assert_eq!(many.json()["radiance"].as_array().map(Vec::len), Some(1500));
 }
 
+#[test]
+fn transmittance_builds_only_its_table_and_names_bad_fields() {
+    let s = Server::quiet(&[]);
+    let req = json!({
+        "atmosphere": {"preset": "earth"},
+        "observer": {"altitude_m": 0},
+        "views": [{"zenith_deg": 0}, {"zenith_deg": 89, "azimuth_deg": 90}],
+    });
+    let a = s.post("/v1/transmittance", &req);
+    assert_eq!(a.status, 200, "{}", a.text());
+    assert!(
+        a.header("x-sky-plan")
+            .is_some_and(|p| p.contains("skipped=") && p.contains("single scattering"))
+    );
+    let a = a.json();
+    let rows = a["transmittance"].as_array().expect("transmittance");
+    let t = |i: usize, c: usize| rows[i][c].as_f64().expect("number");
+    for c in 0..3 {
+        assert!(t(0, c) > 0.0 && t(0, c) < 1.0, "{rows:?}");
+        // The horizon ray crosses ~38× the air mass of the zenith one.
+        assert!(t(1, c) < t(0, c), "{rows:?}");
+    }
+    // Blue is scattered more than red.
+    assert!(t(0, 2) < t(0, 0), "{rows:?}");
+    let skipped: Vec<&str> = a["plan"]["skipped"]
+        .as_array()
+        .expect("skipped")
+        .iter()
+        .filter_map(|i| i["what"].as_str())
+        .collect();
+    assert!(skipped.contains(&"multiple scattering"), "{skipped:?}");
+    // A segment: 1 km up transmits more than the whole column.
+    let mut short = req.clone();
+    short["distance_m"] = json!(1000.0);
+    let b = s.post("/v1/transmittance", &short);
+    assert_eq!(b.status, 200, "{}", b.text());
+    assert_eq!(b.header("x-sky-cache"), Some("hit"));
+    assert!(b.json()["transmittance"][0][0].as_f64().expect("number") > t(0, 0));
+    let mut bad = req.clone();
+    bad["distance_m"] = json!(-5.0);
+    assert_problem(
+        &s.post("/v1/transmittance", &bad),
+        422,
+        "distance_m",
+        "negative distance",
+    );
+    let mut bad = req;
+    bad["views"] = json!([]);
+    assert_problem(&s.post("/v1/transmittance", &bad), 422, "views", "no views");
+}
+
 /// Width, height and pixels of an OpenEXR file, read with the `exr` crate.
 fn decode_exr(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
     use exr::prelude::*;

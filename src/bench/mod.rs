@@ -231,6 +231,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
                 let domain = Domain::Scene {
                     observer_radius: atm.bottom_radius + scene.altitude_m,
                     mu_s: sun_dir(scene).y,
+                    ground_views: true,
                 };
                 let t0 = Instant::now();
                 let lut = LutSet::build_domain(atm.clone(), options, domain);

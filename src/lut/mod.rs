@@ -71,8 +71,17 @@ pub enum Domain {
     Full,
     /// One observer (distance from the centre, m) and one sun zenith cosine: the tables for
     /// that scene only. (The sky is symmetric about the sun's vertical plane, so the sun's
-    /// azimuth does not matter.)
-    Scene { observer_radius: f64, mu_s: f64 },
+    /// azimuth does not matter.) `ground_views`: whether any view asked of the set reaches
+    /// the ground; without, the ground half of the sky-view table is not integrated and
+    /// answers 0 (a set built so serves only views above the horizon).
+    Scene {
+        observer_radius: f64,
+        mu_s: f64,
+        ground_views: bool,
+    },
+    /// Transmittance only (a ray tracer's fog, `POST /v1/transmittance`): the column-density
+    /// table and nothing that scatters.
+    Transmittance,
 }
 
 /// The identity of a LUT set in a cache: the atmosphere's canonical key, the options, and the
@@ -83,8 +92,11 @@ pub struct LutKey {
     pub quality: Quality,
     pub tolerance_bits: u64,
     pub max_orders: Option<u32>,
-    /// `None` for the full domain, else (observer radius, μs) bits.
-    pub scene: Option<(u64, u64)>,
+    /// `None` for the full domain, else (observer radius, μs) bits and whether the ground
+    /// views were built.
+    pub scene: Option<(u64, u64, bool)>,
+    /// A transmittance-only set (served by the full set too: it holds the same table).
+    pub transmittance_only: bool,
 }
 
 impl LutKey {
@@ -99,8 +111,22 @@ impl LutKey {
                 Domain::Scene {
                     observer_radius,
                     mu_s,
-                } => Some((observer_radius.to_bits(), mu_s.to_bits())),
+                    ground_views,
+                } => Some((observer_radius.to_bits(), mu_s.to_bits(), ground_views)),
+                Domain::Transmittance => None,
             },
+            transmittance_only: *domain == Domain::Transmittance,
+        }
+    }
+
+    /// The same scene with its ground views built, which serves a scene without them.
+    pub fn with_ground_views(&self) -> Option<LutKey> {
+        match self.scene {
+            Some((r, mu_s, false)) => Some(LutKey {
+                scene: Some((r, mu_s, true)),
+                ..self.clone()
+            }),
+            _ => None,
         }
     }
 
@@ -108,6 +134,7 @@ impl LutKey {
     pub fn full(&self) -> LutKey {
         LutKey {
             scene: None,
+            transmittance_only: false,
             ..self.clone()
         }
     }
@@ -223,10 +250,17 @@ impl LutSet {
         if let Domain::Scene {
             observer_radius,
             mu_s,
+            ground_views,
         } = domain
         {
             if observer_radius <= atmosphere.top_radius {
-                return LutSet::build_scene(atmosphere, options, observer_radius, mu_s);
+                return LutSet::build_scene(
+                    atmosphere,
+                    options,
+                    observer_radius,
+                    mu_s,
+                    ground_views,
+                );
             }
             // From space the planet's limb is thinner than a sky-view texel: full tables.
             let mut full = LutSet::build_full(atmosphere, options);
@@ -237,7 +271,74 @@ impl LutSet {
             );
             return full;
         }
+        if domain == Domain::Transmittance {
+            return LutSet::build_transmittance(atmosphere, options);
+        }
         LutSet::build_full(atmosphere, options)
+    }
+
+    /// Only the transmittance table (and the sun's transmittance, a slice of it): the same
+    /// table, at the same size, as the full set's, so the answers agree to the last bit.
+    fn build_transmittance(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        let t0 = Instant::now();
+        let spec = options.quality.spec();
+        let shell = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(&atmosphere),
+        );
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r}, shared by every channel"),
+        );
+        let why = "a transmittance-only question: nothing scatters into its rays";
+        for what in [
+            "single scattering",
+            "multiple scattering",
+            "ground irradiance",
+        ] {
+            plan.skip(what, why);
+        }
+        let (irr_r, irr_mu_s) = spec.irradiance;
+        let groups = GroupCoefficients::groups(&atmosphere)
+            .into_iter()
+            .map(|coefficients| GroupLut {
+                sun: SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius),
+                coefficients,
+                single: SingleScattering {
+                    rayleigh: None,
+                    mie: None,
+                },
+                multiple: None,
+                irradiance: IrradianceTable::zeros(shell, irr_r, irr_mu_s, (-1.0, 1.0)),
+            })
+            .collect();
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Transmittance,
+            skyview: None,
+            orders: OrderReport {
+                converged: true,
+                ..Default::default()
+            },
+            plan,
+            timing_ms: StageTimings {
+                transmittance: ms,
+                total: ms,
+                ..Default::default()
+            },
+            direct_sun: true,
+        }
     }
 
     /// The scene plan (see [`scene`]).
@@ -246,6 +347,7 @@ impl LutSet {
         options: LutOptions,
         observer_radius: f64,
         mu_s: f64,
+        ground_views: bool,
     ) -> LutSet {
         let t0 = Instant::now();
         let base = Shell::new(
@@ -329,7 +431,15 @@ impl LutSet {
             spec.skyview,
             spec.single_steps,
             direct_sun,
+            ground_views,
         );
+        if !ground_views {
+            plan.skip(
+                "ground views",
+                "no view of the request reaches the ground: the sky-view table's ground half \
+                 is not integrated",
+            );
+        }
         timing.single = t2.elapsed().as_secs_f64() * 1e3;
         plan.built(
             "sky view",
@@ -355,6 +465,7 @@ impl LutSet {
             domain: Domain::Scene {
                 observer_radius,
                 mu_s,
+                ground_views,
             },
             skyview: Some(sv),
             orders,

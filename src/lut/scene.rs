@@ -114,6 +114,7 @@ pub fn skyview(
     (half, azimuth): (usize, usize),
     steps: usize,
     direct_sun: bool,
+    ground_views: bool,
 ) -> SkyView {
     let r = observer_radius;
     let rb = shell.bottom_radius;
@@ -124,6 +125,7 @@ pub fn skyview(
         half,
         azimuth,
         groups.len(),
+        ground_views,
         |v: DVec3, sun: DVec3, out: &mut [Components]| {
             let mu = v.y.clamp(-1.0, 1.0);
             let nu = v.dot(sun).clamp(-1.0, 1.0);

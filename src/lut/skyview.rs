@@ -98,7 +98,10 @@ pub fn frame_view(theta: f64, phi: f64) -> DVec3 {
 impl SkyView {
     /// Fills the table for an observer at radius `r` (inside the atmosphere) and the sun at
     /// zenith cosine `mu_s`: `cell(view, sun, out)` writes the components of one view, with
-    /// both directions in a frame where the sun is at azimuth 0 and +Y is up.
+    /// both directions in a frame where the sun is at azimuth 0 and +Y is up. With `ground`
+    /// false the ground half is left at 0 (no view asks for it).
+    // The observer, the sun, the table's shape and the integrand: each its own input.
+    #[allow(clippy::too_many_arguments)]
     pub fn fill(
         r: f64,
         bottom_radius: f64,
@@ -106,6 +109,7 @@ impl SkyView {
         half: usize,
         azimuth: usize,
         groups: usize,
+        ground: bool,
         cell: impl Fn(DVec3, DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
         let theta_h = horizon_cosine(r, bottom_radius).acos();
@@ -123,7 +127,9 @@ impl SkyView {
                     theta
                 };
                 let mut row = vec![Components::default(); azimuth * groups];
-                for ia in 0..azimuth {
+                // The ground half stays 0 when no view asks for it.
+                let wanted = ground || iz < half;
+                for ia in (0..azimuth).filter(|_| wanted) {
                     let phi = PI * ia as f64 / (azimuth.max(2) - 1) as f64;
                     cell(
                         frame_view(theta, phi),

@@ -6,6 +6,7 @@
 
 pub mod request;
 pub mod skyview;
+pub mod transmittance;
 pub mod units;
 
 use crate::atmosphere::{phase_mie, phase_rayleigh};

@@ -106,13 +106,37 @@ pub struct SceneFields<'a> {
 }
 
 impl Scene {
-    /// The LUT domain this scene needs: its own observer and sun.
+    /// The LUT domain this scene needs for every view (a map): its own observer and sun.
     pub fn domain(&self) -> crate::lut::Domain {
+        self.domain_for(true)
+    }
+
+    /// The domain for views of which some reach the ground (`ground_views`) or none do.
+    pub fn domain_for(&self, ground_views: bool) -> crate::lut::Domain {
         crate::lut::Domain::Scene {
             observer_radius: self.observer_radius,
             mu_s: self.sun.y,
+            ground_views,
         }
     }
+}
+
+/// Checks an observer altitude (m above the ground sphere) against the atmosphere.
+pub fn validate_altitude(h: f64, atmosphere: &Atmosphere) -> Result<f64, ValidationError> {
+    if !h.is_finite() {
+        return Err(ValidationError::new(
+            "observer.altitude_m",
+            "must be a finite number",
+        ));
+    }
+    let max_alt = 100.0 * atmosphere.top_radius;
+    if !(0.0..=max_alt).contains(&h) {
+        return Err(ValidationError::new(
+            "observer.altitude_m",
+            format!("must be in [0, {max_alt}] (0 is the ground; up to 100 top radii), is {h}"),
+        ));
+    }
+    Ok(h)
 }
 
 /// Validates the fields every scene request shares.
@@ -134,20 +158,7 @@ pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
             e.within("atmosphere")
         }
     })?;
-    let h = observer.altitude_m;
-    if !h.is_finite() {
-        return Err(ValidationError::new(
-            "observer.altitude_m",
-            "must be a finite number",
-        ));
-    }
-    let max_alt = 100.0 * atmosphere.top_radius;
-    if !(0.0..=max_alt).contains(&h) {
-        return Err(ValidationError::new(
-            "observer.altitude_m",
-            format!("must be in [0, {max_alt}] (0 is the ground; up to 100 top radii), is {h}"),
-        ));
-    }
+    let h = validate_altitude(observer.altitude_m, &atmosphere)?;
     let sun = sun.direction("sun")?;
     if let Some(n) = max_orders
         && !(1..=256).contains(&n)
@@ -186,6 +197,20 @@ pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
 pub struct ValidRadianceRequest {
     pub scene: Scene,
     pub views: Vec<DVec3>,
+}
+
+impl ValidRadianceRequest {
+    /// The scene's domain, without the ground views when none of its views reaches the
+    /// ground (decided from the exact rays, as the render decides them).
+    pub fn domain(&self) -> crate::lut::Domain {
+        let s = &self.scene;
+        let rb = s.atmosphere.bottom_radius;
+        let ground = self
+            .views
+            .iter()
+            .any(|v| crate::geometry::ray_hits_sphere(s.observer_radius, v.y, rb));
+        s.domain_for(ground)
+    }
 }
 
 impl RadianceRequest {

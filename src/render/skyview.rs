@@ -15,6 +15,7 @@ pub fn from_luts(lut: &LutSet, r: f64, mu_s: f64, half: usize, azimuth: usize) -
         half,
         azimuth,
         lut.groups.len(),
+        true,
         |v, sun, out| {
             components_groups(lut, r, v, sun, out);
         },

@@ -148,11 +148,14 @@ impl LutCache {
     ) -> Result<Step, ApiError> {
         let full = key.full();
         let is_scene = full != key;
+        // A scene without ground views is served by the same scene with them.
+        let grounded = key.with_ground_views();
         let mut g = self.lock();
         let cached = g
             .sets
             .get(&key)
             .cloned()
+            .or_else(|| grounded.as_ref().and_then(|k| g.sets.get(k).cloned()))
             .or_else(|| is_scene.then(|| g.sets.get(&full).cloned()).flatten());
         if let Some(lut) = cached {
             self.metrics.cache_hits.fetch_add(1, Ordering::Relaxed);

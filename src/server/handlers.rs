@@ -13,6 +13,7 @@ use crate::lut::{Domain, LutKey, OrderReport, Plan, Quality, StageTimings};
 use crate::render::request::{
     Angles, Observer, RadianceRequest, Scene, SceneFields, answer, validate_scene,
 };
+use crate::render::transmittance::{TransmittanceRequest, answer as transmittance_answer};
 use crate::render::units::Units;
 use axum::Json;
 use axum::extract::{Query, State};
@@ -188,12 +189,9 @@ impl LutRequest {
     }
 }
 
-/// The domain a scene needs: its observer and its sun's zenith cosine.
+/// The domain a scene needs for every view: its observer and its sun's zenith cosine.
 fn scene_domain(scene: &Scene) -> Domain {
-    Domain::Scene {
-        observer_radius: scene.observer_radius,
-        mu_s: scene.sun.y,
-    }
+    scene.domain()
 }
 
 #[derive(Serialize)]
@@ -260,10 +258,13 @@ pub async fn luts(
     let lut = &found.lut;
     let key = lut.key();
     let (domain, scene) = match lut.domain {
-        Domain::Full => (DomainName::Full, None),
+        // A luts request names the full domain or a scene; a transmittance-only set is
+        // never its answer, but if one were, it is reported as what it is not: a scene.
+        Domain::Full | Domain::Transmittance => (DomainName::Full, None),
         Domain::Scene {
             observer_radius,
             mu_s,
+            ..
         } => (
             DomainName::Scene,
             Some(SceneDomain {
@@ -296,7 +297,7 @@ pub async fn radiance(
     ApiJson(req): ApiJson<RadianceRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    let domain = scene_domain(&valid.scene);
+    let domain = valid.domain();
     let found = s
         .cache
         .get(
@@ -317,6 +318,41 @@ pub async fn radiance(
     };
     ans.cache = Some(found.status.name().to_string());
     Ok(([(X_SKY_CACHE, cache_header(&found))], Json(ans)).into_response())
+}
+
+/// `POST /v1/transmittance`: only the transmittance table is built (or the full set serves).
+pub async fn transmittance(
+    State(s): Shared,
+    ApiJson(req): ApiJson<TransmittanceRequest>,
+) -> Result<Response, ApiError> {
+    let valid = req.validate()?;
+    let found = s
+        .cache
+        .get(
+            Arc::clone(&valid.atmosphere),
+            valid.options,
+            Domain::Transmittance,
+        )
+        .await?;
+    let mut ans = if valid.views.len() <= INLINE_VIEWS {
+        transmittance_answer(&valid, &found.lut, found.wait_ms)
+    } else {
+        let lut = Arc::clone(&found.lut);
+        let wait_ms = found.wait_ms;
+        s.pool
+            .try_admit()?
+            .run(move || transmittance_answer(&valid, &lut, wait_ms))
+            .await?
+    };
+    ans.cache = Some(found.status.name().to_string());
+    Ok((
+        [
+            (X_SKY_CACHE, cache_header(&found)),
+            (X_SKY_PLAN, header_text(&found.lut.plan.summary())),
+        ],
+        Json(ans),
+    )
+        .into_response())
 }
 
 /// `GET /v1/envmap`: the query names the same scene as the JSON body of `POST /v1/envmap`.

@@ -148,6 +148,7 @@ fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
         ("GET", "/v1/presets", get(handlers::presets)),
         ("POST", "/v1/luts", post(handlers::luts)),
         ("POST", "/v1/radiance", post(handlers::radiance)),
+        ("POST", "/v1/transmittance", post(handlers::transmittance)),
         ("GET", "/v1/envmap", get(handlers::envmap_get)),
         ("POST", "/v1/envmap", post(handlers::envmap_post)),
     ]

@@ -1,0 +1,178 @@
+//! Transmittance along a view: `T = exp(−Σ_k σ_k · N_k)` with `N_k` the column density of
+//! medium k between the observer and the end of the ray (the ground, the top of the
+//! atmosphere, or a distance the caller names). The same medium the sky is built from, for a
+//! ray tracer's fog: a transmittance-only question needs only the transmittance table
+//! (`lut::Domain::Transmittance`).
+
+use super::request::{Angles, Observer};
+use super::spread;
+use crate::atmosphere::{Atmosphere, AtmosphereSpec, ValidationError};
+use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, ray_hits_sphere};
+use crate::lut::medium::transmittance_of;
+use crate::lut::{LutOptions, LutSet, Plan, Quality};
+use glam::{DVec3, Vec4};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Transmittance per channel group from radius `r` along `view` (observer frame, +Y up) to
+/// the end of the ray, or over its first `distance` metres when given.
+pub fn transmittance_groups(lut: &LutSet, r: f64, view: DVec3, distance: Option<f64>) -> Vec<Vec4> {
+    let shell = &lut.shell;
+    let (rb, rt) = (shell.bottom_radius, shell.top_radius);
+    let mut r = r.max(rb);
+    let mut mu = view.y.clamp(-1.0, 1.0);
+    let mut left = distance.unwrap_or(f64::INFINITY);
+    let clear = vec![Vec4::ONE; lut.groups.len()];
+    // From space: nothing is in the way until the ray enters the atmosphere.
+    if r > rt {
+        if !ray_hits_sphere(r, mu, rt) {
+            return clear;
+        }
+        let d = distance_to_inner_sphere(r, mu, rt);
+        left -= d;
+        if left <= 0.0 {
+            return clear;
+        }
+        mu = ((r * mu + d) / rt).clamp(-1.0, 1.0);
+        r = rt;
+    }
+    // Decided once, from the exact ray, and passed down.
+    let ground = ray_hits_sphere(r, mu, rb);
+    let end = if ground {
+        distance_to_inner_sphere(r, mu, rb)
+    } else {
+        distance_to_outer_sphere(r, mu, rt)
+    };
+    let columns = lut.columns.between(r, mu, left.min(end), ground);
+    lut.groups
+        .iter()
+        .map(|g| transmittance_of(g.coefficients.optical_depth(columns)))
+        .collect()
+}
+
+/// Transmittance per channel (length = the atmosphere's wavelength count).
+pub fn transmittance(lut: &LutSet, r: f64, view: DVec3, distance: Option<f64>) -> Vec<f64> {
+    spread(
+        &transmittance_groups(lut, r, view, distance),
+        lut.atmosphere.channels(),
+    )
+}
+
+/// `POST /v1/transmittance`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransmittanceRequest {
+    #[serde(default)]
+    pub atmosphere: AtmosphereSpec,
+    #[serde(default)]
+    pub observer: Observer,
+    pub views: Vec<Angles>,
+    /// Length of each view's segment, m; absent: to the ground or out of the atmosphere.
+    #[serde(default)]
+    pub distance_m: Option<f64>,
+    #[serde(default)]
+    pub quality: Quality,
+}
+
+/// A validated transmittance request.
+#[derive(Clone, Debug)]
+pub struct ValidTransmittanceRequest {
+    pub atmosphere: Arc<Atmosphere>,
+    pub observer_radius: f64,
+    pub views: Vec<DVec3>,
+    pub distance_m: Option<f64>,
+    pub options: LutOptions,
+}
+
+impl TransmittanceRequest {
+    pub fn validate(&self) -> Result<ValidTransmittanceRequest, ValidationError> {
+        let atmosphere = Atmosphere::from_spec(&self.atmosphere).map_err(|e| {
+            if e.field.starts_with("atmosphere") {
+                e
+            } else {
+                e.within("atmosphere")
+            }
+        })?;
+        let h = super::request::validate_altitude(self.observer.altitude_m, &atmosphere)?;
+        if self.views.is_empty() || self.views.len() > super::request::MAX_VIEWS {
+            return Err(ValidationError::new(
+                "views",
+                format!(
+                    "must hold 1 to {} directions, holds {}",
+                    super::request::MAX_VIEWS,
+                    self.views.len()
+                ),
+            ));
+        }
+        let views = self
+            .views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v.direction(&format!("views[{i}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(d) = self.distance_m
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(ValidationError::new(
+                "distance_m",
+                format!("must be a finite distance > 0, is {d}"),
+            ));
+        }
+        Ok(ValidTransmittanceRequest {
+            observer_radius: atmosphere.bottom_radius + h,
+            atmosphere: Arc::new(atmosphere),
+            views,
+            distance_m: self.distance_m,
+            options: LutOptions {
+                quality: self.quality,
+                ..Default::default()
+            },
+        })
+    }
+}
+
+/// The answer to a transmittance request.
+#[derive(Clone, Debug, Serialize)]
+pub struct TransmittanceAnswer {
+    /// One row per view, per wavelength: the fraction of light that crosses the segment.
+    pub transmittance: Vec<Vec<f64>>,
+    pub wavelengths_nm: Vec<f64>,
+    pub channels: Vec<String>,
+    pub plan: Plan,
+    pub timing_ms: TransmittanceTiming,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cache: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TransmittanceTiming {
+    pub precompute: f64,
+    pub query: f64,
+}
+
+/// Answers a validated request from a set that holds its transmittance table.
+pub fn answer(
+    req: &ValidTransmittanceRequest,
+    lut: &LutSet,
+    precompute_ms: f64,
+) -> TransmittanceAnswer {
+    let t0 = Instant::now();
+    let transmittance = req
+        .views
+        .iter()
+        .map(|v| transmittance(lut, req.observer_radius, *v, req.distance_m))
+        .collect();
+    let a = &lut.atmosphere;
+    TransmittanceAnswer {
+        transmittance,
+        wavelengths_nm: a.wavelengths_nm.clone(),
+        channels: a.wavelengths_nm.iter().map(|w| format!("{w}nm")).collect(),
+        plan: lut.plan.clone(),
+        timing_ms: TransmittanceTiming {
+            precompute: precompute_ms,
+            query: t0.elapsed().as_secs_f64() * 1e3,
+        },
+        cache: None,
+    }
+}
