@@ -54,6 +54,7 @@ fn bench(c: &mut Criterion) {
         steps: spec.multiple_steps,
         directions: &directions,
         hemisphere: &hemisphere,
+        lobe: None,
     };
     let gl = &draft.groups[0];
     let field = Field::Single {
@@ -67,7 +68,7 @@ fn bench(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 let j = density(&ctx, &field, &ground);
-                scattering(&ctx, &j)
+                scattering(&ctx, &j.smooth)
             })
         },
     );

@@ -327,18 +327,8 @@ fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> Vec<f64> {
     sum
 }
 
-/// Stiff skies against the Monte Carlo reference (issue 5): `earth-hazy`, a ×50 Mie haze and a
-/// conservative atmosphere over an albedo-1 ground, within 2 % RMS luminance over daylight
-/// views (the reference's noise, about 0.5–1 % per view at 1024 paths, is included).
-///
-/// KNOWN TO FAIL, so ignored until fixed (issue 5 stays open): single scattering of the haze
-/// now agrees within 2 %, but orders ≥ 2 are too bright on short paths and too dark on long
-/// ones (earth-hazy RMS 23 %, ×50 Mie 13 %, conservative albedo 1 2.8 %). Run it with
-/// `cargo test --release --test extreme -- --ignored`.
-#[test]
-#[ignore = "known defect: multiple scattering in thick Mie haze (issue 5)"]
-fn stiff_skies_match_the_reference() {
-    use skyserve::reference::{ReferenceOptions, radiance_many};
+/// The three stiff skies of issue 5: (name, parameters).
+fn stiff_cases() -> Vec<(&'static str, AtmosphereParams)> {
     let mut haze50 = earth();
     let m = haze50.mie.as_mut().unwrap();
     for v in m
@@ -353,14 +343,21 @@ fn stiff_skies_match_the_reference() {
     let m = conservative.mie.as_mut().unwrap();
     m.scattering_per_m = m.extinction_per_m.clone();
     conservative.ground_albedo = vec![1.0; 3];
-    let cases = [
+    vec![
         ("earth-hazy", preset("earth-hazy").unwrap()),
         ("mie ×50", haze50),
         ("conservative, albedo 1", conservative),
-    ];
+    ]
+}
+
+/// RMS relative luminance error against the Monte Carlo reference of each stiff sky
+/// (`balanced`, observer 10 m, sun 40°, eight views from the zenith to the nadir side),
+/// `paths` reference paths per view. `SKY_CASE=prefix` runs one case; `REF_PATHS` overrides
+/// the paths.
+fn stiff_errors(paths: usize) -> Vec<(&'static str, f64, bool)> {
+    use skyserve::reference::{ReferenceOptions, radiance_many};
     let mut results = Vec::new();
-    for (name, p) in cases {
-        // SKY_CASE=prefix runs one case; REF_PATHS sets the reference's paths per view.
+    for (name, p) in stiff_cases() {
         if let Ok(c) = std::env::var("SKY_CASE")
             && !name.starts_with(c.as_str())
         {
@@ -388,7 +385,7 @@ fn stiff_skies_match_the_reference() {
             paths: std::env::var("REF_PATHS")
                 .ok()
                 .and_then(|v| v.parse().ok())
-                .unwrap_or(1024),
+                .unwrap_or(paths),
             seed: 11,
             ..Default::default()
         };
@@ -405,13 +402,41 @@ fn stiff_skies_match_the_reference() {
             sq += e * e;
         }
         let rms = (sq / views.len() as f64).sqrt();
+        let lobe = lut.plan.built.iter().any(|i| i.what == "forward lobe");
         println!(
-            "{name}: RMS {rms:.4}, orders {}",
+            "{name}: RMS {rms:.4}, orders {}, forward lobe grid {lobe}",
             lut.orders.orders_computed
         );
-        results.push((name, rms));
+        results.push((name, rms, lobe));
     }
-    for (name, rms) in results {
+    results
+}
+
+/// The stiff skies within the error measured for them (4096 reference paths, noise ≈ 1–2 %
+/// per view): earth-hazy 5.5 %, ×50 Mie 4.5 %, conservative albedo 1 2.8 % RMS. Before the
+/// forward lobe had its own grid the haze was 24 % and the ×50 layer 13 %; the bounds hold
+/// that gain, and the two hazes must take the lobe grid while the clear one must not.
+#[test]
+fn stiff_skies_stay_within_their_measured_error() {
+    for (name, rms, lobe) in stiff_errors(4096) {
+        let (bound, wants_lobe) = match name {
+            "earth-hazy" => (0.08, true),
+            "mie ×50" => (0.07, true),
+            _ => (0.04, false),
+        };
+        assert!(rms < bound, "{name}: RMS {rms:.4} against the reference");
+        assert_eq!(lobe, wants_lobe, "{name}: forward lobe grid");
+    }
+}
+
+/// Stiff skies against the Monte Carlo reference (issue 5's target): within 2 % RMS
+/// luminance. NOT MET, so ignored (issue 5 stays open): measured 5.5 % (earth-hazy), 4.5 %
+/// (×50 Mie), 2.8 % (conservative, albedo 1); the views near the horizon toward the sun
+/// are 9–13 % low. Run it with `cargo test --release --test extreme -- --ignored`.
+#[test]
+#[ignore = "issue 5's 2 % target is not met (measured 2.8-5.5 % RMS)"]
+fn stiff_skies_match_the_reference() {
+    for (name, rms, _) in stiff_errors(4096) {
         assert!(rms < 0.02, "{name}: RMS {rms:.4} against the reference");
     }
 }

@@ -2,6 +2,7 @@
 //! mattering, ground irradiance. Pure computation: no I/O, no async; parallel with rayon.
 
 pub mod coords;
+pub mod lobe;
 pub mod medium;
 pub mod multiple;
 mod orders;
@@ -11,6 +12,7 @@ pub mod scene;
 pub mod segments;
 pub mod single;
 pub mod skyview;
+pub mod sunframe;
 pub mod table;
 pub mod transmittance;
 
@@ -151,6 +153,9 @@ pub struct GroupLut {
     pub multiple: Option<Table4>,
     /// Indirect ground irradiance, Σ of orders ≥ 1 of sky light.
     pub irradiance: IrradianceTable,
+    /// `Σ_{n≥2} J_lobe^(n)`: the forward lobe of a hazy sky's orders ≥ 2, sun-centred
+    /// ([`lobe`]); its radiance is gathered along each view. `None` when the plan keeps no lobe.
+    pub lobe_density: Option<Table4>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -182,6 +187,8 @@ pub struct LutSet {
     /// anything this set answers for; false only for a scene whose sun is below every
     /// horizon it sees ([`scene::direct_sun_reaches`]).
     pub direct_sun: bool,
+    /// Segments per view when the forward lobe is gathered from its density.
+    pub lobe_steps: usize,
 }
 
 /// What every channel group's order loop shares.
@@ -221,10 +228,53 @@ impl GroupBuild<'_> {
                 single,
                 multiple: orders.multiple,
                 irradiance: orders.irradiance,
+                lobe_density: orders.lobe_density,
             },
             report,
         )
     }
+}
+
+/// Says in the plan whether the forward lobe got its own grid, and why.
+fn record_lobe(
+    plan: &mut Plan,
+    shell: &Shell,
+    media: &Media,
+    columns: &ColumnTable,
+    groups: &[GroupLut],
+    spec: &QualitySpec,
+) {
+    let strength = groups
+        .iter()
+        .map(|g| lobe::strength(shell, media, &g.coefficients, columns))
+        .fold(0.0, f64::max);
+    let Some(t) = groups.iter().find_map(|g| g.lobe_density.as_ref()) else {
+        if media.mie.is_some() && spec.multiple.cells() > 0 {
+            plan.skip(
+                "forward lobe",
+                format!(
+                    "Mie optical depth × g = {strength:.3} ≤ {}: the Bruneton grid holds the \
+                     Mie part of orders ≥ 2",
+                    lobe::LOBE_MIN
+                ),
+            );
+        }
+        return;
+    };
+    let g = t.grid;
+    plan.built(
+        "forward lobe",
+        format!(
+            "Mie optical depth × g = {strength:.3} > {}: the Mie light of orders ≥ 2 from within \
+             {}° of the sun on a sun-centred grid {}×{}×{}×{} (r×γ×μs×ψ), gathered per view",
+            lobe::LOBE_MIN,
+            lobe::CONE_DEG,
+            g.r,
+            g.mu,
+            g.mu_s,
+            g.nu
+        ),
+    );
 }
 
 /// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
@@ -315,6 +365,7 @@ impl LutSet {
                 },
                 multiple: None,
                 irradiance: IrradianceTable::zeros(shell, irr_r, irr_mu_s, (-1.0, 1.0)),
+                lobe_density: None,
             })
             .collect();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -338,6 +389,7 @@ impl LutSet {
                 ..Default::default()
             },
             direct_sun: true,
+            lobe_steps: spec.multiple_steps,
         }
     }
 
@@ -394,6 +446,7 @@ impl LutSet {
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
         plan.built(
             "multiple scattering sun range",
             format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
@@ -418,6 +471,7 @@ impl LutSet {
                 coefficients: &g.coefficients,
                 sun: &g.sun,
                 multiple: g.multiple.as_ref(),
+                lobe_density: g.lobe_density.as_ref(),
                 irradiance: &g.irradiance,
             })
             .collect();
@@ -472,6 +526,7 @@ impl LutSet {
             plan,
             timing_ms: timing,
             direct_sun,
+            lobe_steps: spec.multiple_steps,
         }
     }
 
@@ -531,6 +586,7 @@ impl LutSet {
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
         plan.built(
             "single scattering",
             format!(
@@ -552,6 +608,7 @@ impl LutSet {
             plan,
             timing_ms: timing,
             direct_sun: true,
+            lobe_steps: spec.multiple_steps,
         }
     }
 
@@ -567,6 +624,7 @@ impl LutSet {
             b += g.single.rayleigh.as_ref().map_or(0, Table4::bytes);
             b += g.single.mie.as_ref().map_or(0, Table4::bytes);
             b += g.multiple.as_ref().map_or(0, Table4::bytes);
+            b += g.lobe_density.as_ref().map_or(0, Table4::bytes);
         }
         b
     }

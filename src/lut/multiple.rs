@@ -15,6 +15,7 @@ use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::table::{Grid4, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
+use super::{lobe, sunframe};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::Shell;
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
@@ -30,13 +31,28 @@ pub enum Field<'a> {
         mie: Option<&'a Table4>,
         g: f64,
     },
-    /// Order ≥ 2: radiance directly.
-    Order(&'a Table4),
+    /// Order ≥ 2: radiance on the Bruneton grid, plus the forward lobe's on the sun-centred
+    /// grid when the plan keeps one ([`super::lobe`]).
+    Order {
+        smooth: &'a Table4,
+        lobe: Option<&'a Table4>,
+    },
 }
 
 impl Field<'_> {
+    /// `L^(n)(x, ω)` at radius r for the view (μ, ν) with the sun at μs; `ground` says which
+    /// side of the horizon the ray is on (decided by the caller from the exact ray).
     #[inline]
-    pub fn radiance(&self, at: &Lookup, nu: f64) -> Vec4 {
+    pub fn radiance(
+        &self,
+        shell: &Shell,
+        r: f64,
+        mu: f64,
+        ground: bool,
+        mu_s: f64,
+        nu: f64,
+    ) -> Vec4 {
+        let at = Lookup::new(shell, r, mu, ground, mu_s, nu);
         match self {
             Field::Single { rayleigh, mie, g } => {
                 let mut l = Vec4::ZERO;
@@ -48,7 +64,13 @@ impl Field<'_> {
                 }
                 l
             }
-            Field::Order(t) => at.sample(t),
+            Field::Order { smooth, lobe } => {
+                let mut l = at.sample(smooth);
+                if let Some(t) = lobe {
+                    l += sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu);
+                }
+                l
+            }
         }
     }
 }
@@ -190,11 +212,20 @@ pub struct OrderContext<'a> {
     pub directions: &'a Directions,
     /// Upper-hemisphere directions of the irradiance integral.
     pub hemisphere: &'a Directions,
+    /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]).
+    pub lobe: Option<Grid4>,
+}
+
+/// The scattering density of one order: on the Bruneton grid, and the forward lobe's part on
+/// the sun-centred grid when there is one.
+pub struct Density {
+    pub smooth: Table4,
+    pub lobe: Option<Table4>,
 }
 
 /// Scattering density `J^(n)` on the coarse grid from the field `L^(n−1)` and the ground
 /// irradiance `E^(n−2)`.
-pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrradiance) -> Table4 {
+pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrradiance) -> Density {
     let grid = ctx.grid;
     let shell = ctx.shell;
     let rb = shell.bottom_radius;
@@ -205,8 +236,10 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
     if has_mie {
         super::count_mie_work(grid.cells());
     }
-    // One task per (r, μs): the incident field there is shared by every (μ, ν) cell.
-    let blocks: Vec<Vec<Vec4>> = (0..grid.r * grid.mu_s)
+    let lobe = ctx.lobe;
+    // One task per (r, μs): the incident field there is shared by every (μ, ν) cell (and
+    // every (γ, ψ) cell of the lobe, whose grid has the same r and μs texels).
+    let blocks: Vec<(Vec<Vec4>, Vec<Vec4>)> = (0..grid.r * grid.mu_s)
         .into_par_iter()
         .map(|pair| {
             let ir = pair / grid.mu_s;
@@ -219,26 +252,30 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                 let mu_p = w.z as f64;
                 let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
                 let ground = ray_hits_sphere(r, mu_p, rb);
-                let at = Lookup::new(shell, r, mu_p, ground, mu_s, nu_p);
-                let mut l = field.radiance(&at, nu_p);
+                let mut l = field.radiance(shell, r, mu_p, ground, mu_s, nu_p);
                 if ground {
                     let d = distance_to_inner_sphere(r, mu_p, rb);
                     let mu_s_g = mu_s_at(r, mu_s, nu_p, d, rb);
                     let t = transmittance_of(g.optical_depth(ctx.columns.to_ground(r, mu_p)));
                     l += t * albedo_over_pi * ground_irradiance.at(rb, mu_s_g);
                 }
-                l
+                (l, lobe::weight(nu_p))
             };
-            let incident: Vec<(Vec3, f32, Vec4)> = ctx
+            // Per cell: the light near the sun and the rest, apart by the lobe's weight (its
+            // split, [`lobe::weight`]; without a lobe only their sum is used).
+            let incident: Vec<(Vec3, f32, Vec4, Vec4)> = ctx
                 .directions
                 .dirs
                 .iter()
                 .zip(&ctx.directions.subs)
                 .map(|(&(w, dw), subs)| {
-                    let l = subs
-                        .iter()
-                        .fold(Vec4::ZERO, |acc, &(ws, k)| acc + incident_at(ws) * k);
-                    (w, dw, l)
+                    let (mut near, mut rest) = (Vec4::ZERO, Vec4::ZERO);
+                    for &(ws, k) in subs {
+                        let (l, w) = incident_at(ws);
+                        near += l * (k * w);
+                        rest += l * (k * (1.0 - w));
+                    }
+                    (w, dw, near, rest)
                 })
                 .collect();
             let dens = ctx.media.densities(r - rb);
@@ -252,14 +289,16 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                     let view = local_view(mu, mu_s, nu);
                     let (mut sum_r, mut sum_m) = (Vec4::ZERO, Vec4::ZERO);
                     let (mut norm_r, mut norm_m) = (0.0f32, 0.0f32);
-                    for &(w, dw, l) in &incident {
+                    for &(w, dw, near, rest) in &incident {
+                        let l = near + rest;
                         let c = view.dot(w);
                         let pr = (1.0 + c * c) * dw;
                         sum_r += l * pr;
                         norm_r += pr;
                         if has_mie {
                             let pm = phase_mie_f32(c, mie_gf) * dw;
-                            sum_m += l * pm;
+                            // With a lobe grid the Mie light from near the sun goes there.
+                            sum_m += if lobe.is_some() { rest } else { l } * pm;
                             norm_m += pm;
                         }
                     }
@@ -273,11 +312,33 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                     out[imu * grid.nu + inu] = j;
                 }
             }
-            out
+            // The lobe: β_M ∮ w p_M L dω' over the sun-centred cells of this (r, μs).
+            let mut lobe_out = Vec::new();
+            if let Some(lg) = lobe {
+                let half = lg.half_mu();
+                lobe_out = vec![Vec4::ZERO; half * lg.nu];
+                for ig in 0..half {
+                    let gamma = sunframe::gamma_of(ig, half);
+                    for ipsi in 0..lg.nu {
+                        let psi = sunframe::psi_of(ipsi, lg.nu);
+                        let (mu, nu) = sunframe::view_from(gamma, psi, mu_s);
+                        let view = local_view(mu, mu_s, nu);
+                        let (mut sum, mut norm) = (Vec4::ZERO, 0.0f32);
+                        for &(w, dw, near, _) in &incident {
+                            let pm = phase_mie_f32(view.dot(w), mie_gf) * dw;
+                            sum += near * pm;
+                            norm += pm;
+                        }
+                        lobe_out[ig * lg.nu + ipsi] = beta_m * (sum / norm.max(1e-30));
+                    }
+                }
+            }
+            (out, lobe_out)
         })
         .collect();
     let mut t = Table4::zeros(grid);
-    for (pair, block) in blocks.iter().enumerate() {
+    let mut lobe_t = lobe.map(Table4::zeros);
+    for (pair, (block, lobe_block)) in blocks.iter().enumerate() {
         let ir = pair / grid.mu_s;
         let imu_s = pair % grid.mu_s;
         for imu in 0..grid.mu {
@@ -285,8 +346,23 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                 t.data[grid.index(ir, imu, imu_s, inu)] = block[imu * grid.nu + inu];
             }
         }
+        // The lobe's density is smooth across the horizon: the same in both halves.
+        if let Some(lt) = &mut lobe_t {
+            let lg = lt.grid;
+            let half = lg.half_mu();
+            for ig in 0..half {
+                for ipsi in 0..lg.nu {
+                    let j = lobe_block[ig * lg.nu + ipsi];
+                    lt.data[lg.index(ir, ig, imu_s, ipsi)] = j;
+                    lt.data[lg.index(ir, ig + half, imu_s, ipsi)] = j;
+                }
+            }
+        }
     }
-    t
+    Density {
+        smooth: t,
+        lobe: lobe_t,
+    }
 }
 
 /// Cornette–Shanks without its constant factor (the weights are normalised afterwards).
@@ -373,8 +449,7 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
                 for &(w, k) in subs {
                     let mu_p = w.z as f64;
                     let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
-                    let at = Lookup::new(shell, r, mu_p, false, mu_s, nu_p);
-                    e += field.radiance(&at, nu_p) * (w.z * dw * k);
+                    e += field.radiance(shell, r, mu_p, false, mu_s, nu_p) * (w.z * dw * k);
                 }
             }
             e * norm

@@ -14,7 +14,7 @@
 //! moves as much as the last one did) the remaining orders are already accounted for. A clear
 //! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
 
-use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::coords::{cell_mu, cell_mu_s, cell_nu, cell_r};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
     Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
@@ -23,6 +23,7 @@ use super::multiple::{
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{DEFAULT_MAX_ORDERS, LutOptions, QualitySpec, single};
+use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use serde::Serialize;
 
@@ -73,12 +74,19 @@ impl OrderReport {
 /// What the order loop hands back for one channel group.
 pub struct Orders {
     pub multiple: Option<Table4>,
+    /// `Σ_{n≥2} J_lobe^(n)` on the lobe's sun-centred grid, when the plan keeps one.
+    pub lobe_density: Option<Table4>,
     pub irradiance: IrradianceTable,
     pub report: OrderReport,
 }
 
-/// L1 norm of a field over the coarse grid: the order-1 term of the convergence measure.
-fn field_norm(shell: &Shell, grid: &Grid4, field: &Field) -> f64 {
+/// L1 norm over the coarse grid's cells of a radiance field `l(r, μ, ground, μs, ν)`: the
+/// order-1 term of the convergence measure (and the lobe's share of the others).
+fn field_norm(
+    shell: &Shell,
+    grid: &Grid4,
+    l: &(dyn Fn(f64, f64, bool, f64, f64) -> glam::Vec4 + Sync),
+) -> f64 {
     let mut sum = 0.0;
     for ir in 0..grid.r {
         let r = cell_r(shell, grid, ir);
@@ -88,7 +96,7 @@ fn field_norm(shell: &Shell, grid: &Grid4, field: &Field) -> f64 {
                 let mu_s = cell_mu_s(shell, grid, imu_s);
                 for inu in 0..grid.nu {
                     let nu = cell_nu(grid, inu, mu, mu_s);
-                    let v = field.radiance(&Lookup::new(shell, r, mu, ground, mu_s, nu), nu);
+                    let v = l(r, mu, ground, mu_s, nu);
                     sum += (v.x + v.y + v.z + v.w) as f64;
                 }
             }
@@ -120,6 +128,7 @@ pub fn compute(
     if cap == 1 || no_scattering {
         return Orders {
             multiple: None,
+            lobe_density: None,
             irradiance: total_irradiance,
             report: OrderReport {
                 orders_computed: if no_scattering { 0 } else { 1 },
@@ -139,6 +148,8 @@ pub fn compute(
         grid: spec.multiple,
         steps: spec.multiple_steps,
         directions: &directions,
+        lobe: (lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN)
+            .then(|| lobe::grid(spec.multiple, spec.lobe)),
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
@@ -146,11 +157,14 @@ pub fn compute(
         mie: ss.mie.as_ref(),
         g: media.mie_g,
     };
-    let mut total_norm = field_norm(shell, &spec.multiple, &field1);
+    let mut total_norm = field_norm(shell, &spec.multiple, &|r, mu, ground, mu_s, nu| {
+        field1.radiance(shell, r, mu, ground, mu_s, nu)
+    });
     let mut e_prev1 = irradiance(&ctx, &field1, &total_irradiance); // E^(1)
     let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
-    let mut prev: Option<Table4> = None; // L^(n−1) for n ≥ 3
+    let mut prev: Option<(Table4, Option<Table4>)> = None; // L^(n−1) for n ≥ 3
     let mut multiple = Table4::zeros(spec.multiple);
+    let mut lobe_density = ctx.lobe.map(Table4::zeros);
     let mut report = OrderReport {
         order_norms: vec![total_norm],
         ..Default::default()
@@ -168,14 +182,30 @@ pub fn compute(
                 mie: ss.mie.as_ref(),
                 g: media.mie_g,
             },
-            Some(t) => Field::Order(t),
+            Some((smooth, lobe)) => Field::Order {
+                smooth,
+                lobe: lobe.as_ref(),
+            },
         };
         let j = density(&ctx, &field, &ground);
-        let order = scattering(&ctx, &j);
+        let order = scattering(&ctx, &j.smooth);
+        let order_lobe = j
+            .lobe
+            .as_ref()
+            .map(|jl| lobe::scattering(shell, media, g, jl.grid, spec.multiple_steps, jl));
         // L^(n) exists, so the ground light of order n−1 it implies is counted too.
         total_irradiance.table.add_assign(&e_prev1.table);
         multiple.add_assign(&order);
-        let norm = order.sum();
+        if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
+            sum.add_assign(jl);
+        }
+        // The lobe's radiance counted on the Bruneton cells, as order 1 is.
+        let norm = order.sum()
+            + order_lobe.as_ref().map_or(0.0, |t| {
+                field_norm(shell, &spec.multiple, &|r, mu, ground, mu_s, nu| {
+                    sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu)
+                })
+            });
         total_norm += norm;
         report.order_norms.push(norm);
         report.orders_computed = n;
@@ -197,7 +227,14 @@ pub fn compute(
             f64::INFINITY
         };
         prev_ratio = q;
-        let e_n = irradiance(&ctx, &Field::Order(&order), &total_irradiance);
+        let e_n = irradiance(
+            &ctx,
+            &Field::Order {
+                smooth: &order,
+                lobe: order_lobe.as_ref(),
+            },
+            &total_irradiance,
+        );
         // A quarter of the tolerance: the ratio still grows from order to order (Earth:
         // 0.27, 0.30, 0.32, 0.33 …), so a tail from q_n falls a little short.
         let by_tail = tail_error < 0.25 * options.tolerance;
@@ -213,6 +250,11 @@ pub fn compute(
                 let mut t = order.clone();
                 t.scale(tail as f32);
                 multiple.add_assign(&t);
+                if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
+                    let mut t = jl.clone();
+                    t.scale(tail as f32);
+                    sum.add_assign(&t);
+                }
                 // The ground has seen E^(1..n−1); its remainder is E^(n) · (1 + q/(1−q)).
                 let mut e_tail = e_n.clone();
                 for v in &mut e_tail.table.data {
@@ -235,11 +277,12 @@ pub fn compute(
         }
         e_prev2 = Some(e_prev1);
         e_prev1 = e_n;
-        prev = Some(order);
+        prev = Some((order, order_lobe));
     }
     total_irradiance.table = total_irradiance.table.into_log();
     Orders {
         multiple: Some(super::coords::into_log_table(shell, multiple)),
+        lobe_density,
         irradiance: total_irradiance,
         report,
     }

@@ -78,6 +78,7 @@ impl Quality {
                     nu: 4,
                 },
                 multiple_steps: 20,
+                lobe: (12, 6),
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
@@ -101,6 +102,7 @@ impl Quality {
                     nu: 4,
                 },
                 multiple_steps: 32,
+                lobe: (16, 8),
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
@@ -124,6 +126,7 @@ impl Quality {
                     nu: 6,
                 },
                 multiple_steps: 48,
+                lobe: (24, 12),
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
@@ -147,6 +150,9 @@ pub struct QualitySpec {
     /// Scattering density and orders ≥ 2: smooth light, coarse grid (DESIGN.md cost model).
     pub multiple: Grid4,
     pub multiple_steps: usize,
+    /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]):
+    /// (scattering-angle texels per horizon half, rotations about the sun).
+    pub lobe: (usize, usize),
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
     /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).

@@ -11,6 +11,7 @@
 //! - the transmittance table is half the size of the full set's.
 
 use super::coords::{Lookup, clamp_nu, integrated_length};
+use super::lobe::gather_segments;
 use super::medium::{GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
 use super::segments::{Segment, segment_weights, segments};
@@ -99,6 +100,8 @@ pub struct SceneGroup<'a> {
     pub coefficients: &'a GroupCoefficients,
     pub sun: &'a SunTransmittance,
     pub multiple: Option<&'a Table4>,
+    /// The forward lobe's density, sun-centred ([`super::lobe`]).
+    pub lobe_density: Option<&'a Table4>,
     pub irradiance: &'a IrradianceTable,
 }
 
@@ -154,6 +157,10 @@ pub fn skyview(
                     &mut weights,
                 );
                 let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
+                // The forward lobe, gathered along the same segments.
+                if let Some(t) = sg.lobe_density {
+                    rest += gather_segments(shell, t, r, ground, mu_s, nu, &segs, &weights);
+                }
                 if let Some((cols, mu_s_g)) = ground_hit {
                     let t = transmittance_of(g.optical_depth(cols));
                     let mut e = sg.irradiance.at(rb, mu_s_g);

@@ -96,6 +96,23 @@ pub fn components_groups(
         if let Some(t) = &gl.multiple {
             o.rest = at.sample(t);
         }
+        if let Some(t) = &gl.lobe_density {
+            let (mut segs, mut weights) = (Vec::new(), Vec::new());
+            o.rest += crate::lut::lobe::gather(
+                shell,
+                &lut.media,
+                &gl.coefficients,
+                t,
+                r,
+                mu,
+                ground,
+                mu_s,
+                nu,
+                lut.lobe_steps,
+                &mut segs,
+                &mut weights,
+            );
+        }
         if let Some((cols, mu_s_g)) = ground_hit {
             let c = &gl.coefficients;
             let t = transmittance_of(c.optical_depth(cols));

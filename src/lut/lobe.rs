@@ -1,0 +1,159 @@
+//! The forward lobe of a hazy sky's multiple scattering, kept on a sun-centred grid.
+//!
+//! A forward-peaked Mie phase function gives the light scattered twice or more a lobe around
+//! the sun, which the (r, μ, μs, ν) grid cannot hold ([`super::sunframe`] says why), while a
+//! sun-centred grid cannot hold the horizon. Where the plan keeps the lobe (vertical Mie
+//! optical depth × g above [`LOBE_MIN`]), the Mie part of each order's density is split by
+//! where its light comes from, with a weight `w(γ')` that falls smoothly from 1 at the sun to
+//! 0 at [`CONE_DEG`] from it ([`weight`]):
+//!
+//! - `J_smooth = β_R ∮ p_R L dω' + β_M ∮ (1 − w) p_M L dω'` on the Bruneton grid, which
+//!   resolves the horizon (the bright band of the sky there, the ground below it);
+//! - `J_lobe = β_M ∮ w p_M L dω'` on the sun-centred grid, which resolves the sun (the
+//!   aureole, folded once more by the phase function into a lobe).
+//!
+//! Both use the same normalised phase weights, so `J_smooth + J_lobe` is the density of the
+//! unsplit integral, and every order is still counted once. Each part is integrated along
+//! rays on its own grid; the lobe's radiance table holds `L / d`
+//! ([`super::sunframe::sample_radiance`]), and its final radiance is gathered along each view
+//! from `Σ J_lobe`.
+//!
+//! Measured (earth-hazy and a ×50 Mie layer, balanced, observer 10 m, sun 40°, 8 views,
+//! 4096 reference paths; `tests/extreme.rs`, ignored test): no lobe grid 24 % / 13 % RMS;
+//! a split by sky and ground 8.9 / 10.4 %; a hard cone of 35° / 60° / 75° 11.9 / 5.2 / 7.5 %
+//! and 6.2 / 2.7 / 6.0 % (the sharp edge makes a ring neither grid holds); the smooth weight
+//! over 90° / 120° / 150° 8.0 / 5.5 / 5.7 % and 3.6 / 4.5 / 6.2 %.
+
+use super::coords::cell_mu_s;
+use super::medium::{GroupCoefficients, Media};
+use super::segments::{Segment, segment_weights, segments};
+use super::single::ray_length;
+use super::sunframe;
+use super::table::{Grid4, Table4};
+use super::transmittance::ColumnTable;
+use crate::geometry::mu_s_at;
+use crate::geometry::param::Shell;
+use glam::Vec4;
+use rayon::prelude::*;
+
+/// Angle from the sun, degrees, beyond which no incident light goes to the lobe.
+pub const CONE_DEG: f64 = 120.0;
+
+/// Share of the light arriving from a direction at cos γ' = `nu` from the sun that goes to
+/// the lobe: `smoothstep(1 − γ'/CONE_DEG)`.
+#[inline]
+pub fn weight(nu: f64) -> f32 {
+    let t = (1.0 - nu.clamp(-1.0, 1.0).acos() / CONE_DEG.to_radians()).clamp(0.0, 1.0);
+    (t * t * (3.0 - 2.0 * t)) as f32
+}
+
+/// Vertical Mie optical depth × g from which the lobe gets its own grid. Earth's clear sky
+/// (0.004) stays on the Bruneton grid alone; `earth-hazy` (≈ 0.75) and a ×50 Mie layer
+/// (≈ 0.19) do not.
+pub const LOBE_MIN: f64 = 0.05;
+
+/// The lobe's strength for a channel group: the largest vertical Mie scattering optical depth
+/// from the ground times g.
+pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &ColumnTable) -> f64 {
+    if media.mie.is_none() {
+        return 0.0;
+    }
+    let column = columns.to_top(shell.bottom_radius, 1.0).y as f64;
+    let tau = (g.mie_scattering * column as f32).max_element() as f64;
+    tau * media.mie_g.max(0.0)
+}
+
+/// The sun-centred grid of the lobe: the multiple-scattering grid's altitudes and sun angles,
+/// `gamma` scattering-angle texels per horizon half and `psi` rotations about the sun.
+pub fn grid(multiple: Grid4, (gamma, psi): (usize, usize)) -> Grid4 {
+    Grid4 {
+        r: multiple.r,
+        mu: 2 * gamma,
+        mu_s: multiple.mu_s,
+        nu: psi,
+    }
+}
+
+/// Scattering of the lobe: `L(x, ω) = ∫ T(x→y) J_lobe(y, ω) dy` for every texel of the
+/// sun-centred grid (each its own ray), stored as `L / d`.
+pub fn scattering(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    grid: Grid4,
+    steps: usize,
+    density: &Table4,
+) -> Table4 {
+    let half = grid.half_mu();
+    let mut t = Table4::zeros(grid);
+    t.data
+        .par_chunks_mut(grid.row_len())
+        .enumerate()
+        .for_each_init(
+            || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
+            |(segs, weights), (row, out)| {
+                let ir = row / grid.mu;
+                let ig = row % grid.mu;
+                let ground = ig < half;
+                let gamma = sunframe::gamma_of(ig % half, half);
+                let r = super::coords::cell_r(shell, &grid, ir);
+                for imu_s in 0..grid.mu_s {
+                    let mu_s = cell_mu_s(shell, &grid, imu_s);
+                    for ipsi in 0..grid.nu {
+                        let psi = sunframe::psi_of(ipsi, grid.nu);
+                        let (mu, nu) = sunframe::radiance_cell(shell, r, gamma, psi, mu_s, ground);
+                        let l = gather(
+                            shell, media, g, density, r, mu, ground, mu_s, nu, steps, segs, weights,
+                        );
+                        out[imu_s * grid.nu + ipsi] = l / ray_length(shell, r, mu, ground) as f32;
+                    }
+                }
+            },
+        );
+    t
+}
+
+/// `∫ T(x→y) J(y, ω) dy` along the ray (r, μ, μs, ν), J a sun-centred density table.
+/// `segs` and `weights` are scratch.
+#[allow(clippy::too_many_arguments)]
+pub fn gather(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    density: &Table4,
+    r: f64,
+    mu: f64,
+    ground: bool,
+    mu_s: f64,
+    nu: f64,
+    steps: usize,
+    segs: &mut Vec<Segment>,
+    weights: &mut Vec<Vec4>,
+) -> Vec4 {
+    let d = ray_length(shell, r, mu, ground);
+    segments(media, r, mu, d, steps, segs);
+    segment_weights(g, segs, weights);
+    gather_segments(shell, density, r, ground, mu_s, nu, segs, weights)
+}
+
+/// [`gather`] over segments and weights already cut for the ray.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn gather_segments(
+    shell: &Shell,
+    density: &Table4,
+    r: f64,
+    ground: bool,
+    mu_s: f64,
+    nu: f64,
+    segs: &[Segment],
+    weights: &[Vec4],
+) -> Vec4 {
+    let mut sum = Vec4::ZERO;
+    for (s, w) in segs.iter().zip(weights) {
+        let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+        let j = sunframe::sample(density, shell, s.r_mid, s.mu_mid, ground, mu_s_y, nu);
+        sum += *w * j * s.ds as f32;
+    }
+    sum
+}
