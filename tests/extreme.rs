@@ -352,9 +352,10 @@ fn stiff_cases() -> Vec<(&'static str, AtmosphereParams)> {
 
 /// RMS relative luminance error against the Monte Carlo reference of each stiff sky
 /// (`balanced`, observer 10 m, sun 40°, eight views from the zenith to the nadir side),
-/// `paths` reference paths per view. `SKY_CASE=prefix` runs one case; `REF_PATHS` overrides
-/// the paths.
-fn stiff_errors(paths: usize) -> Vec<(&'static str, f64, bool)> {
+/// `paths` reference paths per view; `scene`: the scene plan (what radiance and map requests
+/// are answered from) instead of the full tables. `SKY_CASE=prefix` runs one case;
+/// `REF_PATHS` overrides the paths.
+fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
     use skyserve::reference::{ReferenceOptions, radiance_many};
     let mut results = Vec::new();
     for (name, p) in stiff_cases() {
@@ -363,9 +364,28 @@ fn stiff_errors(paths: usize) -> Vec<(&'static str, f64, bool)> {
         {
             continue;
         }
-        let lut = build(&p);
-        let conv = UnitConverter::new(&lut.atmosphere, Units::Luminance);
         let r = p.bottom_radius_m + 10.0;
+        let lut = if scene {
+            let a = Arc::new(Atmosphere::new(&p).expect("valid"));
+            let t0 = std::time::Instant::now();
+            let l = LutSet::build_domain(
+                a,
+                LutOptions::default(),
+                skyserve::lut::Domain::Scene {
+                    observer_radius: r,
+                    mu_s: 40f64.to_radians().cos(),
+                    ground_views: true,
+                },
+            );
+            println!(
+                "{name}: scene build {:.0} ms",
+                t0.elapsed().as_secs_f64() * 1e3
+            );
+            l
+        } else {
+            build(&p)
+        };
+        let conv = UnitConverter::new(&lut.atmosphere, Units::Luminance);
         let sun = dir_mu(40f64.to_radians().cos(), PI / 2.0);
         let views: Vec<DVec3> = [
             (0.0, 0.0),
@@ -413,30 +433,38 @@ fn stiff_errors(paths: usize) -> Vec<(&'static str, f64, bool)> {
 }
 
 /// The stiff skies within the error measured for them (4096 reference paths, noise ≈ 1–2 %
-/// per view): earth-hazy 5.5 %, ×50 Mie 4.5 %, conservative albedo 1 2.8 % RMS. Before the
-/// forward lobe had its own grid the haze was 24 % and the ×50 layer 13 %; the bounds hold
-/// that gain, and the two hazes must take the lobe grid while the clear one must not.
+/// per view). Full tables: earth-hazy 5.5 %, ×50 Mie 4.5 %, conservative albedo 1 2.8 % RMS;
+/// the scene plan (single scattering integrated per view with the exact sun, the lobe
+/// gathered per view): 1.6 %, 2.5 %, 1.0 %. Before the forward lobe had its own grid the
+/// haze was 24 % and the ×50 layer 13 % (full tables); the bounds hold that gain, and the two
+/// hazes must take the lobe grid while the clear one must not.
 #[test]
 fn stiff_skies_stay_within_their_measured_error() {
-    for (name, rms, lobe) in stiff_errors(4096) {
-        let (bound, wants_lobe) = match name {
-            "earth-hazy" => (0.08, true),
-            "mie ×50" => (0.07, true),
-            _ => (0.04, false),
-        };
-        assert!(rms < bound, "{name}: RMS {rms:.4} against the reference");
-        assert_eq!(lobe, wants_lobe, "{name}: forward lobe grid");
+    for scene in [false, true] {
+        for (name, rms, lobe) in stiff_errors(4096, scene) {
+            let (bound, wants_lobe) = match (name, scene) {
+                ("earth-hazy", false) => (0.08, true),
+                ("mie ×50", false) => (0.07, true),
+                (_, false) => (0.04, false),
+                ("earth-hazy", true) => (0.03, true),
+                ("mie ×50", true) => (0.04, true),
+                (_, true) => (0.02, false),
+            };
+            assert!(rms < bound, "{name} (scene plan {scene}): RMS {rms:.4}");
+            assert_eq!(lobe, wants_lobe, "{name}: forward lobe grid");
+        }
     }
 }
 
 /// Stiff skies against the Monte Carlo reference (issue 5's target): within 2 % RMS
-/// luminance. NOT MET, so ignored (issue 5 stays open): measured 5.5 % (earth-hazy), 4.5 %
-/// (×50 Mie), 2.8 % (conservative, albedo 1); the views near the horizon toward the sun
-/// are 9–13 % low. Run it with `cargo test --release --test extreme -- --ignored`.
+/// luminance, for the scene plan that answers radiance and map requests. NOT MET for the ×50
+/// Mie layer (2.5 %; its views near the horizon away from the sun are 3–6 % low), so ignored
+/// (issue 5 stays open); earth-hazy (1.6 %) and the conservative sky (1.0 %) pass. Run it
+/// with `cargo test --release --test extreme -- --ignored`.
 #[test]
-#[ignore = "issue 5's 2 % target is not met (measured 2.8-5.5 % RMS)"]
+#[ignore = "issue 5's 2 % target is not met for the ×50 Mie layer (2.5 % RMS)"]
 fn stiff_skies_match_the_reference() {
-    for (name, rms, _) in stiff_errors(4096) {
+    for (name, rms, _) in stiff_errors(4096, true) {
         assert!(rms < 0.02, "{name}: RMS {rms:.4} against the reference");
     }
 }

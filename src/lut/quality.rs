@@ -50,6 +50,7 @@ impl Quality {
             hemisphere: (full.hemisphere.0.min(8), full.hemisphere.1.min(16)),
             irradiance: (1, 16),
             irradiance_mu_s_range: mu_s_range,
+
             skyview: match self {
                 Quality::Draft => (48, 24),
                 Quality::Balanced => (72, 36),
