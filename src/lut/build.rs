@@ -1,0 +1,448 @@
+//! Building a LUT set: the full domain, one scene, or the transmittance table alone. Each
+//! build records in its plan what it made and what it left out.
+
+use super::*;
+
+/// What every channel group's order loop shares.
+struct GroupBuild<'a> {
+    shell: &'a Shell,
+    media: &'a Media,
+    columns: &'a ColumnTable,
+    options: &'a LutOptions,
+    spec: &'a QualitySpec,
+}
+
+impl GroupBuild<'_> {
+    /// Runs the order loop of one group, from `order1` (or from the stored `single` when
+    /// `None`), and assembles the group's tables.
+    fn finish(
+        &self,
+        coefficients: GroupCoefficients,
+        sun: SunTransmittance,
+        single: SingleScattering,
+        order1: Option<&SingleScattering>,
+    ) -> (GroupLut, OrderReport) {
+        let orders = orders::compute(
+            self.shell,
+            self.media,
+            &coefficients,
+            self.columns,
+            &sun,
+            order1.unwrap_or(&single),
+            self.options,
+            self.spec,
+        );
+        let report = orders.report.clone();
+        (
+            GroupLut {
+                coefficients,
+                sun,
+                single,
+                multiple: orders.multiple,
+                irradiance: orders.irradiance,
+                lobe_density: orders.lobe_density,
+            },
+            report,
+        )
+    }
+}
+
+/// What the full set and the transmittance-only set both start from: the full domain's shell,
+/// the media, the plan so far and the full-size transmittance table.
+struct FullBase {
+    spec: QualitySpec,
+    shell: Shell,
+    media: Media,
+    plan: Plan,
+    columns: ColumnTable,
+}
+
+impl FullBase {
+    fn new(atmosphere: &Atmosphere, options: &LutOptions) -> FullBase {
+        let spec = options.quality.spec();
+        let shell = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(atmosphere),
+        );
+        let media = Media::new(atmosphere);
+        let mut plan = Plan::for_media(atmosphere, options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r}, shared by every channel"),
+        );
+        FullBase {
+            spec,
+            shell,
+            media,
+            plan,
+            columns,
+        }
+    }
+}
+
+/// Says in the plan whether the forward lobe got its own grid, and why.
+fn record_lobe(
+    plan: &mut Plan,
+    shell: &Shell,
+    media: &Media,
+    columns: &ColumnTable,
+    groups: &[GroupLut],
+    spec: &QualitySpec,
+) {
+    let strength = groups
+        .iter()
+        .map(|g| lobe::strength(shell, media, &g.coefficients, columns))
+        .fold(0.0, f64::max);
+    let Some(t) = groups.iter().find_map(|g| g.lobe_density.as_ref()) else {
+        if media.mie.is_some() && spec.multiple.cells() > 0 {
+            plan.skip(
+                "forward lobe",
+                format!(
+                    "Mie optical depth × g = {strength:.3} ≤ {}: the Bruneton grid holds the \
+                     Mie part of orders ≥ 2",
+                    lobe::LOBE_MIN
+                ),
+            );
+        }
+        return;
+    };
+    let g = t.grid;
+    plan.built(
+        "forward lobe",
+        format!(
+            "Mie optical depth × g = {strength:.3} > {}: the Mie light of orders ≥ 2 from within \
+             {}° of the sun on a sun-centred grid {}×{}×{}×{} (r×γ×μs×ψ), gathered per view",
+            lobe::LOBE_MIN,
+            lobe::CONE_DEG,
+            g.r,
+            g.mu,
+            g.mu_s,
+            g.nu
+        ),
+    );
+}
+
+/// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
+/// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
+/// so that every point that can see the sun is in the table.
+pub fn mu_s_min(a: &Atmosphere) -> f64 {
+    let shadow = -(1.0 - (a.bottom_radius / a.top_radius).powi(2)).sqrt();
+    (108f64.to_radians().cos()).min(shadow - 0.05).max(-1.0)
+}
+
+impl LutSet {
+    /// Builds the full-domain set.
+    pub fn build(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        LutSet::build_domain(atmosphere, options, Domain::Full)
+    }
+
+    /// Builds every table the options and the domain ask for.
+    pub fn build_domain(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        domain: Domain,
+    ) -> LutSet {
+        if let Domain::Scene {
+            observer_radius,
+            mu_s,
+            ground_views,
+        } = domain
+        {
+            if observer_radius <= atmosphere.top_radius {
+                return LutSet::build_scene(
+                    atmosphere,
+                    options,
+                    observer_radius,
+                    mu_s,
+                    ground_views,
+                );
+            }
+            // From space the planet's limb is thinner than a sky-view texel: full tables.
+            let mut full = LutSet::build_full(atmosphere, options);
+            full.plan.skip(
+                "scene plan",
+                "observer outside the atmosphere: the sky-view table cannot resolve the limb, \
+                 so the full tables are built",
+            );
+            return full;
+        }
+        if domain == Domain::Transmittance {
+            return LutSet::build_transmittance(atmosphere, options);
+        }
+        LutSet::build_full(atmosphere, options)
+    }
+
+    /// Only the transmittance table (and the sun's transmittance, a slice of it): the same
+    /// table, at the same size, as the full set's, so the answers agree to the last bit.
+    fn build_transmittance(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        let t0 = Instant::now();
+        let FullBase {
+            spec,
+            shell,
+            media,
+            mut plan,
+            columns,
+        } = FullBase::new(&atmosphere, &options);
+        let why = "a transmittance-only question: nothing scatters into its rays";
+        for what in [
+            "single scattering",
+            "multiple scattering",
+            "ground irradiance",
+        ] {
+            plan.skip(what, why);
+        }
+        let (irr_r, irr_mu_s) = spec.irradiance;
+        let groups = GroupCoefficients::groups(&atmosphere)
+            .into_iter()
+            .map(|coefficients| GroupLut {
+                sun: SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius),
+                coefficients,
+                single: SingleScattering {
+                    rayleigh: None,
+                    mie: None,
+                },
+                multiple: None,
+                irradiance: IrradianceTable::zeros(shell, irr_r, irr_mu_s, (-1.0, 1.0)),
+                lobe_density: None,
+            })
+            .collect();
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Transmittance,
+            skyview: None,
+            orders: OrderReport {
+                converged: true,
+                ..Default::default()
+            },
+            plan,
+            timing_ms: StageTimings {
+                transmittance: ms,
+                total: ms,
+                ..Default::default()
+            },
+            direct_sun: true,
+            lobe_steps: spec.multiple_steps,
+        }
+    }
+
+    /// The scene plan (see [`scene`]).
+    fn build_scene(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        observer_radius: f64,
+        mu_s: f64,
+        ground_views: bool,
+    ) -> LutSet {
+        let t0 = Instant::now();
+        let base = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(&atmosphere),
+        );
+        let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
+        let spec = options.quality.scene_spec((lo, hi));
+        let shell = base.with_linear_mu_s(lo, hi);
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r} (scene size)"),
+        );
+        let mut timing = StageTimings {
+            transmittance: t0.elapsed().as_secs_f64() * 1e3,
+            ..Default::default()
+        };
+        let ctx = GroupBuild {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            options: &options,
+            spec: &spec,
+        };
+        let mut groups = Vec::new();
+        let mut order_reports = Vec::new();
+        for coefficients in GroupCoefficients::groups(&atmosphere) {
+            let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
+            let t1 = Instant::now();
+            let ss = scene::coarse_single(&shell, &media, &coefficients, &sun, &spec);
+            let none = SingleScattering {
+                rayleigh: None,
+                mie: None,
+            };
+            let (group, report) = ctx.finish(coefficients, sun, none, Some(&ss));
+            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
+            order_reports.push(report);
+            groups.push(group);
+        }
+        let orders = OrderReport::merge(&order_reports);
+        plan.record_orders(&orders, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
+        plan.built(
+            "multiple scattering sun range",
+            format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
+        );
+        let direct_sun =
+            scene::direct_sun_reaches(&shell, observer_radius, mu_s, atmosphere.sun_angular_radius);
+        if !direct_sun {
+            plan.skip(
+                "direct sun",
+                format!(
+                    "the sun ({:.1}° below the horizon) is below the horizon of the observer \
+                     and of every ground point it sees: no sun disc, no direct light on the \
+                     ground",
+                    mu_s.clamp(-1.0, 1.0).acos().to_degrees() - 90.0
+                ),
+            );
+        }
+        let t2 = Instant::now();
+        let scene_groups: Vec<scene::SceneGroup> = groups
+            .iter()
+            .map(|g| scene::SceneGroup {
+                coefficients: &g.coefficients,
+                sun: &g.sun,
+                multiple: g.multiple.as_ref(),
+                lobe_density: g.lobe_density.as_ref(),
+                irradiance: &g.irradiance,
+            })
+            .collect();
+        let sv = scene::skyview(
+            &shell,
+            &media,
+            &columns,
+            &scene_groups,
+            observer_radius,
+            mu_s,
+            spec.skyview,
+            spec.single_steps,
+            direct_sun,
+            ground_views,
+        );
+        if !ground_views {
+            plan.skip(
+                "ground views",
+                "no view of the request reaches the ground: the sky-view table's ground half \
+                 is not integrated",
+            );
+        }
+        timing.single = t2.elapsed().as_secs_f64() * 1e3;
+        plan.built(
+            "sky view",
+            format!(
+                "{}×{} (zenith × azimuth) for this observer and sun, single scattering \
+                 integrated with the exact sun",
+                2 * spec.skyview.0,
+                spec.skyview.1
+            ),
+        );
+        plan.skip(
+            "4-D single scattering",
+            "one observer and one sun: the sky-view table replaces it",
+        );
+        timing.total = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Scene {
+                observer_radius,
+                mu_s,
+                ground_views,
+            },
+            skyview: Some(sv),
+            orders,
+            plan,
+            timing_ms: timing,
+            direct_sun,
+            lobe_steps: spec.multiple_steps,
+        }
+    }
+
+    /// The full domain.
+    fn build_full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        let t0 = Instant::now();
+        let FullBase {
+            spec,
+            shell,
+            media,
+            mut plan,
+            columns,
+        } = FullBase::new(&atmosphere, &options);
+        let t_trans = t0.elapsed().as_secs_f64() * 1e3;
+        let mut timing = StageTimings {
+            transmittance: t_trans,
+            ..Default::default()
+        };
+        let ctx = GroupBuild {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            options: &options,
+            spec: &spec,
+        };
+        let mut groups = Vec::new();
+        let mut order_reports = Vec::new();
+        for coefficients in GroupCoefficients::groups(&atmosphere) {
+            let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
+            let t2 = Instant::now();
+            let single = single::build(
+                &shell,
+                &media,
+                &coefficients,
+                &sun,
+                spec.single,
+                spec.single_steps,
+            );
+            // Stored as ln(L/d) for geometric interpolation (twilight, horizon).
+            let single = SingleScattering {
+                rayleigh: single.rayleigh.map(|t| coords::into_log_table(&shell, t)),
+                mie: single.mie.map(|t| coords::into_log_table(&shell, t)),
+            };
+            timing.single += t2.elapsed().as_secs_f64() * 1e3;
+            let t1 = Instant::now();
+            let (group, report) = ctx.finish(coefficients, sun, single, None);
+            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
+            order_reports.push(report);
+            groups.push(group);
+        }
+        let orders = OrderReport::merge(&order_reports);
+        plan.record_orders(&orders, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
+        plan.built(
+            "single scattering",
+            format!(
+                "{}×{}×{}×{} (r×μ×μs×ν), {} segments per ray",
+                spec.single.r, spec.single.mu, spec.single.mu_s, spec.single.nu, spec.single_steps
+            ),
+        );
+        timing.total = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Full,
+            skyview: None,
+            orders,
+            plan,
+            timing_ms: timing,
+            direct_sun: true,
+            lobe_steps: spec.multiple_steps,
+        }
+    }
+}
