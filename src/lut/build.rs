@@ -1,7 +1,18 @@
 //! Building a LUT set: the full domain, one scene, or the transmittance table alone. Each
 //! build records in its plan what it made and what it left out.
 
-use super::*;
+use super::medium::{GroupCoefficients, Media};
+use super::multiple::IrradianceTable;
+use super::single::{self, SingleScattering};
+use super::transmittance::{ColumnTable, SunTransmittance};
+use super::{
+    Domain, GroupLut, LutOptions, LutSet, OrderReport, Plan, QualitySpec, StageTimings, coords,
+    lobe, orders, scene,
+};
+use crate::atmosphere::Atmosphere;
+use crate::geometry::param::Shell;
+use std::sync::Arc;
+use std::time::Instant;
 
 /// What every channel group's order loop shares.
 struct GroupBuild<'a> {

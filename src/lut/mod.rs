@@ -29,7 +29,6 @@ use multiple::IrradianceTable;
 use serde::Serialize;
 use single::SingleScattering;
 use std::sync::Arc;
-use std::time::Instant;
 use table::Table4;
 use transmittance::{ColumnTable, SunTransmittance};
 
