@@ -241,7 +241,7 @@ impl LutSet {
                 ..Default::default()
             },
             direct_sun: true,
-            lobe_steps: spec.multiple_steps,
+            lobe_steps: lobe::gather_steps(spec.multiple_steps),
         }
     }
 
@@ -378,7 +378,7 @@ impl LutSet {
             plan,
             timing_ms: timing,
             direct_sun,
-            lobe_steps: spec.multiple_steps,
+            lobe_steps: lobe::gather_steps(spec.multiple_steps),
         }
     }
 
@@ -453,7 +453,7 @@ impl LutSet {
             plan,
             timing_ms: timing,
             direct_sun: true,
-            lobe_steps: spec.multiple_steps,
+            lobe_steps: lobe::gather_steps(spec.multiple_steps),
         }
     }
 }

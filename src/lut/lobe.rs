@@ -63,6 +63,14 @@ pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &C
     tau * media.mie_g.max(0.0)
 }
 
+/// Segments per view when the lobe is gathered at render time: half the order loop's (at
+/// least 12). The lobe's density is smooth along a ray; on the stiff-sky scene of
+/// `tests/extreme.rs` 16 segments instead of 32 moved the full tables' error by 0.1 point
+/// (earth-hazy 5.48 → 5.40 %, ×50 Mie 4.46 → 4.56 %) and halve a hazy map's bake from space.
+pub fn gather_steps(multiple_steps: usize) -> usize {
+    (multiple_steps / 2).max(12)
+}
+
 /// The sun-centred grid of the lobe: the multiple-scattering grid's altitudes and sun angles,
 /// `gamma` scattering-angle texels per horizon half and `psi` rotations about the sun.
 pub fn grid(multiple: Grid4, (gamma, psi): (usize, usize)) -> Grid4 {
