@@ -72,6 +72,17 @@ pub fn horizon_cosine(r: f64, radius: f64) -> f64 {
     -safe_sqrt((r - radius) * (r + radius)) / r
 }
 
+/// Where a ray from outside a sphere (r > radius) enters it: the distance to the entry point
+/// and the zenith cosine there, `(r μ + d) / radius`; `None` when the ray misses it.
+#[inline]
+pub fn entry_into_sphere(r: f64, mu: f64, radius: f64) -> Option<(f64, f64)> {
+    if !ray_hits_sphere(r, mu, radius) {
+        return None;
+    }
+    let d = distance_to_inner_sphere(r, mu, radius);
+    Some((d, ((r * mu + d) / radius).clamp(-1.0, 1.0)))
+}
+
 /// Radius after travelling `d` along (r, μ): `r_d = sqrt(d² + 2 r μ d + r²)`.
 #[inline]
 pub fn radius_at(r: f64, mu: f64, d: f64) -> f64 {

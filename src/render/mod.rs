@@ -10,7 +10,7 @@ pub mod transmittance;
 pub mod units;
 
 use crate::atmosphere::{phase_mie, phase_rayleigh};
-use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere};
+use crate::geometry::{distance_to_inner_sphere, entry_into_sphere, mu_s_at, ray_hits_sphere};
 use crate::lut::LutSet;
 use crate::lut::coords::{Lookup, clamp_nu};
 use crate::lut::medium::transmittance_of;
@@ -68,11 +68,10 @@ pub fn components_groups(
     }
     // From space: move the observer to where the ray enters the atmosphere.
     if r > rt {
-        if !ray_hits_sphere(r, mu, rt) {
+        let Some((d, mu_entry)) = entry_into_sphere(r, mu, rt) else {
             return Background::Space;
-        }
-        let d = distance_to_inner_sphere(r, mu, rt);
-        mu = ((r * mu + d) / rt).clamp(-1.0, 1.0);
+        };
+        mu = mu_entry;
         mu_s = mu_s_at(r, mu_s, nu, d, rt);
         r = rt;
     }

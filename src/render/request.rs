@@ -121,6 +121,36 @@ impl Scene {
     }
 }
 
+/// Builds the atmosphere of a request; errors name their field under `atmosphere`.
+pub fn validate_atmosphere(spec: &AtmosphereSpec) -> Result<Atmosphere, ValidationError> {
+    Atmosphere::from_spec(spec).map_err(|e| {
+        if e.field.starts_with("atmosphere") {
+            e
+        } else {
+            e.within("atmosphere")
+        }
+    })
+}
+
+/// Checks a request's view directions: 1 to [`MAX_VIEWS`] of them, each valid
+/// (errors name `views[i]`).
+pub fn validate_views(views: &[Angles]) -> Result<Vec<DVec3>, ValidationError> {
+    if views.is_empty() || views.len() > MAX_VIEWS {
+        return Err(ValidationError::new(
+            "views",
+            format!(
+                "must hold 1 to {MAX_VIEWS} directions, holds {}",
+                views.len()
+            ),
+        ));
+    }
+    views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v.direction(&format!("views[{i}]")))
+        .collect()
+}
+
 /// Checks an observer altitude (m above the ground sphere) against the atmosphere.
 pub fn validate_altitude(h: f64, atmosphere: &Atmosphere) -> Result<f64, ValidationError> {
     if !h.is_finite() {
@@ -151,13 +181,7 @@ pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
         units,
         sun_disc,
     } = f;
-    let atmosphere = Atmosphere::from_spec(atmosphere).map_err(|e| {
-        if e.field.starts_with("atmosphere") {
-            e
-        } else {
-            e.within("atmosphere")
-        }
-    })?;
+    let atmosphere = validate_atmosphere(atmosphere)?;
     let h = validate_altitude(observer.altitude_m, &atmosphere)?;
     let sun = sun.direction("sun")?;
     if let Some(n) = max_orders
@@ -225,21 +249,7 @@ impl RadianceRequest {
             units: self.units,
             sun_disc: self.include_sun_disc,
         })?;
-        if self.views.is_empty() || self.views.len() > MAX_VIEWS {
-            return Err(ValidationError::new(
-                "views",
-                format!(
-                    "must hold 1 to {MAX_VIEWS} directions, holds {}",
-                    self.views.len()
-                ),
-            ));
-        }
-        let views = self
-            .views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| v.direction(&format!("views[{i}]")))
-            .collect::<Result<Vec<_>, _>>()?;
+        let views = validate_views(&self.views)?;
         Ok(ValidRadianceRequest { scene, views })
     }
 }

@@ -4,10 +4,15 @@
 //! ray tracer's fog: a transmittance-only question needs only the transmittance table
 //! (`lut::Domain::Transmittance`).
 
-use super::request::{Angles, Observer};
+use super::request::{
+    Angles, Observer, channel_names, validate_altitude, validate_atmosphere, validate_views,
+};
 use super::spread;
+use super::units::Units;
 use crate::atmosphere::{Atmosphere, AtmosphereSpec, ValidationError};
-use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, ray_hits_sphere};
+use crate::geometry::{
+    distance_to_inner_sphere, distance_to_outer_sphere, entry_into_sphere, ray_hits_sphere,
+};
 use crate::lut::medium::transmittance_of;
 use crate::lut::{LutOptions, LutSet, Plan, Quality};
 use glam::{DVec3, Vec4};
@@ -26,15 +31,14 @@ pub fn transmittance_groups(lut: &LutSet, r: f64, view: DVec3, distance: Option<
     let clear = vec![Vec4::ONE; lut.groups.len()];
     // From space: nothing is in the way until the ray enters the atmosphere.
     if r > rt {
-        if !ray_hits_sphere(r, mu, rt) {
+        let Some((d, mu_entry)) = entry_into_sphere(r, mu, rt) else {
             return clear;
-        }
-        let d = distance_to_inner_sphere(r, mu, rt);
+        };
         left -= d;
         if left <= 0.0 {
             return clear;
         }
-        mu = ((r * mu + d) / rt).clamp(-1.0, 1.0);
+        mu = mu_entry;
         r = rt;
     }
     // Decided once, from the exact ray, and passed down.
@@ -87,30 +91,9 @@ pub struct ValidTransmittanceRequest {
 
 impl TransmittanceRequest {
     pub fn validate(&self) -> Result<ValidTransmittanceRequest, ValidationError> {
-        let atmosphere = Atmosphere::from_spec(&self.atmosphere).map_err(|e| {
-            if e.field.starts_with("atmosphere") {
-                e
-            } else {
-                e.within("atmosphere")
-            }
-        })?;
-        let h = super::request::validate_altitude(self.observer.altitude_m, &atmosphere)?;
-        if self.views.is_empty() || self.views.len() > super::request::MAX_VIEWS {
-            return Err(ValidationError::new(
-                "views",
-                format!(
-                    "must hold 1 to {} directions, holds {}",
-                    super::request::MAX_VIEWS,
-                    self.views.len()
-                ),
-            ));
-        }
-        let views = self
-            .views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| v.direction(&format!("views[{i}]")))
-            .collect::<Result<Vec<_>, _>>()?;
+        let atmosphere = validate_atmosphere(&self.atmosphere)?;
+        let h = validate_altitude(self.observer.altitude_m, &atmosphere)?;
+        let views = validate_views(&self.views)?;
         if let Some(d) = self.distance_m
             && !(d.is_finite() && d > 0.0)
         {
@@ -167,7 +150,7 @@ pub fn answer(
     TransmittanceAnswer {
         transmittance,
         wavelengths_nm: a.wavelengths_nm.clone(),
-        channels: a.wavelengths_nm.iter().map(|w| format!("{w}nm")).collect(),
+        channels: channel_names(a, Units::Radiance),
         plan: lut.plan.clone(),
         timing_ms: TransmittanceTiming {
             precompute: precompute_ms,

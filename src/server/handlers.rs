@@ -183,15 +183,10 @@ impl LutRequest {
         })?;
         let domain = match self.domain {
             DomainName::Full => Domain::Full,
-            DomainName::Scene => scene_domain(&scene),
+            DomainName::Scene => scene.domain(),
         };
         Ok((scene, domain))
     }
-}
-
-/// The domain a scene needs for every view: its observer and its sun's zenith cosine.
-fn scene_domain(scene: &Scene) -> Domain {
-    scene.domain()
 }
 
 #[derive(Serialize)]
@@ -412,7 +407,7 @@ async fn envmap(
         .get(
             Arc::clone(&valid.scene.atmosphere),
             valid.scene.options,
-            scene_domain(&valid.scene),
+            valid.scene.domain(),
         )
         .await?;
     let lut = Arc::clone(&found.lut);
