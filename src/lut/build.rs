@@ -101,14 +101,15 @@ fn record_lobe(
     media: &Media,
     columns: &ColumnTable,
     groups: &[GroupLut],
-    spec: &QualitySpec,
+    orders: &OrderReport,
 ) {
     let strength = groups
         .iter()
         .map(|g| lobe::strength(shell, media, &g.coefficients, columns))
         .fold(0.0, f64::max);
     let Some(t) = groups.iter().find_map(|g| g.lobe_density.as_ref()) else {
-        if media.mie.is_some() && spec.multiple.cells() > 0 {
+        // Without orders ≥ 2 there is no lobe to keep; the plan says why elsewhere.
+        if media.mie.is_some() && orders.orders_computed >= 2 {
             plan.skip(
                 "forward lobe",
                 format!(
@@ -298,7 +299,7 @@ impl LutSet {
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
-        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
         plan.built(
             "multiple scattering sun range",
             format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
@@ -431,7 +432,7 @@ impl LutSet {
         }
         let orders = OrderReport::merge(&order_reports);
         plan.record_orders(&orders, &spec);
-        record_lobe(&mut plan, &shell, &media, &columns, &groups, &spec);
+        record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
         plan.built(
             "single scattering",
             format!(
