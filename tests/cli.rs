@@ -144,7 +144,10 @@ fn radiance_reads_stdin_and_answers_json() {
         y(&rows[1]) > zenith,
         "towards the sun near the horizon is brighter"
     );
-    assert!(v["orders_computed"].as_u64().unwrap() >= 3);
+    // Every order is in: computed one by one, or orders ≥ 3 as the scene plan's series.
+    let orders = &v["orders"];
+    assert!(v["orders_computed"].as_u64().unwrap() >= 2, "{orders}");
+    assert!(orders["tail_rel"].as_f64().unwrap() > 0.0, "{orders}");
     assert!(v["plan"]["built"].as_array().is_some());
     assert!(v["timing_ms"]["precompute"].as_f64().unwrap() > 0.0);
 }

@@ -133,6 +133,10 @@ fn leave_out_rules_take_effect() {
             assert_eq!(f, glam::Vec4::ZERO, "view {z}/{a}: direct factor {f}");
         }
     }
+    // Toward the set sun (a ground view): no disc, only sky light on the ground, which
+    // 12° below the horizon neither table resolves well (measured against the reference at
+    // the zenith: +120 % draft scene, +170 % balanced full; the reference itself runs out of
+    // paths on the ground), so the bound is loose: a disc would be ×10⁴ brighter.
     let with_disc = RadianceParts { sun_disc: true };
     let full_at_sun = radiance(&e_full, rb + 2.0, deep, deep, with_disc);
     let night_at_sun = radiance(&night, rb + 2.0, deep, deep, with_disc);
@@ -140,7 +144,8 @@ fn leave_out_rules_take_effect() {
         night_at_sun
             .iter()
             .zip(&full_at_sun)
-            .all(|(a, b)| *a <= b * 1.5 + 1e-9)
+            .all(|(a, b)| *a <= b * 4.0 + 1e-9),
+        "night {night_at_sun:?} full {full_at_sun:?}"
     );
     // The rule holds back where the sun still reaches: 2° below the horizon seen from
     // 10 km (the horizon dips 3.2° there), or at the horizon from the ground.

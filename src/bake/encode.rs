@@ -62,9 +62,10 @@ pub fn encode(map: &EnvMap, format: Format, exposure: f64) -> Result<Vec<u8>, St
     }
 }
 
-/// OpenEXR, three f32 channels, RLE (lossless). Measured for 1024×512 on 2 cores: RLE 20 ms
-/// and 6.3 MB, ZIP16 120 ms and 3.1 MB, ZIP1 110 ms and 3.8 MB; RLE keeps a cold map within
-/// its latency budget, and f32 sky data barely compresses anyway.
+/// OpenEXR, three f32 channels, uncompressed. Measured for 1024×512 on 2 cores: RLE 12–15 ms
+/// and 6.3 MB (f32 sky data has no runs: RLE saved nothing), uncompressed 8–10 ms and the same
+/// 6.3 MB, ZIP16 120 ms and 3.1 MB, ZIP1 110 ms and 3.8 MB; a cold map's latency budget has
+/// room for neither ZIP.
 pub fn encode_exr(map: &EnvMap) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let w = map.width;
@@ -73,7 +74,7 @@ pub fn encode_exr(map: &EnvMap) -> Result<Vec<u8>, String> {
         (p[0], p[1], p[2])
     });
     let encoding = Encoding {
-        compression: Compression::RLE,
+        compression: Compression::Uncompressed,
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };

@@ -7,7 +7,7 @@ use super::single::{self, SingleScattering};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{
     Domain, GroupLut, LutOptions, LutSet, OrderReport, Plan, QualitySpec, StageTimings, coords,
-    lobe, orders, scene,
+    lobe, orders, scene, transfer,
 };
 use crate::atmosphere::Atmosphere;
 use crate::geometry::param::Shell;
@@ -137,6 +137,96 @@ fn record_lobe(
     );
 }
 
+/// The scene's orders ≥ 2 by isotropic transfer ([`transfer`]), when the plan may use it:
+/// the caller did not ask for an exact number of orders, no channel has a forward lobe, and
+/// the transfer fraction stays below [`transfer::F_MAX`] everywhere. Per group: the ground's
+/// sky irradiance and Ψ; `None` (and nothing in the plan) when the order loop must run.
+#[allow(clippy::type_complexity)]
+fn scene_transfer(
+    ctx: &GroupBuild,
+    suns: &[(GroupCoefficients, SunTransmittance)],
+    plan: &mut Plan,
+) -> Option<(OrderReport, Vec<(IrradianceTable, transfer::Transfer)>)> {
+    let (shell, media, spec) = (ctx.shell, ctx.media, ctx.spec);
+    if ctx.options.max_orders.is_some() {
+        return None;
+    }
+    let lobe_max = suns
+        .iter()
+        .map(|(c, _)| lobe::strength(shell, media, c, ctx.columns))
+        .fold(0.0, f64::max);
+    if lobe_max > lobe::LOBE_MIN {
+        return None;
+    }
+    let ts = &spec.transfer;
+    let mu_s_range = spec.irradiance_mu_s_range;
+    let built: Vec<transfer::Transfer> = suns
+        .iter()
+        .map(|(c, sun)| transfer::build(shell, media, c, sun, ts, mu_s_range))
+        .collect();
+    let f_max = built.iter().map(|t| t.f_max).fold(0.0, f32::max);
+    if f_max > transfer::F_MAX {
+        plan.skip(
+            "isotropic transfer",
+            format!(
+                "the surroundings send back up to f = {f_max:.2} > {} of the light: orders ≥ 2 \
+                 carry too much of it for one isotropic term, the order loop runs",
+                transfer::F_MAX
+            ),
+        );
+        return None;
+    }
+    let out = suns
+        .iter()
+        .zip(built)
+        .map(|((c, sun), t)| {
+            let e = transfer::ground_irradiance(shell, media, c, sun, &t, ts);
+            (e, t)
+        })
+        .collect();
+    plan.built(
+        "multiple scattering",
+        format!(
+            "order 2 from the angular moments of single scattering, orders ≥ 3 as an \
+             isotropic transfer series (after Hillaire 2020) on {}×{} (r×μs), {} directions, \
+             {} segments per ray; largest transfer fraction f = {f_max:.3} ≤ {}",
+            ts.r,
+            ts.mu_s,
+            ts.directions.0 * ts.directions.1,
+            ts.steps,
+            transfer::F_MAX
+        ),
+    );
+    plan.skip(
+        "order loop",
+        format!(
+            "a thin sky without a forward lobe (Mie optical depth × g = {lobe_max:.3} ≤ {}): \
+             order 2 from moments and the isotropic series sum every order ≥ 2 at once",
+            lobe::LOBE_MIN
+        ),
+    );
+    if media.mie.is_some() {
+        plan.skip(
+            "forward lobe",
+            format!(
+                "Mie optical depth × g = {lobe_max:.3} ≤ {}: nothing forward-peaked to keep",
+                lobe::LOBE_MIN
+            ),
+        );
+    }
+    let report = OrderReport {
+        // Orders 1 and 2 are integrated; 3 and up are the series' tail, whose share of the
+        // multiple-scattering source is at most f.
+        orders_computed: 2,
+        method: transfer::METHOD,
+        converged: true,
+        ratio: f_max as f64,
+        tail_rel: f_max as f64,
+        ..Default::default()
+    };
+    Some((report, out))
+}
+
 /// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
 /// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
 /// so that every point that can see the sun is in the table.
@@ -212,10 +302,7 @@ impl LutSet {
             .map(|coefficients| GroupLut {
                 sun: SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius),
                 coefficients,
-                single: SingleScattering {
-                    rayleigh: None,
-                    mie: None,
-                },
+                single: SingleScattering::none(),
                 multiple: None,
                 irradiance: IrradianceTable::zeros(shell, irr_r, irr_mu_s, (-1.0, 1.0)),
                 lobe_density: None,
@@ -282,24 +369,45 @@ impl LutSet {
             options: &options,
             spec: &spec,
         };
+        let t1 = Instant::now();
+        let suns: Vec<(GroupCoefficients, SunTransmittance)> =
+            GroupCoefficients::groups(&atmosphere)
+                .into_iter()
+                .map(|c| {
+                    let sun = SunTransmittance::new(&columns, &c, atmosphere.sun_angular_radius);
+                    (c, sun)
+                })
+                .collect();
         let mut groups = Vec::new();
-        let mut order_reports = Vec::new();
-        for coefficients in GroupCoefficients::groups(&atmosphere) {
-            let sun = SunTransmittance::new(&columns, &coefficients, atmosphere.sun_angular_radius);
-            let t1 = Instant::now();
-            let ss = scene::coarse_single(&shell, &media, &coefficients, &sun, &spec);
-            let none = SingleScattering {
-                rayleigh: None,
-                mie: None,
-            };
-            let (group, report) = ctx.finish(coefficients, sun, none, Some(&ss));
-            timing.orders += t1.elapsed().as_secs_f64() * 1e3;
-            order_reports.push(report);
-            groups.push(group);
+        let mut psis = Vec::new();
+        let orders;
+        if let Some(found) = scene_transfer(&ctx, &suns, &mut plan) {
+            orders = found.0;
+            for ((coefficients, sun), (irradiance, psi)) in suns.into_iter().zip(found.1) {
+                groups.push(GroupLut {
+                    coefficients,
+                    sun,
+                    single: SingleScattering::none(),
+                    multiple: None,
+                    irradiance,
+                    lobe_density: None,
+                });
+                psis.push(psi);
+            }
+        } else {
+            let mut order_reports = Vec::new();
+            for (coefficients, sun) in suns {
+                let ss = scene::coarse_single(&shell, &media, &coefficients, &sun, &spec);
+                let (group, report) =
+                    ctx.finish(coefficients, sun, SingleScattering::none(), Some(&ss));
+                order_reports.push(report);
+                groups.push(group);
+            }
+            orders = OrderReport::merge(&order_reports);
+            plan.record_orders(&orders, &spec);
+            record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
         }
-        let orders = OrderReport::merge(&order_reports);
-        plan.record_orders(&orders, &spec);
-        record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
+        timing.orders = t1.elapsed().as_secs_f64() * 1e3;
         plan.built(
             "multiple scattering sun range",
             format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
@@ -320,11 +428,13 @@ impl LutSet {
         let t2 = Instant::now();
         let scene_groups: Vec<scene::SceneGroup> = groups
             .iter()
-            .map(|g| scene::SceneGroup {
+            .enumerate()
+            .map(|(i, g)| scene::SceneGroup {
                 coefficients: &g.coefficients,
                 sun: &g.sun,
                 multiple: g.multiple.as_ref(),
                 lobe_density: g.lobe_density.as_ref(),
+                transfer: psis.get(i),
                 irradiance: &g.irradiance,
             })
             .collect();

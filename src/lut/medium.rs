@@ -37,32 +37,62 @@ impl Media {
     }
 
     /// Column densities of a straight segment of length `ds` whose ends are at altitudes
-    /// `h0`, `h1`. Exponential profiles are integrated as exponential in the path (exact for a
-    /// vertical segment, `ds · (d0 − d1) / ln(d0 / d1)` with the logarithms taken from the
-    /// altitudes, so a density that underflows still integrates right); the tent is linear
-    /// between its corners and takes the trapezoid rule.
+    /// `h0`, `h1` (see [`Media::columns_between`]).
     #[inline]
     pub fn segment_columns(&self, h0: f64, h1: f64, ds: f64) -> Columns {
-        let col = |p: Option<DensityProfile>| -> f32 {
+        self.columns_between(&self.profiles_at(h0), &self.profiles_at(h1), ds)
+    }
+
+    /// The density profiles at altitude h, as [`Media::columns_between`] reads them at a
+    /// segment's ends: a ray's segments share their ends, so each end is evaluated once.
+    #[inline]
+    pub fn profiles_at(&self, h: f64) -> ProfilesAt {
+        let at = |p: Option<DensityProfile>| match p {
+            None => (0.0, 0.0),
+            Some(DensityProfile::Exponential { scale_height }) => {
+                let l = -h / scale_height;
+                (l, l.exp())
+            }
+            Some(t) => (0.0, t.density(h)),
+        };
+        ProfilesAt([at(self.rayleigh), at(self.mie), at(self.ozone)])
+    }
+
+    /// Column densities of a straight segment of length `ds` between two ends. Exponential
+    /// profiles are integrated as exponential in the path (exact for a vertical segment,
+    /// `ds · (d0 − d1) / ln(d0 / d1)` with the logarithms taken from the altitudes, so a
+    /// density that underflows still integrates right); the tent is linear between its
+    /// corners and takes the trapezoid rule.
+    #[inline]
+    pub fn columns_between(&self, a: &ProfilesAt, b: &ProfilesAt, ds: f64) -> Columns {
+        let col = |p: Option<DensityProfile>, (l0, d0): (f64, f64), (l1, d1): (f64, f64)| -> f32 {
             match p {
                 None => 0.0,
-                Some(DensityProfile::Exponential { scale_height }) => {
-                    let l0 = -h0 / scale_height;
-                    let l1 = -h1 / scale_height;
+                Some(DensityProfile::Exponential { .. }) => {
                     let dl = l0 - l1;
                     let mean = if dl.abs() > 1e-4 {
-                        (l0.exp() - l1.exp()) / dl
+                        (d0 - d1) / dl
                     } else {
                         (0.5 * (l0 + l1)).exp()
                     };
                     (mean * ds) as f32
                 }
-                Some(t) => (0.5 * (t.density(h0) + t.density(h1)) * ds) as f32,
+                Some(_) => (0.5 * (d0 + d1) * ds) as f32,
             }
         };
-        Vec4::new(col(self.rayleigh), col(self.mie), col(self.ozone), 0.0)
+        Vec4::new(
+            col(self.rayleigh, a.0[0], b.0[0]),
+            col(self.mie, a.0[1], b.0[1]),
+            col(self.ozone, a.0[2], b.0[2]),
+            0.0,
+        )
     }
 }
+
+/// Rayleigh, Mie and ozone at one altitude: `(−h/H, e^{−h/H})` for an exponential profile,
+/// `(0, d(h))` for the others.
+#[derive(Clone, Copy, Debug)]
+pub struct ProfilesAt([(f64, f64); 3]);
 
 /// The coefficients of up to four channels, one per SIMD lane; unused lanes are zero.
 #[derive(Clone, Copy, Debug)]
@@ -124,24 +154,52 @@ impl GroupCoefficients {
 /// `exp(−τ)` lane by lane.
 #[inline]
 pub fn transmittance_of(tau: Vec4) -> Vec4 {
-    Vec4::new(
-        (-tau.x).exp(),
-        (-tau.y).exp(),
-        (-tau.z).exp(),
-        (-tau.w).exp(),
-    )
+    exp4(-tau)
 }
 
-/// `(1 − e^{−τ}) / τ` lane by lane: the weight of a segment with constant extinction
-/// (∫₀^Δs e^{−μe s} ds = Δs · (1 − e^{−τ}) / τ, τ = μe Δs); → 1 as τ → 0.
+/// `e^x` on four lanes at once: `e^x = 2^k e^r` with `k = round(x / ln 2)`, `|r| ≤ ln 2 / 2`,
+/// and e^r from Cephes' `expf` polynomial (Moshier 1989; relative error below 2e-7, that of
+/// f32 itself). Below −87 the answer is 0 rather than a subnormal: nothing here needs
+/// transmittances under 1e-38, and subnormal arithmetic is ~100× slower.
 #[inline]
-pub fn segment_escape(tau: Vec4) -> Vec4 {
-    let f = |t: f32| {
-        if t < 1e-4 {
-            1.0 - 0.5 * t
+pub fn exp4(x: Vec4) -> Vec4 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split in two so that k · LN2_HI is exact.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let xc = x.clamp(Vec4::splat(-87.0), Vec4::splat(88.0));
+    let k = (xc * LOG2E).round();
+    let r = xc - k * LN2_HI - k * LN2_LO;
+    let mut p = Vec4::splat(1.987_569_1e-4);
+    for c in [
+        1.398_199_9e-3,
+        8.333_452e-3,
+        4.166_579_6e-2,
+        0.166_666_65,
+        0.5,
+    ] {
+        p = p * r + Vec4::splat(c);
+    }
+    let e_r = p * r * r + r + Vec4::ONE;
+    let bits: glam::IVec4 = (k.as_ivec4() + glam::IVec4::splat(127)) << 23i32;
+    let two_k = Vec4::from_array(bits.to_array().map(|b| f32::from_bits(b as u32)));
+    let v = e_r * two_k;
+    // NaN stays NaN (the clamp would have hidden it); below the range, 0.
+    let v = Vec4::select(x.cmplt(Vec4::splat(-87.0)), Vec4::ZERO, v);
+    Vec4::select(x.cmpne(x), x, v)
+}
+
+/// `(1 − e^{−τ}) / τ` lane by lane, from τ and its transmittance `t = e^{−τ}`: the weight of a
+/// segment with constant extinction (∫₀^Δs e^{−μe s} ds = Δs · (1 − e^{−τ}) / τ, τ = μe Δs);
+/// → 1 as τ → 0.
+#[inline]
+pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
+    let f = |tau: f32, t: f32| {
+        if tau < 1e-4 {
+            1.0 - 0.5 * tau
         } else {
-            (1.0 - (-t).exp()) / t
+            (1.0 - t) / tau
         }
     };
-    Vec4::new(f(tau.x), f(tau.y), f(tau.z), f(tau.w))
+    Vec4::new(f(tau.x, t.x), f(tau.y, t.y), f(tau.z, t.z), f(tau.w, t.w))
 }

@@ -15,6 +15,7 @@ pub mod single;
 pub mod skyview;
 pub mod sunframe;
 pub mod table;
+pub mod transfer;
 pub mod transmittance;
 
 pub use build::mu_s_min;

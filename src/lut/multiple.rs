@@ -119,7 +119,8 @@ impl IrradianceTable {
         self.table.sample((mu_s - lo) / (hi - lo), y)
     }
 
-    fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
+    /// (r, μs) of texel (i_mu_s, ir).
+    pub(super) fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
         let r = s.bottom_radius + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
         let (lo, hi) = self.mu_s_range;
@@ -190,7 +191,7 @@ impl Directions {
 
 /// The sun and a view (μ, ν) in the local frame of [`Directions`].
 #[inline]
-fn local_view(mu: f64, mu_s: f64, nu: f64) -> Vec3 {
+pub(super) fn local_view(mu: f64, mu_s: f64, nu: f64) -> Vec3 {
     let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
     let x = if sin_s > 1e-6 {
         (nu - mu * mu_s) / sin_s

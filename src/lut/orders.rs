@@ -27,11 +27,20 @@ use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use serde::Serialize;
 
+/// [`OrderReport::method`] of the order loop.
+pub const ORDER_LOOP: &str = "order loop";
+
 /// How the order loop ended.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct OrderReport {
-    /// Scattering orders computed (1 = single scattering only).
+    /// Scattering orders computed one by one (1 = single scattering only); the orders after
+    /// them are the tail (`tail_rel`).
     pub orders_computed: u32,
+    /// How the orders were summed: `"order loop"` (order by order on the coarse grid, a
+    /// geometric tail added) or `"moments and transfer series"` (the scene plan of a thin
+    /// sky: order 2 from the moments of order 1, orders ≥ 3 as one isotropic series; see
+    /// `lut::transfer`).
+    pub method: &'static str,
     /// Whether the last order was below the tolerance.
     pub converged: bool,
     /// Relative size of the last order computed, δ_n.
@@ -54,6 +63,7 @@ impl OrderReport {
             ..Default::default()
         };
         for r in reports {
+            m.method = r.method;
             m.orders_computed = m.orders_computed.max(r.orders_computed);
             m.converged &= r.converged;
             m.last_order_rel = m.last_order_rel.max(r.last_order_rel);
@@ -132,6 +142,7 @@ pub fn compute(
             irradiance: total_irradiance,
             report: OrderReport {
                 orders_computed: if no_scattering { 0 } else { 1 },
+                method: ORDER_LOOP,
                 converged: true,
                 ..Default::default()
             },
@@ -166,6 +177,7 @@ pub fn compute(
     let mut multiple = Table4::zeros(spec.multiple);
     let mut lobe_density = ctx.lobe.map(Table4::zeros);
     let mut report = OrderReport {
+        method: ORDER_LOOP,
         order_norms: vec![total_norm],
         ..Default::default()
     };

@@ -1,6 +1,7 @@
 //! Quality levels: table sizes and sample counts.
 
 use super::table::Grid4;
+use super::transfer::TransferSpec;
 use serde::{Deserialize, Serialize};
 
 /// A named quality level; each sets every table size and sample count ([`QualitySpec`]).
@@ -38,7 +39,7 @@ impl Quality {
         let m = full.multiple;
         QualitySpec {
             transmittance: (t_mu / 2, t_r / 2),
-            transmittance_steps: full.transmittance_steps / 2,
+            transmittance_steps: full.transmittance_steps / 8,
             multiple: Grid4 {
                 r: m.r,
                 mu: (m.mu / 2).max(16),
@@ -85,6 +86,12 @@ impl Quality {
                 irradiance: (1, 64),
                 skyview: (128, 64),
                 irradiance_mu_s_range: (-1.0, 1.0),
+                transfer: TransferSpec {
+                    r: 16,
+                    mu_s: 6,
+                    directions: (12, 8),
+                    steps: 16,
+                },
             },
             Quality::Balanced => QualitySpec {
                 transmittance: (256, 64),
@@ -109,6 +116,12 @@ impl Quality {
                 irradiance: (1, 128),
                 skyview: (128, 64),
                 irradiance_mu_s_range: (-1.0, 1.0),
+                transfer: TransferSpec {
+                    r: 24,
+                    mu_s: 8,
+                    directions: (16, 12),
+                    steps: 24,
+                },
             },
             Quality::High => QualitySpec {
                 transmittance: (512, 128),
@@ -133,6 +146,12 @@ impl Quality {
                 irradiance: (1, 256),
                 skyview: (128, 64),
                 irradiance_mu_s_range: (-1.0, 1.0),
+                transfer: TransferSpec {
+                    r: 32,
+                    mu_s: 12,
+                    directions: (24, 16),
+                    steps: 32,
+                },
             },
         }
     }
@@ -165,4 +184,6 @@ pub struct QualitySpec {
     pub skyview: (usize, usize),
     /// Sun zenith cosines the irradiance table covers.
     pub irradiance_mu_s_range: (f64, f64),
+    /// The scene plan's isotropic-transfer tables ([`super::transfer`]).
+    pub transfer: TransferSpec,
 }

@@ -18,7 +18,7 @@ use super::segments::{Segment, segment_weights, segments};
 use super::single::{self, SingleScattering};
 use super::skyview::{Components, SkyView};
 use super::table::Table4;
-use super::transmittance::{ColumnTable, SunTransmittance};
+use super::transmittance::{ColumnTable, SunAtRadius, SunTransmittance};
 use crate::geometry::param::Shell;
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere};
 use glam::{DVec3, Vec4};
@@ -59,40 +59,61 @@ pub fn direct_sun_reaches(shell: &Shell, observer_radius: f64, mu_s: f64, sun_ra
     theta_s - alpha <= PI / 2.0 + c + 1e-9
 }
 
-/// Single-scattering components (Rayleigh, Mie; no phase) along one view of the scene, by
-/// direct integration with the exact sun.
-#[allow(clippy::too_many_arguments)]
-fn single_along(
-    shell: &Shell,
-    media: &Media,
-    g: &GroupCoefficients,
-    sun: &SunTransmittance,
-    r: f64,
-    mu: f64,
+/// One zenith row of the sky-view table: every view of it follows the same ray (r, μ) up to
+/// its azimuth, so the segments, their weights and the sun's transmittance at their radii
+/// are made once per row.
+struct Row<'a> {
     ground: bool,
-    mu_s: f64,
-    nu: f64,
-    steps: usize,
-    segs: &mut Vec<Segment>,
-    weights: &mut Vec<Vec4>,
-) -> (Vec4, Vec4) {
-    let d = integrated_length(shell, r, mu, ground);
-    if media.mie.is_some() {
-        super::count_mie_work(1);
+    segs: Vec<Segment>,
+    /// Per group: the segment weights, and per segment the weight with the sun's
+    /// transmittance at its radius.
+    groups: Vec<(Vec<Vec4>, Vec<SunAtRadius<'a>>)>,
+}
+
+impl<'a> Row<'a> {
+    fn new(
+        shell: &Shell,
+        media: &Media,
+        groups: &[SceneGroup<'a>],
+        r: f64,
+        mu: f64,
+        steps: usize,
+    ) -> Row<'a> {
+        let ground = ray_hits_sphere(r, mu, shell.bottom_radius);
+        let d = integrated_length(shell, r, mu, ground);
+        let mut segs = Vec::with_capacity(steps);
+        segments(media, r, mu, d, steps, &mut segs);
+        let groups = groups
+            .iter()
+            .map(|sg| {
+                let mut weights = Vec::with_capacity(segs.len());
+                segment_weights(sg.coefficients, &segs, &mut weights);
+                let suns = segs.iter().map(|s| sg.sun.at_radius(s.r_mid)).collect();
+                (weights, suns)
+            })
+            .collect();
+        Row {
+            ground,
+            segs,
+            groups,
+        }
     }
-    segments(media, r, mu, d, steps, segs);
-    segment_weights(g, segs, weights);
-    let (mut sr, mut sm) = (Vec4::ZERO, Vec4::ZERO);
-    for (s, w) in segs.iter().zip(weights.iter()) {
-        let t_sun = sun.at(s.r_mid, mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
-        let wt = *w * t_sun;
-        sr += wt * s.columns.x;
-        sm += wt * s.columns.y;
+
+    /// Single-scattering components (Rayleigh, Mie; no phase) of group `k` along the view
+    /// ν of this row, by direct integration with the exact sun.
+    fn single(&self, k: usize, g: &GroupCoefficients, r: f64, mu_s: f64, nu: f64) -> (Vec4, Vec4) {
+        let (weights, suns) = &self.groups[k];
+        let (mut sr, mut sm) = (Vec4::ZERO, Vec4::ZERO);
+        for ((s, w), sun) in self.segs.iter().zip(weights).zip(suns) {
+            let wt = *w * sun.at(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+            sr += wt * s.columns.x;
+            sm += wt * s.columns.y;
+        }
+        (
+            sr * g.rayleigh_scattering * g.solar_irradiance,
+            sm * g.mie_scattering * g.solar_irradiance,
+        )
     }
-    (
-        sr * g.rayleigh_scattering * g.solar_irradiance,
-        sm * g.mie_scattering * g.solar_irradiance,
-    )
 }
 
 /// What a scene build needs per channel group.
@@ -102,6 +123,9 @@ pub struct SceneGroup<'a> {
     pub multiple: Option<&'a Table4>,
     /// The forward lobe's density, sun-centred ([`super::lobe`]).
     pub lobe_density: Option<&'a Table4>,
+    /// The moments of single scattering, when they replace the order loop
+    /// ([`super::transfer`]).
+    pub transfer: Option<&'a super::transfer::Transfer>,
     pub irradiance: &'a IrradianceTable,
 }
 
@@ -121,7 +145,7 @@ pub fn skyview(
 ) -> SkyView {
     let r = observer_radius;
     let rb = shell.bottom_radius;
-    SkyView::fill(
+    SkyView::fill_rows(
         r,
         rb,
         mu_s,
@@ -129,37 +153,30 @@ pub fn skyview(
         azimuth,
         groups.len(),
         ground_views,
-        |v: DVec3, sun: DVec3, out: &mut [Components]| {
+        |mu| Row::new(shell, media, groups, r, mu, steps),
+        |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {
             let mu = v.y.clamp(-1.0, 1.0);
             let nu = v.dot(sun).clamp(-1.0, 1.0);
-            let ground = ray_hits_sphere(r, mu, rb);
+            let ground = row.ground;
+            if media.mie.is_some() {
+                super::count_mie_work(1);
+            }
             let at = Lookup::new(shell, r, mu, ground, mu_s, clamp_nu(nu, mu, mu_s));
             let ground_hit = ground.then(|| {
                 let d = distance_to_inner_sphere(r, mu, rb);
                 (columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
             });
-            let mut segs = Vec::with_capacity(steps);
-            let mut weights = Vec::with_capacity(steps);
-            for (sg, o) in groups.iter().zip(out.iter_mut()) {
+            for (k, (sg, o)) in groups.iter().zip(out.iter_mut()).enumerate() {
                 let g = sg.coefficients;
-                let (sr, sm) = single_along(
-                    shell,
-                    media,
-                    g,
-                    sg.sun,
-                    r,
-                    mu,
-                    ground,
-                    mu_s,
-                    nu,
-                    steps,
-                    &mut segs,
-                    &mut weights,
-                );
+                let (sr, sm) = row.single(k, g, r, mu_s, nu);
+                let (segs, weights) = (&row.segs, &row.groups[k].0);
                 let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
                 // The forward lobe, gathered along the same segments.
                 if let Some(t) = sg.lobe_density {
-                    rest += gather_segments(shell, t, r, ground, mu_s, nu, &segs, &weights);
+                    rest += gather_segments(shell, t, r, ground, mu_s, nu, segs, weights);
+                }
+                if let Some(t) = sg.transfer {
+                    rest += super::transfer::gather(t, g, r, mu_s, nu, segs, weights);
                 }
                 if let Some((cols, mu_s_g)) = ground_hit {
                     let t = transmittance_of(g.optical_depth(cols));

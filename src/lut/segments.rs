@@ -56,7 +56,7 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
         }
     };
     let mut s0 = 0.0;
-    let mut h0 = r - rb;
+    let mut p0 = media.profiles_at(r - rb);
     let mut before = Vec4::ZERO;
     for k in 1..=n {
         let s1 = if k == n { d } else { boundary(k) };
@@ -64,10 +64,10 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
         if ds <= 0.0 {
             continue;
         }
-        let h1 = radius_at(r, mu, s1) - rb;
+        let p1 = media.profiles_at(radius_at(r, mu, s1) - rb);
         let d_mid = 0.5 * (s0 + s1);
         let r_mid = radius_at(r, mu, d_mid);
-        let columns = media.segment_columns(h0, h1, ds);
+        let columns = media.columns_between(&p0, &p1, ds);
         out.push(Segment {
             d_mid,
             r_mid,
@@ -78,7 +78,7 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
         });
         before += columns;
         s0 = s1;
-        h0 = h1;
+        p0 = p1;
     }
 }
 
@@ -86,9 +86,18 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
 /// `S` (per metre) constant on segment i contributes `weight_i · S · Δs`.
 pub fn segment_weights(g: &GroupCoefficients, segs: &[Segment], out: &mut Vec<Vec4>) {
     out.clear();
+    // T(x→s_i) as the running product of the segments' own transmittances: one exponential
+    // per segment instead of two.
+    let mut t_before = match segs.first() {
+        Some(s) => transmittance_of(g.optical_depth(s.columns_before)),
+        None => return,
+    };
     out.extend(segs.iter().map(|s| {
-        transmittance_of(g.optical_depth(s.columns_before))
-            * segment_escape(g.optical_depth(s.columns))
+        let tau = g.optical_depth(s.columns);
+        let t = transmittance_of(tau);
+        let w = t_before * segment_escape(tau, t);
+        t_before *= t;
+        w
     }));
 }
 

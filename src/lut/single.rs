@@ -21,6 +21,17 @@ pub struct SingleScattering {
     pub mie: Option<Table4>,
 }
 
+impl SingleScattering {
+    /// No tables: a set whose single scattering lives elsewhere (a scene's sky view) or
+    /// nowhere (transmittance only).
+    pub fn none() -> SingleScattering {
+        SingleScattering {
+            rayleigh: None,
+            mie: None,
+        }
+    }
+}
+
 /// Length of the ray (r, μ) the integrals cover: to the ground or to the top, at least
 /// [`super::coords::MIN_RAY_LENGTH`].
 #[inline]

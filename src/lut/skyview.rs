@@ -112,6 +112,34 @@ impl SkyView {
         ground: bool,
         cell: impl Fn(DVec3, DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
+        SkyView::fill_rows(
+            r,
+            bottom_radius,
+            mu_s,
+            half,
+            azimuth,
+            groups,
+            ground,
+            |_| (),
+            |_, v, sun, out| cell(v, sun, out),
+        )
+    }
+
+    /// [`SkyView::fill`] where the views of one zenith row share work: `prepare(μ)` runs
+    /// once per row (every view of a row has the same zenith cosine, so the same ray
+    /// through the atmosphere up to its azimuth) and `cell` gets what it made.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fill_rows<P>(
+        r: f64,
+        bottom_radius: f64,
+        mu_s: f64,
+        half: usize,
+        azimuth: usize,
+        groups: usize,
+        ground: bool,
+        prepare: impl Fn(f64) -> P + Sync,
+        cell: impl Fn(&P, DVec3, DVec3, &mut [Components]) + Sync,
+    ) -> SkyView {
         let theta_h = horizon_cosine(r, bottom_radius).acos();
         let sun = frame_sun(mu_s);
         let rows: Vec<Vec<Components>> = (0..2 * half)
@@ -128,10 +156,14 @@ impl SkyView {
                 };
                 let mut row = vec![Components::default(); azimuth * groups];
                 // The ground half stays 0 when no view asks for it.
-                let wanted = ground || iz < half;
-                for ia in (0..azimuth).filter(|_| wanted) {
+                if !(ground || iz < half) {
+                    return row;
+                }
+                let shared = prepare(frame_view(theta, 0.0).y);
+                for ia in 0..azimuth {
                     let phi = PI * ia as f64 / (azimuth.max(2) - 1) as f64;
                     cell(
+                        &shared,
                         frame_view(theta, phi),
                         sun,
                         &mut row[ia * groups..(ia + 1) * groups],

@@ -4,6 +4,7 @@
 //! every axis (zenith, horizon, the ground, the top) are sampled exactly. Storage is f32: f16
 //! overflows and bands (DESIGN.md), f32 keeps the horizon and the sun's glow.
 
+use super::medium::exp4;
 use glam::Vec4;
 
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
@@ -29,11 +30,6 @@ fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
 #[inline]
 fn ln4(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
-}
-
-#[inline]
-fn exp4(v: Vec4) -> Vec4 {
-    Vec4::new(v.x.exp(), v.y.exp(), v.z.exp(), v.w.exp())
 }
 
 /// A 2-D table over unit coordinates (x, y), x fastest.

@@ -26,12 +26,12 @@ pub struct ColumnTable {
 pub fn column_along(media: &Media, r: f64, mu: f64, d: f64, steps: usize) -> Columns {
     let rb = media.bottom_radius;
     let ds = d / steps as f64;
-    let mut h0 = r - rb;
+    let mut p0 = media.profiles_at(r - rb);
     let mut sum = Vec4::ZERO;
     for i in 1..=steps {
-        let h1 = radius_at(r, mu, ds * i as f64) - rb;
-        sum += media.segment_columns(h0, h1, ds);
-        h0 = h1;
+        let p1 = media.profiles_at(radius_at(r, mu, ds * i as f64) - rb);
+        sum += media.columns_between(&p0, &p1, ds);
+        p0 = p1;
     }
     sum
 }

@@ -1,0 +1,509 @@
+//! Multiple scattering of one scene from the angular moments of single scattering, with the
+//! orders ≥ 3 as an isotropic transfer series (after Hillaire 2020, "A Scalable and
+//! Production Ready Sky and Atmosphere Rendering Technique", §5.5): a small (r, μs) table
+//! instead of the order loop on the 4-D grid.
+//!
+//! At a point x with the sun at μs, over the sphere of directions ω and along each ray from
+//! x (the same segments as every other integral here):
+//!
+//! - the moments of the single-scattered light arriving at x (exact phase functions, the
+//!   directly lit ground included): `L₀ = ∮ L₁ dω`, `m = ∮ ω L₁ dω`, `M = ∮ ω ωᵀ L₁ dω`;
+//! - `f(x) = ∮ ∫ T(x→y) σs(y) dy dω / 4π` (+ the ground's `T · a` for rays that hit it), the
+//!   fraction of an isotropic, locally uniform radiance that the surroundings scatter back.
+//!
+//! Order 2 is then exact for Rayleigh, whose phase is quadratic in the cosine:
+//! `∮ p_R(v·ω) L₁ dω = 3/16π · (L₀ + vᵀMv)`; the Mie phase is taken to its first three
+//! Legendre terms, `∮ p_M(v·ω) L₁ dω ≈ (L₀ + 3 k₁ v·m + 5/2 k₂ (3 vᵀMv − L₀)) / 4π`.
+//! If the light arriving at x's neighbours is that arriving at x, order n + 1 is order n times
+//! f (isotropic scattering), so orders ≥ 3 add `σs · (L₀ / 4π) · f / (1 − f)`. A view
+//! integrates this source along its own segments next to its exact single scattering.
+//!
+//! The approximation holds where orders ≥ 3 are nearly isotropic and the series converges
+//! fast: a thin sky without a strong Mie layer. The plan uses it only there (and only where
+//! the largest f stays below [`F_MAX`]); elsewhere the order loop runs.
+
+use super::coords::integrated_length;
+use super::medium::{GroupCoefficients, Media, exp4};
+use super::multiple::{IrradianceTable, local_view};
+use super::segments::{Segment, segment_weights, segments, total_transmittance};
+use super::transmittance::{SunAtRadius, SunTransmittance};
+use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::geometry::param::Shell;
+use crate::geometry::{horizon_cosine, mu_s_at, ray_hits_sphere, safe_sqrt};
+use glam::{Vec3, Vec4};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// Largest transfer fraction f the plan accepts: beyond it orders ≥ 3 carry too much of the
+/// light for one isotropic term.
+pub const F_MAX: f32 = 0.5;
+
+/// [`super::OrderReport::method`] of a set built this way.
+pub const METHOD: &str = "moments and transfer series";
+
+/// Sizes of the transfer table.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TransferSpec {
+    /// Texels in r (linear in altitude from the ground to the top).
+    pub r: usize,
+    /// Texels in μs over the scene's sun range.
+    pub mu_s: usize,
+    /// Quadrature of the sphere: (θ rings, φ cells over the full circle).
+    pub directions: (usize, usize),
+    /// Segments per ray.
+    pub steps: usize,
+}
+
+/// Texel layout: `ln(L₀ / 4π)` (interpolated geometrically: twilight light falls by orders of
+/// magnitude across the table), then per unit L₀ the moments `m_x, m_z, M_xx, M_yy, M_zz,
+/// M_xz` (the local frame has z up and the sun in the xz half-plane, so `m_y`, `M_xy`, `M_yz`
+/// vanish), then the tail factor `f / (1 − f)`.
+const LN_L0: usize = 0;
+const TAIL: usize = 7;
+type Texel = [Vec4; 8];
+
+/// The moments of single scattering over (r, μs), for one channel group.
+pub struct Transfer {
+    shell: Shell,
+    n_r: usize,
+    n_mu_s: usize,
+    mu_s_range: (f64, f64),
+    texels: Vec<Texel>,
+    /// Legendre coefficients k₁, k₂ of the Mie phase function.
+    mie_k: (f32, f32),
+    /// Largest transfer fraction f over the table and the lanes.
+    pub f_max: f32,
+}
+
+/// The source of orders ≥ 2 per unit scattering coefficient, Rayleigh and Mie.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Source {
+    pub rayleigh: Vec4,
+    pub mie: Vec4,
+}
+
+impl Transfer {
+    fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
+        let s = &self.shell;
+        let unit = |i: usize, n: usize| super::table::Grid4::unit(i, n);
+        let r = s.bottom_radius + unit(ir, self.n_r) * (s.top_radius - s.bottom_radius);
+        let (lo, hi) = self.mu_s_range;
+        (r, lo + unit(i_mu_s, self.n_mu_s) * (hi - lo))
+    }
+
+    /// The interpolated texel at (r, μs), `L₀ / 4π` in place of its logarithm.
+    fn texel(&self, r: f64, mu_s: f64) -> Texel {
+        let s = &self.shell;
+        let axis = |x: f64, n: usize| -> (usize, usize, f32) {
+            if n <= 1 {
+                return (0, 0, 0.0);
+            }
+            let f = x.clamp(0.0, 1.0) * (n - 1) as f64;
+            let i = (f as usize).min(n - 2);
+            (i, i + 1, (f - i as f64) as f32)
+        };
+        let (lo, hi) = self.mu_s_range;
+        let (x0, x1, wx) = axis((mu_s - lo) / (hi - lo), self.n_mu_s);
+        let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
+        let (y0, y1, wy) = axis(y, self.n_r);
+        let at = |i: usize, j: usize| &self.texels[j * self.n_mu_s + i];
+        let (a, b, c, d) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
+        let mut out: Texel =
+            std::array::from_fn(|k| a[k].lerp(b[k], wx).lerp(c[k].lerp(d[k], wx), wy));
+        out[LN_L0] = exp4(out[LN_L0]);
+        out
+    }
+
+    /// The source of orders ≥ 2 at (r, μs) toward the view (μ, ν) of the point's own frame.
+    #[inline]
+    pub fn source(&self, r: f64, mu: f64, mu_s: f64, nu: f64) -> Source {
+        let t = self.texel(r, mu_s);
+        let v = local_view(mu, mu_s, nu);
+        let l = t[LN_L0]; // L₀ / 4π
+        // v·m and vᵀMv per unit L₀.
+        let vm = t[1] * v.x + t[2] * v.z;
+        let vmv =
+            t[3] * (v.x * v.x) + t[4] * (v.y * v.y) + t[5] * (v.z * v.z) + t[6] * (2.0 * v.x * v.z);
+        let tail = l * t[TAIL];
+        // 3/16π (L₀ + vᵀMv) = (3/4) (L₀/4π) (1 + vᵀMv/L₀).
+        let rayleigh = l * (Vec4::ONE + vmv) * 0.75 + tail;
+        let (k1, k2) = self.mie_k;
+        let mie = (l * (Vec4::ONE + vm * (3.0 * k1) + (vmv * 3.0 - Vec4::ONE) * (2.5 * k2)))
+            .max(Vec4::ZERO)
+            + tail;
+        Source { rayleigh, mie }
+    }
+}
+
+/// The rings of a sphere quadrature, `(μ, Δμ)`, crowded quadratically toward the horizon's
+/// cosine `mu_h` from both sides, `μ = μh ∓ (1 ± μh) u²`: single scattering is brightest in a
+/// narrow band at the horizon (the longest paths), which uniform rings either miss or
+/// straddle, and no ring straddles the ground's edge. With `lower` false only the rings
+/// above μh are made (the sky hemisphere, with μh = 0). Each ring is cut into
+/// [`Rings::half_phi`] cells over φ ∈ (0, π), the sun's side; the other side mirrors it
+/// (the light is symmetric about the sun's vertical plane), so a cell's solid angle is
+/// `2 Δμ Δφ`.
+struct Rings {
+    rings: Vec<(f64, f64)>,
+    half_phi: usize,
+}
+
+impl Rings {
+    fn new(n_theta: usize, n_phi: usize, mu_h: f64, lower: bool) -> Rings {
+        let mut edges = Vec::with_capacity(n_theta + 1);
+        let n_below = if lower { n_theta / 2 } else { 0 };
+        let n_above = n_theta - n_below;
+        for k in 0..n_below {
+            let u = 1.0 - k as f64 / n_below as f64;
+            edges.push(mu_h - (1.0 + mu_h) * u * u);
+        }
+        for k in 0..=n_above {
+            let u = k as f64 / n_above as f64;
+            edges.push(mu_h + (1.0 - mu_h) * u * u);
+        }
+        Rings {
+            rings: edges
+                .windows(2)
+                .map(|e| (0.5 * (e[0] + e[1]), e[1] - e[0]))
+                .collect(),
+            half_phi: (n_phi / 2).max(1),
+        }
+    }
+
+    /// The directions of ring (μ, Δμ) and their solid angles.
+    fn cells(&self, (mu, dmu): (f64, f64)) -> impl Iterator<Item = (Vec3, f32)> + '_ {
+        let dphi = PI / self.half_phi as f64;
+        let sin = safe_sqrt(1.0 - mu * mu);
+        let dw = (2.0 * dmu * dphi) as f32;
+        (0..self.half_phi).map(move |j| {
+            let phi = (j as f64 + 0.5) * dphi;
+            let w = Vec3::new(
+                (sin * phi.cos()) as f32,
+                (sin * phi.sin()) as f32,
+                mu as f32,
+            );
+            (w, dw)
+        })
+    }
+
+    /// Sum of the solid angles: 4π for the sphere (2π for the hemisphere) up to rounding.
+    fn total(&self) -> f32 {
+        self.rings
+            .iter()
+            .map(|&(_, dmu)| 2.0 * dmu as f32 * PI as f32)
+            .sum()
+    }
+}
+
+/// One ray from radius r at zenith cosine μ, cut into segments once for every direction of
+/// its ring and every sun: the sun only changes ν and the sun angle along it.
+struct Ray<'a> {
+    r: f64,
+    d: f64,
+    ground: bool,
+    segs: Vec<Segment>,
+    weights: Vec<Vec4>,
+    /// Per segment: σs Δs (Rayleigh, Mie) times the segment weight, and the sun's
+    /// transmittance there, r fixed.
+    terms: Vec<(Vec4, Vec4, SunAtRadius<'a>)>,
+    /// Transmittance to the ground (0 for rays that leave at the top).
+    t_ground: Vec4,
+    /// `∫ T σs dy` (+ `T · a` at the ground): what the surroundings send back of a uniform
+    /// radiance of 1.
+    transfer: Vec4,
+}
+
+impl<'a> Ray<'a> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        shell: &Shell,
+        media: &Media,
+        g: &GroupCoefficients,
+        sun: &'a SunTransmittance,
+        r: f64,
+        mu: f64,
+        steps: usize,
+    ) -> Ray<'a> {
+        let ground = ray_hits_sphere(r, mu, shell.bottom_radius);
+        let d = integrated_length(shell, r, mu, ground);
+        let mut segs = Vec::with_capacity(steps);
+        let mut weights = Vec::with_capacity(steps);
+        segments(media, r, mu, d, steps, &mut segs);
+        segment_weights(g, &segs, &mut weights);
+        let mut transfer = Vec4::ZERO;
+        let terms = segs
+            .iter()
+            .zip(&weights)
+            .map(|(s, wt)| {
+                let (s_r, s_m) = (
+                    *wt * g.rayleigh_scattering * s.columns.x,
+                    *wt * g.mie_scattering * s.columns.y,
+                );
+                transfer += s_r + s_m;
+                (s_r, s_m, sun.at_radius(s.r_mid))
+            })
+            .collect();
+        let t_ground = if ground {
+            total_transmittance(g, &segs)
+        } else {
+            Vec4::ZERO
+        };
+        // The ground reflects an ambient radiance of 1 as a radiance a (it receives π).
+        transfer += t_ground * g.ground_albedo;
+        Ray {
+            r,
+            d,
+            ground,
+            segs,
+            weights,
+            terms,
+            t_ground,
+            transfer,
+        }
+    }
+
+    /// Single scattering `L₁` per unit solar irradiance along this ray with the sun at μs and
+    /// `ν = ω·sun`, the directly lit ground included.
+    fn single(
+        &self,
+        sun: &SunTransmittance,
+        g: &GroupCoefficients,
+        mie_g: f64,
+        mu_s: f64,
+        nu: f64,
+    ) -> Vec4 {
+        let p_r = phase_rayleigh(nu) as f32;
+        let p_m = phase_mie(nu, mie_g) as f32;
+        let mut l1 = Vec4::ZERO;
+        for (s, (s_r, s_m, t_sun)) in self.segs.iter().zip(&self.terms) {
+            let mu_s_y = mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid);
+            l1 += t_sun.at(mu_s_y) * (*s_r * p_r + *s_m * p_m);
+        }
+        if self.ground {
+            let mu_s_g = mu_s_at(self.r, mu_s, nu, self.d, sun.shell.bottom_radius);
+            l1 += self.t_ground * g.ground_albedo / PI as f32
+                * sun.direct_irradiance_factor(sun.shell.bottom_radius, mu_s_g);
+        }
+        l1
+    }
+}
+
+/// Legendre coefficients `k_l = 2π ∫ p(c) P_l(c) dc` (l = 1, 2) of the Cornette–Shanks phase,
+/// by the midpoint rule on a grid fine enough for g = 0.999's peak to be summed well.
+fn mie_legendre(g: f64) -> (f32, f32) {
+    let n = 20000;
+    let (mut k1, mut k2) = (0.0, 0.0);
+    for i in 0..n {
+        // Crowded toward c = 1 (c = 1 − 2u²), where the peak is.
+        let (u0, u1) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
+        let (c0, c1) = (1.0 - 2.0 * u0 * u0, 1.0 - 2.0 * u1 * u1);
+        let c = 0.5 * (c0 + c1);
+        let w = 2.0 * PI * phase_mie(c, g) * (c0 - c1);
+        k1 += w * c;
+        k2 += w * 0.5 * (3.0 * c * c - 1.0);
+    }
+    (k1 as f32, k2 as f32)
+}
+
+/// Builds the moments over (r, μs) for one channel group.
+pub fn build(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    sun: &SunTransmittance,
+    spec: &TransferSpec,
+    mu_s_range: (f64, f64),
+) -> Transfer {
+    let mut out = Transfer {
+        shell: *shell,
+        n_r: spec.r,
+        n_mu_s: spec.mu_s,
+        mu_s_range,
+        texels: Vec::new(),
+        mie_k: if media.mie.is_some() {
+            mie_legendre(media.mie_g)
+        } else {
+            (0.0, 0.0)
+        },
+        f_max: 0.0,
+    };
+    let e_sun = g.solar_irradiance;
+    let live = Vec4::select(e_sun.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
+    let rb = shell.bottom_radius;
+    // One task per r: every μs texel there shares the rays of its quadrature.
+    let rows: Vec<Vec<(Texel, Vec4)>> = (0..spec.r)
+        .into_par_iter()
+        .map(|ir| {
+            let (r, _) = out.cell(0, ir);
+            let rings = Rings::new(
+                spec.directions.0,
+                spec.directions.1,
+                horizon_cosine(r, rb),
+                true,
+            );
+            // Normalised so that the weights integrate a constant exactly.
+            let to_sphere = 4.0 * PI as f32 / rings.total();
+            let mut moments = vec![[Vec4::ZERO; 7]; spec.mu_s];
+            let mut f = Vec4::ZERO;
+            for &ring in &rings.rings {
+                let ray = Ray::new(shell, media, g, sun, r, ring.0, spec.steps);
+                f += ray.transfer * (2.0 * ring.1 as f32 * PI as f32 / rings.total());
+                for (imu_s, m) in moments.iter_mut().enumerate() {
+                    let (_, mu_s) = out.cell(imu_s, ir);
+                    let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+                    for (w, dw) in rings.cells(ring) {
+                        let nu = sin_s * w.x as f64 + mu_s * ring.0;
+                        let l = ray.single(sun, g, media.mie_g, mu_s, nu) * (dw * to_sphere);
+                        m[0] += l;
+                        m[1] += l * w.x;
+                        m[2] += l * w.z;
+                        m[3] += l * (w.x * w.x);
+                        m[4] += l * (w.y * w.y);
+                        m[5] += l * (w.z * w.z);
+                        m[6] += l * (w.x * w.z);
+                    }
+                }
+            }
+            moments
+                .iter()
+                .map(|m| {
+                    let l0 = m[0] * e_sun;
+                    let inv = Vec4::ONE / m[0].max(Vec4::splat(1e-37));
+                    // f < 1 in any medium that absorbs or leaks at the top; the clamp only
+                    // keeps a pathological texel finite (the plan rejects f > F_MAX anyway).
+                    let tail = f / (Vec4::ONE - f).max(Vec4::splat(1e-3));
+                    let ln_l = (l0 / (4.0 * PI as f32)).max(Vec4::splat(1e-37));
+                    let texel = [
+                        Vec4::new(ln_l.x.ln(), ln_l.y.ln(), ln_l.z.ln(), ln_l.w.ln()),
+                        m[1] * inv,
+                        m[2] * inv,
+                        m[3] * inv,
+                        m[4] * inv,
+                        m[5] * inv,
+                        m[6] * inv,
+                        tail,
+                    ];
+                    (texel, f)
+                })
+                .collect()
+        })
+        .collect();
+    let texels = rows.into_iter().flatten();
+    for (texel, f) in texels {
+        for k in 0..g.lanes {
+            out.f_max = out.f_max.max(f[k]);
+        }
+        out.texels.push(texel);
+    }
+    // Padding lanes: exp(0) = 1 must not leak into them.
+    if g.lanes < 4 {
+        for t in &mut out.texels {
+            t[LN_L0] = Vec4::select(live.cmpgt(Vec4::ZERO), t[LN_L0], Vec4::splat(-100.0));
+        }
+    }
+    out
+}
+
+/// Sky irradiance on the ground, orders ≥ 1 (single scattering exact, the rest from the
+/// moments), for the ground bounce of ground views: `E(μs) = ∫_{up} L(ω) cos θ dω`, over the
+/// μs texels of the transfer table.
+pub fn ground_irradiance(
+    shell: &Shell,
+    media: &Media,
+    g: &GroupCoefficients,
+    sun: &SunTransmittance,
+    transfer: &Transfer,
+    spec: &TransferSpec,
+) -> IrradianceTable {
+    let rb = shell.bottom_radius;
+    let rings = Rings::new(
+        (spec.directions.0 / 2).max(4),
+        spec.directions.1,
+        0.0,
+        false,
+    );
+    let rays: Vec<Ray> = rings
+        .rings
+        .iter()
+        .map(|&(mu, _)| Ray::new(shell, media, g, sun, rb, mu, spec.steps))
+        .collect();
+    // Normalised so that a uniform radiance of 1 gives exactly π.
+    let cos_sum: f32 = rings
+        .rings
+        .iter()
+        .flat_map(|&ring| rings.cells(ring))
+        .map(|(w, dw)| w.z * dw)
+        .sum();
+    let norm = PI as f32 / cos_sum.max(1e-30);
+    let n = transfer.n_mu_s;
+    let mut out = IrradianceTable::zeros(*shell, 1, n, transfer.mu_s_range);
+    out.table.data = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let (_, mu_s) = transfer.cell(i, 0);
+            let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+            let mut e = Vec4::ZERO;
+            for (&ring, ray) in rings.rings.iter().zip(&rays) {
+                for (w, dw) in rings.cells(ring) {
+                    let nu = sin_s * w.x as f64 + mu_s * ring.0;
+                    let l1 = ray.single(sun, g, media.mie_g, mu_s, nu);
+                    let lm = gather(transfer, g, rb, mu_s, nu, &ray.segs, &ray.weights);
+                    e += (l1 * g.solar_irradiance + lm) * (w.z * dw);
+                }
+            }
+            e * norm
+        })
+        .collect();
+    out
+}
+
+/// Segments between two evaluations of the source in [`gather`]: the source of orders ≥ 2
+/// is smooth along a ray (the density's steep part is in the segments' own columns), so it
+/// is interpolated between every fourth segment.
+const GATHER_STRIDE: usize = 8;
+
+/// Orders ≥ 2 along the segments of one view from r: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`.
+pub fn gather(
+    transfer: &Transfer,
+    g: &GroupCoefficients,
+    r: f64,
+    mu_s: f64,
+    nu: f64,
+    segs: &[Segment],
+    weights: &[Vec4],
+) -> Vec4 {
+    let n = segs.len();
+    if n == 0 {
+        return Vec4::ZERO;
+    }
+    let node = |i: usize| {
+        let s = &segs[i];
+        transfer.source(
+            s.r_mid,
+            s.mu_mid,
+            mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid),
+            nu,
+        )
+    };
+    let (mut i0, mut j0) = (0, node(0));
+    let mut i1 = GATHER_STRIDE.min(n - 1);
+    let mut j1 = node(i1);
+    let mut sum = Vec4::ZERO;
+    for (i, (s, wt)) in segs.iter().zip(weights).enumerate() {
+        if i > i1 {
+            (i0, j0) = (i1, j1);
+            i1 = (i1 + GATHER_STRIDE).min(n - 1);
+            j1 = node(i1);
+        }
+        let t = if i1 > i0 {
+            (i - i0) as f32 / (i1 - i0) as f32
+        } else {
+            0.0
+        };
+        let (jr, jm) = (j0.rayleigh.lerp(j1.rayleigh, t), j0.mie.lerp(j1.mie, t));
+        sum +=
+            *wt * (g.rayleigh_scattering * s.columns.x * jr + g.mie_scattering * s.columns.y * jm);
+    }
+    sum
+}
