@@ -657,7 +657,14 @@ components:
     OrderReport:
       type: object
       properties:
-        orders_computed: {type: integer}
+        orders_computed: {type: integer, description: "Orders computed one by one; the orders after them are the tail (tail_rel)."}
+        method:
+          type: string
+          enum: ["order loop", "moments and transfer series"]
+          description: >-
+            How the orders were summed: order by order on the coarse 4-D grid with a geometric
+            tail, or (the scene plan of a thin sky) order 2 from the angular moments of order 1
+            and orders >= 3 as one isotropic transfer series.
         converged: {type: boolean}
         last_order_rel: {type: number}
         ratio: {type: number}

@@ -170,6 +170,10 @@ pub struct BenchArgs {
     /// Only these quality levels (comma separated).
     #[arg(long, value_delimiter = ',', value_parser = parse_quality)]
     pub quality: Vec<Quality>,
+    /// Only the cold-map targets (scene plan + bake + EXR encode against the full set), no
+    /// reference: about half a minute.
+    #[arg(long)]
+    pub cold_maps_only: bool,
 }
 
 pub fn bench(a: BenchArgs) -> Result<(), String> {
@@ -187,15 +191,25 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
             .map_err(|e| e.to_string())?,
     );
+    if a.cold_maps_only {
+        opts.qualities.clear();
+    }
     let rows = bench::run(&opts, |done, total, what| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(what.to_string());
     });
+    bar.set_message("cold maps (issue 6 targets)");
+    let (runs, full_runs) = if a.quick { (5, 1) } else { (7, 3) };
+    let mut cold = bench::targets::cold_maps("earth", &[0.0, 45.0, 80.0, 96.0], runs, full_runs);
+    for preset in ["rayleigh-only", "earth-hazy"] {
+        cold.extend(bench::targets::cold_maps(preset, &[45.0], runs, full_runs));
+    }
     bar.finish_and_clear();
     let summary = bench::summary_table(&rows);
     let table = bench::markdown_table(&rows);
-    println!("{summary}\n{table}");
+    let targets = bench::targets::markdown(&cold);
+    println!("{summary}\n{table}\n{targets}");
     println!(
         "reference: {} Monte Carlo paths per view (orders ≥ 2) + adaptive quadrature (order 1); \
          its noise is the last column",
@@ -210,7 +224,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             .map_err(|e| format!("{}: {e}", p.display()))?;
     }
     if let Some(p) = &a.markdown {
-        std::fs::write(p, format!("{summary}\n{table}"))
+        std::fs::write(p, format!("{summary}\n{table}\n{targets}"))
             .map_err(|e| format!("{}: {e}", p.display()))?;
     }
     Ok(())

@@ -243,4 +243,39 @@ fn leave_out_rules_take_effect() {
         },
     );
     assert!(space.skyview.is_none() && skipped(&space, "scene plan"));
+
+    // A thin sky's scene sums its orders ≥ 2 by the moments and the transfer series instead
+    // of the order loop, and says so; the answer agrees with the loop's (run to the
+    // tolerance with `max_orders`, which the series cannot honour) within the published
+    // scene error. A hazy sky, or a request for an exact number of orders, runs the loop.
+    assert_eq!(e_scene.orders.method, "moments and transfer series");
+    assert!(skipped(&e_scene, "order loop") && e_scene.groups[0].multiple.is_none());
+    let looped = LutSet::build_domain(earth.clone(), options(Quality::Balanced, Some(32)), scene);
+    assert_eq!(looped.orders.method, "order loop");
+    assert!(!skipped(&looped, "order loop") && looped.orders.orders_computed >= 4);
+    let (mut sq, mut n) = (0.0, 0);
+    for z in [0.0, 30.0, 60.0, 80.0, 88.0, 89.5, 90.5, 95.0, 120.0, 180.0] {
+        for a in [0.0, 90.0, 180.0, 270.0] {
+            let v = dir(z, a);
+            let s = radiance(&e_scene, rb + 100.0, v, sun, parts);
+            let l = radiance(&looped, rb + 100.0, v, sun, parts);
+            for c in 0..3 {
+                let e = s[c] / l[c] - 1.0;
+                assert!(
+                    e.abs() < 0.05,
+                    "view {z}/{a} channel {c}: series {} loop {}",
+                    s[c],
+                    l[c]
+                );
+                sq += e * e;
+                n += 1;
+            }
+        }
+    }
+    let rms = (sq / n as f64).sqrt();
+    assert!(rms < 0.02, "series vs loop RMS {rms}");
+    let hazy = Arc::new(Atmosphere::new(&preset("earth-hazy").unwrap()).unwrap());
+    let h_scene = LutSet::build_domain(hazy, options(Quality::Draft, None), scene);
+    assert_eq!(h_scene.orders.method, "order loop");
+    assert!(!skipped(&h_scene, "order loop"));
 }

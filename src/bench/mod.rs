@@ -6,6 +6,7 @@
 //! views apart, with the reference's own noise stated next to it.
 
 pub mod plot;
+pub mod targets;
 
 use crate::atmosphere::{Atmosphere, AtmosphereSpec};
 use crate::bake::bake_equirect;
@@ -188,6 +189,9 @@ fn rms_max(e: &[f64]) -> (f64, f64) {
 
 /// Runs the benchmark. `progress(done, total, what)` is called as work completes.
 pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) -> Vec<BenchRow> {
+    if opts.qualities.is_empty() {
+        return Vec::new();
+    }
     let scenes = scenes(opts.quick);
     let views = view_grid();
     let mut families: Vec<&'static str> = scenes.iter().map(|s| s.family).collect();
