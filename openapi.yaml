@@ -664,7 +664,8 @@ components:
           description: >-
             How the orders were summed: order by order on the coarse 4-D grid with a geometric
             tail, or (the scene plan of a thin sky) order 2 from the angular moments of order 1
-            and orders >= 3 as one isotropic transfer series.
+            and orders >= 3 as one transfer series in the shape of order 2 (quality draft and
+            balanced; high keeps the order loop).
         converged: {type: boolean}
         last_order_rel: {type: number}
         ratio: {type: number}

@@ -137,9 +137,11 @@ fn record_lobe(
     );
 }
 
-/// The scene's orders ≥ 2 by isotropic transfer ([`transfer`]), when the plan may use it:
-/// the caller did not ask for an exact number of orders, no channel has a forward lobe, and
-/// the transfer fraction stays below [`transfer::F_MAX`] everywhere. Per group: the ground's
+/// The scene's orders ≥ 2 from moments and a transfer series ([`transfer`]), when the plan
+/// may use it: the quality is not `high` (whose scenes keep the order loop: 0.71 % daylight
+/// error against the series' 1.07 %, docs/accuracy.md), the caller did not ask for an exact
+/// number of orders, no channel has a forward lobe, and the transfer fraction stays below
+/// [`transfer::F_MAX`] everywhere. Per group: the ground's
 /// sky irradiance and Ψ; `None` (and nothing in the plan) when the order loop must run.
 #[allow(clippy::type_complexity)]
 fn scene_transfer(
@@ -149,6 +151,14 @@ fn scene_transfer(
 ) -> Option<(OrderReport, Vec<(IrradianceTable, transfer::Transfer)>)> {
     let (shell, media, spec) = (ctx.shell, ctx.media, ctx.spec);
     if ctx.options.max_orders.is_some() {
+        return None;
+    }
+    if ctx.options.quality == super::Quality::High {
+        plan.skip(
+            "transfer series",
+            "quality high: the order loop, whose scene error by day is below the series' \
+             (docs/accuracy.md)",
+        );
         return None;
     }
     let lobe_max = suns
@@ -167,10 +177,10 @@ fn scene_transfer(
     let f_max = built.iter().map(|t| t.f_max).fold(0.0, f32::max);
     if f_max > transfer::F_MAX {
         plan.skip(
-            "isotropic transfer",
+            "transfer series",
             format!(
-                "the surroundings send back up to f = {f_max:.2} > {} of the light: orders ≥ 2 \
-                 carry too much of it for one isotropic term, the order loop runs",
+                "the surroundings send back up to f = {f_max:.2} > {} of the light: orders ≥ 3 \
+                 carry too much of it for the series, the order loop runs",
                 transfer::F_MAX
             ),
         );
@@ -187,9 +197,9 @@ fn scene_transfer(
     plan.built(
         "multiple scattering",
         format!(
-            "order 2 from the angular moments of single scattering, orders ≥ 3 as an \
-             isotropic transfer series (after Hillaire 2020) on {}×{} (r×μs), {} directions, \
-             {} segments per ray; largest transfer fraction f = {f_max:.3} ≤ {}",
+            "order 2 from the angular moments of single scattering, orders ≥ 3 as a transfer \
+             series in the shape of order 2 (after Hillaire 2020) on {}×{} (r×μs), {} \
+             directions, {} segments per ray; largest transfer fraction f = {f_max:.3} ≤ {}",
             ts.r,
             ts.mu_s,
             ts.directions.0 * ts.directions.1,
@@ -201,7 +211,7 @@ fn scene_transfer(
         "order loop",
         format!(
             "a thin sky without a forward lobe (Mie optical depth × g = {lobe_max:.3} ≤ {}): \
-             order 2 from moments and the isotropic series sum every order ≥ 2 at once",
+             order 2 from moments and the series sum every order ≥ 2 at once",
             lobe::LOBE_MIN
         ),
     );

@@ -38,7 +38,7 @@ pub struct OrderReport {
     pub orders_computed: u32,
     /// How the orders were summed: `"order loop"` (order by order on the coarse grid, a
     /// geometric tail added) or `"moments and transfer series"` (the scene plan of a thin
-    /// sky: order 2 from the moments of order 1, orders ≥ 3 as one isotropic series; see
+    /// sky: order 2 from the moments of order 1, orders ≥ 3 as one transfer series; see
     /// `lut::transfer`).
     pub method: &'static str,
     /// Whether the last order was below the tolerance.

@@ -146,6 +146,7 @@ impl Quality {
                 irradiance: (1, 256),
                 skyview: (128, 64),
                 irradiance_mu_s_range: (-1.0, 1.0),
+                // Not used by the plan: `high` scenes keep the order loop (build.rs).
                 transfer: TransferSpec {
                     r: 32,
                     mu_s: 12,

@@ -1,5 +1,5 @@
 //! Multiple scattering of one scene from the angular moments of single scattering, with the
-//! orders ≥ 3 as an isotropic transfer series (after Hillaire 2020, "A Scalable and
+//! orders ≥ 3 as a transfer series (after Hillaire 2020, "A Scalable and
 //! Production Ready Sky and Atmosphere Rendering Technique", §5.5): a small (r, μs) table
 //! instead of the order loop on the 4-D grid.
 //!
@@ -15,12 +15,18 @@
 //! `∮ p_R(v·ω) L₁ dω = 3/16π · (L₀ + vᵀMv)`; the Mie phase is taken to its first three
 //! Legendre terms, `∮ p_M(v·ω) L₁ dω ≈ (L₀ + 3 k₁ v·m + 5/2 k₂ (3 vᵀMv − L₀)) / 4π`.
 //! If the light arriving at x's neighbours is that arriving at x, order n + 1 is order n times
-//! f (isotropic scattering), so orders ≥ 3 add `σs · (L₀ / 4π) · f / (1 − f)`. A view
-//! integrates this source along its own segments next to its exact single scattering.
+//! f, so orders ≥ 3 add `f / (1 − f)` times order 2. Hillaire spreads that tail isotropically;
+//! here it keeps the angular shape of order 2, whose main feature (more light arriving near
+//! the horizon, the longest paths through a thin shell) every order inherits from the one
+//! before. Against the order loop at `high` (earth, ground, sun 45°, 40 views) the sky's RMS
+//! difference is 0.66 % with the isotropic tail and 0.51 % with the shaped one; against the
+//! reference (quick bench, `balanced`, ground, suns 0° and 45°) 0.91 / 1.11 % and 0.83 /
+//! 1.01 %. A view integrates this source along its own segments next to its exact single
+//! scattering.
 //!
-//! The approximation holds where orders ≥ 3 are nearly isotropic and the series converges
-//! fast: a thin sky without a strong Mie layer. The plan uses it only there (and only where
-//! the largest f stays below [`F_MAX`]); elsewhere the order loop runs.
+//! The approximation holds where the series converges fast and no order has a sharp feature
+//! of its own: a thin sky without a strong Mie layer. The plan uses it only there (and only
+//! where the largest f stays below [`F_MAX`]); elsewhere the order loop runs.
 
 use super::coords::integrated_length;
 use super::medium::{GroupCoefficients, Media, exp4};
@@ -36,7 +42,7 @@ use serde::Serialize;
 use std::f64::consts::PI;
 
 /// Largest transfer fraction f the plan accepts: beyond it orders ≥ 3 carry too much of the
-/// light for one isotropic term.
+/// light for a series that assumes every point's neighbours receive what it receives.
 pub const F_MAX: f32 = 0.5;
 
 /// [`super::OrderReport::method`] of a set built this way.
@@ -58,7 +64,7 @@ pub struct TransferSpec {
 /// Texel layout: `ln(L₀ / 4π)` (interpolated geometrically: twilight light falls by orders of
 /// magnitude across the table), then per unit L₀ the moments `m_x, m_z, M_xx, M_yy, M_zz,
 /// M_xz` (the local frame has z up and the sun in the xz half-plane, so `m_y`, `M_xy`, `M_yz`
-/// vanish), then the tail factor `f / (1 − f)`.
+/// vanish), then the tail factor `f / (1 − f)` of orders ≥ 3.
 const LN_L0: usize = 0;
 const TAIL: usize = 7;
 type Texel = [Vec4; 8];
@@ -125,13 +131,13 @@ impl Transfer {
         let vm = t[1] * v.x + t[2] * v.z;
         let vmv =
             t[3] * (v.x * v.x) + t[4] * (v.y * v.y) + t[5] * (v.z * v.z) + t[6] * (2.0 * v.x * v.z);
-        let tail = l * t[TAIL];
+        // Order 2 and, in its shape, orders ≥ 3: × (1 + f/(1 − f)).
+        let all = l * (Vec4::ONE + t[TAIL]);
         // 3/16π (L₀ + vᵀMv) = (3/4) (L₀/4π) (1 + vᵀMv/L₀).
-        let rayleigh = l * (Vec4::ONE + vmv) * 0.75 + tail;
+        let rayleigh = all * (Vec4::ONE + vmv) * 0.75;
         let (k1, k2) = self.mie_k;
-        let mie = (l * (Vec4::ONE + vm * (3.0 * k1) + (vmv * 3.0 - Vec4::ONE) * (2.5 * k2)))
-            .max(Vec4::ZERO)
-            + tail;
+        let mie = (all * (Vec4::ONE + vm * (3.0 * k1) + (vmv * 3.0 - Vec4::ONE) * (2.5 * k2)))
+            .max(Vec4::ZERO);
         Source { rayleigh, mie }
     }
 }
