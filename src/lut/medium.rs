@@ -191,15 +191,54 @@ pub fn exp4(x: Vec4) -> Vec4 {
 
 /// `(1 − e^{−τ}) / τ` lane by lane, from τ and its transmittance `t = e^{−τ}`: the weight of a
 /// segment with constant extinction (∫₀^Δs e^{−μe s} ds = Δs · (1 − e^{−τ}) / τ, τ = μe Δs);
-/// → 1 as τ → 0.
+/// → 1 as τ → 0. Below τ = 0.02 the series `1 − τ/2 + τ²/6 − τ³/24` (error < τ⁴/120): in f32,
+/// `1 − t` loses `ε / τ` to cancellation (2e-4 relative at τ = 1e-4 with the old 1e-4 cut).
 #[inline]
 pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
     let f = |tau: f32, t: f32| {
-        if tau < 1e-4 {
-            1.0 - 0.5 * tau
+        if tau < 0.02 {
+            1.0 - tau * (0.5 - tau * (1.0 / 6.0 - tau * (1.0 / 24.0)))
         } else {
             (1.0 - t) / tau
         }
     };
     Vec4::new(f(tau.x, t.x), f(tau.y, t.y), f(tau.z, t.z), f(tau.w, t.w))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp4_is_exp_to_f32_precision() {
+        let mut worst = 0.0f64;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let v = exp4(Vec4::new(x, x * 0.5, -x * 0.25, 0.0));
+            for (got, arg) in v.to_array().iter().zip([x, x * 0.5, -x * 0.25, 0.0]) {
+                let want = (arg as f64).exp();
+                worst = worst.max((*got as f64 / want - 1.0).abs());
+            }
+            x += 0.0137;
+        }
+        assert!(worst < 3e-7, "worst relative error {worst:e}");
+        // Below the normal range: exactly 0, never a subnormal; NaN stays NaN.
+        let v = exp4(Vec4::new(-87.5, -1e4, f32::NEG_INFINITY, f32::NAN));
+        assert_eq!(&v.to_array()[..3], &[0.0, 0.0, 0.0]);
+        assert!(v.w.is_nan());
+    }
+
+    #[test]
+    fn segment_escape_is_the_mean_transmittance_of_the_segment() {
+        for tau in [0.0f32, 1e-6, 1e-4, 0.01, 0.0199, 0.02, 0.05, 1.0, 30.0] {
+            let t = Vec4::splat(tau);
+            let got = segment_escape(t, transmittance_of(t)).x as f64;
+            let want = if tau == 0.0 {
+                1.0
+            } else {
+                (1.0 - (-(tau as f64)).exp()) / tau as f64
+            };
+            assert!((got / want - 1.0).abs() < 1e-5, "τ {tau}: {got} vs {want}");
+        }
+    }
 }

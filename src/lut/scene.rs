@@ -10,17 +10,17 @@
 //!   the light those points receive from further away);
 //! - the transmittance table is half the size of the full set's.
 
-use super::coords::{Lookup, clamp_nu, integrated_length};
+use super::coords::{Lookup, clamp_nu};
 use super::lobe::gather_segments;
 use super::medium::{GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
-use super::segments::{Segment, segment_weights, segments};
+use super::segments::{Segment, cut_ray, segment_weights};
 use super::single::{self, SingleScattering};
 use super::skyview::{Components, SkyView};
 use super::table::Table4;
 use super::transmittance::{ColumnTable, SunAtRadius, SunTransmittance};
 use crate::geometry::param::Shell;
-use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere};
+use crate::geometry::{distance_to_inner_sphere, mu_s_at};
 use glam::{DVec3, Vec4};
 use std::f64::consts::PI;
 
@@ -79,10 +79,7 @@ impl<'a> Row<'a> {
         mu: f64,
         steps: usize,
     ) -> Row<'a> {
-        let ground = ray_hits_sphere(r, mu, shell.bottom_radius);
-        let d = integrated_length(shell, r, mu, ground);
-        let mut segs = Vec::with_capacity(steps);
-        segments(media, r, mu, d, steps, &mut segs);
+        let (ground, _, segs) = cut_ray(shell, media, r, mu, steps);
         let groups = groups
             .iter()
             .map(|sg| {

@@ -5,8 +5,10 @@
 //! `e^{−μe s}` over the segment) instead of a Riemann sum; thick media stay stable because the
 //! weight saturates at `1 / μe` rather than growing with Δs.
 
+use super::coords::integrated_length;
 use super::medium::{Columns, GroupCoefficients, Media, segment_escape, transmittance_of};
-use crate::geometry::{mu_at, radius_at};
+use crate::geometry::param::Shell;
+use crate::geometry::{mu_at, radius_at, ray_hits_sphere};
 use glam::Vec4;
 
 /// One segment of a ray: its middle, and the medium it holds.
@@ -80,6 +82,23 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
         s0 = s1;
         p0 = p1;
     }
+}
+
+/// The ray (r, μ) as the integrals take it, to the ground or to the top (at least
+/// [`super::coords::MIN_RAY_LENGTH`]), cut into `steps` segments: whether it hits the ground,
+/// its length, and its segments.
+pub fn cut_ray(
+    shell: &Shell,
+    media: &Media,
+    r: f64,
+    mu: f64,
+    steps: usize,
+) -> (bool, f64, Vec<Segment>) {
+    let ground = ray_hits_sphere(r, mu, shell.bottom_radius);
+    let d = integrated_length(shell, r, mu, ground);
+    let mut segs = Vec::with_capacity(steps);
+    segments(media, r, mu, d, steps, &mut segs);
+    (ground, d, segs)
 }
 
 /// Per-segment weights for one channel group: `T(x→s_i) · (1 − e^{−Δτ}) / Δτ`. A source term
