@@ -109,7 +109,8 @@ paths:
       description: |
         Answers once the set is ready. Concurrent requests for the same set share one build.
         A `scene` request is answered by the full-domain set when that one is cached or
-        being built.
+        being built. Every scene request (radiance, maps) at an altitude whose `altitude` set
+        is cached or being built is answered by that set.
       requestBody:
         required: true
         content:
@@ -540,9 +541,9 @@ components:
         max_orders: {type: integer, minimum: 1, maximum: 256}
         domain:
           type: string
-          enum: [full, scene]
+          enum: [full, scene, altitude]
           default: full
-          description: "`full`: every altitude and sun angle. `scene`: one observer and one sun (`sun` required, `observer` optional); not allowed with `full`."
+          description: "`full`: every altitude and sun angle. `scene`: one observer and one sun (`sun` required, `observer` optional). `altitude`: one observer and every sun, for a sweep of sun positions (`observer`, no `sun`): a thin sky gets the transfer table over every sun angle and each view is integrated when asked, any other sky the full set (the plan says so). `observer` and `sun` are not allowed with `full`."
         observer: {$ref: "#/components/schemas/Observer"}
         sun: {$ref: "#/components/schemas/Angles"}
     LutAnswer:
@@ -551,10 +552,10 @@ components:
       properties:
         id: {type: string, description: "A stable identifier of the set: 32 hex digits of its cache key."}
         quality: {$ref: "#/components/schemas/Quality"}
-        domain: {type: string, enum: [full, scene], description: "The domain of the set served."}
+        domain: {type: string, enum: [full, scene, altitude], description: "The domain of the set served."}
         scene:
           type: object
-          description: Present when `domain` is `scene`.
+          description: Present when `domain` is `scene` or `altitude` (no `mu_s` then).
           properties:
             observer_radius_m: {type: number}
             mu_s: {type: number}

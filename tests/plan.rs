@@ -275,7 +275,72 @@ fn leave_out_rules_take_effect() {
     let rms = (sq / n as f64).sqrt();
     assert!(rms < 0.02, "series vs loop RMS {rms}");
     let hazy = Arc::new(Atmosphere::new(&preset("earth-hazy").unwrap()).unwrap());
-    let h_scene = LutSet::build_domain(hazy, options(Quality::Draft, None), scene);
+    let h_scene = LutSet::build_domain(hazy.clone(), options(Quality::Draft, None), scene);
     assert_eq!(h_scene.orders.method, "order loop");
     assert!(!skipped(&h_scene, "order loop"));
+
+    // One altitude, many suns: the transfer table over every sun angle, no sky view, each
+    // view integrated when asked; it answers every sun as that sun's own scene does, within
+    // the published scene error. A sky that needs the order loop gets the full set.
+    let r0 = rb + 100.0;
+    let alt = LutSet::build_domain(
+        earth.clone(),
+        options(Quality::Balanced, None),
+        Domain::Altitude {
+            observer_radius: r0,
+        },
+    );
+    assert!(
+        matches!(alt.domain, Domain::Altitude { .. }),
+        "{:?}",
+        alt.plan
+    );
+    assert!(alt.skyview.is_none() && skipped(&alt, "sky view"));
+    assert_eq!(alt.orders.method, "moments and transfer series");
+    let (mut sq, mut n) = (0.0, 0);
+    for sun_z in [10.0, 50.0, 85.0, 93.0] {
+        let s_dir = dir(sun_z, 30.0);
+        let own = LutSet::build_domain(
+            earth.clone(),
+            options(Quality::Balanced, None),
+            Domain::Scene {
+                observer_radius: r0,
+                mu_s: s_dir.y,
+                ground_views: true,
+            },
+        );
+        for z in [0.0, 45.0, 80.0, 89.0, 91.0, 120.0] {
+            for a in [0.0, 90.0, 210.0] {
+                let v = dir(z, a);
+                let x = radiance(&alt, r0, v, s_dir, parts);
+                let y = radiance(&own, r0, v, s_dir, parts);
+                for c in 0..3 {
+                    let e = x[c] / y[c] - 1.0;
+                    // Twilight falls by ×5 per degree of sun: the two sun axes (the scene's
+                    // 8 texels over its own range, the altitude set's 32 over every sun)
+                    // interpolate it differently.
+                    let bound = if sun_z > 90.0 { 0.10 } else { 0.05 };
+                    assert!(
+                        e.abs() < bound,
+                        "sun {sun_z}, view {z}/{a} channel {c}: altitude {} scene {}",
+                        x[c],
+                        y[c]
+                    );
+                    sq += e * e;
+                    n += 1;
+                }
+            }
+        }
+    }
+    let rms = (sq / n as f64).sqrt();
+    println!("altitude vs scene RMS {rms}");
+    assert!(rms < 0.02, "altitude vs scene RMS {rms}");
+    let h_alt = LutSet::build_domain(
+        hazy,
+        options(Quality::Draft, None),
+        Domain::Altitude {
+            observer_radius: r0,
+        },
+    );
+    assert!(h_alt.domain == Domain::Full && skipped(&h_alt, "altitude set"));
 }

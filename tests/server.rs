@@ -353,6 +353,34 @@ fn luts_are_built_once_then_found() {
 }
 
 #[test]
+fn an_altitude_set_serves_every_sun_at_its_altitude() {
+    let s = Server::quiet(&[]);
+    let req = json!({"atmosphere": {"preset": "earth"}, "domain": "altitude",
+        "observer": {"altitude_m": 250}});
+    let a = s.post("/v1/luts", &req);
+    assert_eq!(a.status, 200, "{}", a.text());
+    let a = a.json();
+    assert_eq!(a["domain"], "altitude", "{a}");
+    assert!(a["scene"]["mu_s"].is_null(), "{a}");
+    assert_eq!(a["orders"]["method"], "moments and transfer series", "{a}");
+    // Maps for three suns at that altitude: no build of their own.
+    for z in [20, 70, 95] {
+        let r = s.get(&format!(
+            "/v1/envmap?preset=earth&altitude_m=250&sun_zenith_deg={z}&width=64&format=hdr"
+        ));
+        assert_eq!(r.status, 200, "{}", r.text());
+    }
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+    let with_sun = json!({"domain": "altitude", "sun": {"zenith_deg": 10}});
+    assert_problem(
+        &s.post("/v1/luts", &with_sun),
+        422,
+        "sun",
+        "sun with altitude domain",
+    );
+}
+
+#[test]
 fn radiance_answers_with_cache_hit_or_miss() {
     let s = Server::quiet(&[]);
     let req = radiance_request(json!({"preset": "earth"}), 4);

@@ -52,6 +52,7 @@ impl GroupBuild<'_> {
                 multiple: orders.multiple,
                 irradiance: orders.irradiance,
                 lobe_density: orders.lobe_density,
+                transfer: None,
             },
             report,
         )
@@ -237,6 +238,40 @@ fn scene_transfer(
     Some((report, out))
 }
 
+/// Every channel group's coefficients and transmittance to the sun.
+fn group_suns(
+    atmosphere: &Atmosphere,
+    columns: &ColumnTable,
+) -> Vec<(GroupCoefficients, SunTransmittance)> {
+    GroupCoefficients::groups(atmosphere)
+        .into_iter()
+        .map(|c| {
+            let sun = SunTransmittance::new(columns, &c, atmosphere.sun_angular_radius);
+            (c, sun)
+        })
+        .collect()
+}
+
+/// The groups of a set whose orders ≥ 2 are the transfer series: per group its ground
+/// irradiance and its moments.
+fn transfer_groups(
+    suns: Vec<(GroupCoefficients, SunTransmittance)>,
+    found: Vec<(IrradianceTable, transfer::Transfer)>,
+) -> Vec<GroupLut> {
+    suns.into_iter()
+        .zip(found)
+        .map(|((coefficients, sun), (irradiance, t))| GroupLut {
+            coefficients,
+            sun,
+            single: SingleScattering::none(),
+            multiple: None,
+            irradiance,
+            lobe_density: None,
+            transfer: Some(t),
+        })
+        .collect()
+}
+
 /// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
 /// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
 /// so that every point that can see the sun is in the table.
@@ -284,6 +319,17 @@ impl LutSet {
         if domain == Domain::Transmittance {
             return LutSet::build_transmittance(atmosphere, options);
         }
+        if let Domain::Altitude { observer_radius } = domain {
+            if observer_radius <= atmosphere.top_radius {
+                return LutSet::build_altitude(atmosphere, options, observer_radius);
+            }
+            let mut full = LutSet::build_full(atmosphere, options);
+            full.plan.skip(
+                "altitude set",
+                "observer outside the atmosphere: the full tables are built",
+            );
+            return full;
+        }
         LutSet::build_full(atmosphere, options)
     }
 
@@ -316,6 +362,7 @@ impl LutSet {
                 multiple: None,
                 irradiance: IrradianceTable::zeros(shell, irr_r, irr_mu_s, (-1.0, 1.0)),
                 lobe_density: None,
+                transfer: None,
             })
             .collect();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -335,6 +382,85 @@ impl LutSet {
             plan,
             timing_ms: StageTimings {
                 transmittance: ms,
+                total: ms,
+                ..Default::default()
+            },
+            direct_sun: true,
+            lobe_steps: lobe::gather_steps(spec.multiple_steps),
+        }
+    }
+
+    /// One altitude, every sun ([`Domain::Altitude`]): for a thin sky the transfer table over
+    /// every sun angle, each view integrated when asked ([`scene::components_at`]); any other
+    /// sky takes the full set, and the plan says why.
+    fn build_altitude(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        observer_radius: f64,
+    ) -> LutSet {
+        let t0 = Instant::now();
+        let shell = Shell::new(
+            atmosphere.bottom_radius,
+            atmosphere.top_radius,
+            mu_s_min(&atmosphere),
+        );
+        let spec = options.quality.altitude_spec(shell.mu_s_min);
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        let ctx = GroupBuild {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            options: &options,
+            spec: &spec,
+        };
+        let suns = group_suns(&atmosphere, &columns);
+        let Some((orders, found)) = scene_transfer(&ctx, &suns, &mut plan) else {
+            let mut full = LutSet::build_full(atmosphere, options);
+            full.plan.skip(
+                "altitude set",
+                "this sky needs the order loop, which runs over every altitude and sun anyway: \
+                 the full tables are built",
+            );
+            return full;
+        };
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r} (scene size)"),
+        );
+        plan.built(
+            "multiple scattering sun range",
+            format!(
+                "μs ∈ [{:.3}, 1]: every sun angle, for a sweep of suns at this altitude",
+                shell.mu_s_min
+            ),
+        );
+        plan.skip(
+            "sky view",
+            "every sun: each view's single scattering (exact sun) and orders ≥ 2 are integrated \
+             when it is asked for",
+        );
+        plan.skip(
+            "4-D single scattering",
+            "one altitude: each view is integrated instead",
+        );
+        let groups = transfer_groups(suns, found);
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        LutSet {
+            atmosphere,
+            options,
+            shell,
+            media,
+            columns,
+            groups,
+            domain: Domain::Altitude { observer_radius },
+            skyview: None,
+            orders,
+            plan,
+            timing_ms: StageTimings {
+                orders: ms,
                 total: ms,
                 ..Default::default()
             },
@@ -380,30 +506,12 @@ impl LutSet {
             spec: &spec,
         };
         let t1 = Instant::now();
-        let suns: Vec<(GroupCoefficients, SunTransmittance)> =
-            GroupCoefficients::groups(&atmosphere)
-                .into_iter()
-                .map(|c| {
-                    let sun = SunTransmittance::new(&columns, &c, atmosphere.sun_angular_radius);
-                    (c, sun)
-                })
-                .collect();
+        let suns = group_suns(&atmosphere, &columns);
         let mut groups = Vec::new();
-        let mut psis = Vec::new();
         let orders;
         if let Some(found) = scene_transfer(&ctx, &suns, &mut plan) {
             orders = found.0;
-            for ((coefficients, sun), (irradiance, psi)) in suns.into_iter().zip(found.1) {
-                groups.push(GroupLut {
-                    coefficients,
-                    sun,
-                    single: SingleScattering::none(),
-                    multiple: None,
-                    irradiance,
-                    lobe_density: None,
-                });
-                psis.push(psi);
-            }
+            groups = transfer_groups(suns, found.1);
         } else {
             let mut order_reports = Vec::new();
             for (coefficients, sun) in suns {
@@ -436,28 +544,21 @@ impl LutSet {
             );
         }
         let t2 = Instant::now();
-        let scene_groups: Vec<scene::SceneGroup> = groups
-            .iter()
-            .enumerate()
-            .map(|(i, g)| scene::SceneGroup {
-                coefficients: &g.coefficients,
-                sun: &g.sun,
-                multiple: g.multiple.as_ref(),
-                lobe_density: g.lobe_density.as_ref(),
-                transfer: psis.get(i),
-                irradiance: &g.irradiance,
-            })
-            .collect();
+        let scene_groups: Vec<scene::SceneGroup> =
+            groups.iter().map(scene::SceneGroup::of).collect();
+        let medium = scene::SceneMedium {
+            shell: &shell,
+            media: &media,
+            columns: &columns,
+            groups: &scene_groups,
+            direct_sun,
+        };
         let sv = scene::skyview(
-            &shell,
-            &media,
-            &columns,
-            &scene_groups,
+            &medium,
             observer_radius,
             mu_s,
             spec.skyview,
             spec.single_steps,
-            direct_sun,
             ground_views,
         );
         if !ground_views {

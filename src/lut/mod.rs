@@ -86,6 +86,10 @@ pub enum Domain {
     /// Transmittance only (a ray tracer's fog, `POST /v1/transmittance`): the column-density
     /// table and nothing that scatters.
     Transmittance,
+    /// One observer (distance from the centre, m) and every sun: a sweep of sun positions
+    /// for one altitude. A thin sky gets the transfer table over every sun angle and each
+    /// view is integrated when asked; any other sky gets the full set.
+    Altitude { observer_radius: f64 },
 }
 
 /// The identity of a LUT set in a cache: the atmosphere's canonical key, the options, and the
@@ -101,6 +105,8 @@ pub struct LutKey {
     pub scene: Option<(u64, u64, bool)>,
     /// A transmittance-only set (served by the full set too: it holds the same table).
     pub transmittance_only: bool,
+    /// An altitude set: the observer radius's bits.
+    pub altitude: Option<u64>,
 }
 
 impl LutKey {
@@ -117,10 +123,23 @@ impl LutKey {
                     mu_s,
                     ground_views,
                 } => Some((observer_radius.to_bits(), mu_s.to_bits(), ground_views)),
-                Domain::Transmittance => None,
+                Domain::Transmittance | Domain::Altitude { .. } => None,
             },
             transmittance_only: *domain == Domain::Transmittance,
+            altitude: match *domain {
+                Domain::Altitude { observer_radius } => Some(observer_radius.to_bits()),
+                _ => None,
+            },
         }
+    }
+
+    /// The altitude set of a scene's observer, which serves every sun there.
+    pub fn at_altitude(&self) -> Option<LutKey> {
+        self.scene.map(|(r, _, _)| LutKey {
+            scene: None,
+            altitude: Some(r),
+            ..self.clone()
+        })
     }
 
     /// The same scene with its ground views built, which serves a scene without them.
@@ -139,6 +158,7 @@ impl LutKey {
         LutKey {
             scene: None,
             transmittance_only: false,
+            altitude: None,
             ..self.clone()
         }
     }
@@ -158,6 +178,9 @@ pub struct GroupLut {
     /// `Σ_{n≥2} J_lobe^(n)`: the forward lobe of a hazy sky's orders ≥ 2, sun-centred
     /// ([`lobe`]); its radiance is gathered along each view. `None` when the plan keeps no lobe.
     pub lobe_density: Option<Table4>,
+    /// The moments of single scattering and the transfer series, when they replace the
+    /// order loop ([`transfer`]; scene and altitude sets of a thin sky).
+    pub transfer: Option<transfer::Transfer>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -207,6 +230,7 @@ impl LutSet {
             b += g.single.mie.as_ref().map_or(0, Table4::bytes);
             b += g.multiple.as_ref().map_or(0, Table4::bytes);
             b += g.lobe_density.as_ref().map_or(0, Table4::bytes);
+            b += g.transfer.as_ref().map_or(0, transfer::Transfer::bytes);
         }
         b
     }

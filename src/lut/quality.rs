@@ -57,8 +57,18 @@ impl Quality {
                 Quality::Balanced => (72, 36),
                 Quality::High => (128, 64),
             },
+            transfer: TransferSpec {
+                mu_s: transfer_mu_s(full.transfer.mu_s, mu_s_range),
+                ..full.transfer
+            },
             ..full
         }
+    }
+
+    /// Sizes for one altitude and every sun ([`super::Domain::Altitude`]): the scene's, with
+    /// the transfer table's sun axis over every sun angle.
+    pub fn altitude_spec(self, mu_s_min: f64) -> QualitySpec {
+        self.scene_spec((mu_s_min, 1.0))
     }
 
     pub fn spec(self) -> QualitySpec {
@@ -155,6 +165,18 @@ impl Quality {
                 },
             },
         }
+    }
+}
+
+/// Sun texels of a transfer table over `(lo, hi)`: the quality's count by day; where the range
+/// reaches twilight (lo < 0.1), one texel per 0.035 of μs at least, as light there falls by
+/// orders of magnitude across the axis (an 8-texel axis over a twilight scene's range left
+/// its sky 22 % low and its ground 25 % low at sun 93°, against 0–5 % with 0.04 spacing).
+fn transfer_mu_s(by_day: usize, (lo, hi): (f64, f64)) -> usize {
+    if lo >= 0.1 {
+        by_day
+    } else {
+        by_day.max(((hi - lo) / 0.035).ceil() as usize + 1)
     }
 }
 

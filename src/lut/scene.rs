@@ -126,71 +126,124 @@ pub struct SceneGroup<'a> {
     pub irradiance: &'a IrradianceTable,
 }
 
+impl<'a> SceneGroup<'a> {
+    /// A set's group as the scene integrals read it.
+    pub fn of(g: &'a super::GroupLut) -> SceneGroup<'a> {
+        SceneGroup {
+            coefficients: &g.coefficients,
+            sun: &g.sun,
+            multiple: g.multiple.as_ref(),
+            lobe_density: g.lobe_density.as_ref(),
+            transfer: g.transfer.as_ref(),
+            irradiance: &g.irradiance,
+        }
+    }
+}
+
+/// What a scene's views share: the media and tables they integrate through.
+pub struct SceneMedium<'a> {
+    pub shell: &'a Shell,
+    pub media: &'a Media,
+    pub columns: &'a ColumnTable,
+    pub groups: &'a [SceneGroup<'a>],
+    /// Whether the direct term is in ([`direct_sun_reaches`]).
+    pub direct_sun: bool,
+}
+
+impl SceneMedium<'_> {
+    /// The components of the view `v` from radius r along the ray `row` (made for v's zenith
+    /// cosine), sun along `sun`: single scattering with the exact sun, orders ≥ 2 (the
+    /// coarse table, the lobe or the transfer series, as the set holds them) and the ground.
+    #[allow(clippy::too_many_arguments)]
+    fn view(&self, row: &Row, r: f64, mu_s: f64, v: DVec3, sun: DVec3, out: &mut [Components]) {
+        let (shell, rb) = (self.shell, self.shell.bottom_radius);
+        let mu = v.y.clamp(-1.0, 1.0);
+        let nu = v.dot(sun).clamp(-1.0, 1.0);
+        let ground = row.ground;
+        if self.media.mie.is_some() {
+            super::count_mie_work(1);
+        }
+        let at = Lookup::new(shell, r, mu, ground, mu_s, clamp_nu(nu, mu, mu_s));
+        let ground_hit = ground.then(|| {
+            let d = distance_to_inner_sphere(r, mu, rb);
+            (self.columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
+        });
+        for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
+            let g = sg.coefficients;
+            let (sr, sm) = row.single(k, g, r, mu_s, nu);
+            let (segs, weights) = (&row.segs, &row.groups[k].0);
+            let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
+            // The forward lobe, gathered along the same segments.
+            if let Some(t) = sg.lobe_density {
+                rest += gather_segments(shell, t, r, ground, mu_s, nu, segs, weights);
+            }
+            if let Some(t) = sg.transfer {
+                rest += super::transfer::gather(t, g, r, mu_s, nu, segs, weights);
+            }
+            if let Some((cols, mu_s_g)) = ground_hit {
+                let t = transmittance_of(g.optical_depth(cols));
+                let mut e = sg.irradiance.at(rb, mu_s_g);
+                if self.direct_sun {
+                    e += sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance;
+                }
+                rest += t * e * g.ground_albedo / PI as f32;
+            }
+            *o = Components {
+                rayleigh: sr,
+                mie: sm,
+                rest,
+            };
+        }
+    }
+}
+
 /// Fills the scene's sky-view table.
-#[allow(clippy::too_many_arguments)]
 pub fn skyview(
-    shell: &Shell,
-    media: &Media,
-    columns: &ColumnTable,
-    groups: &[SceneGroup],
+    medium: &SceneMedium,
     observer_radius: f64,
     mu_s: f64,
     (half, azimuth): (usize, usize),
     steps: usize,
-    direct_sun: bool,
     ground_views: bool,
 ) -> SkyView {
     let r = observer_radius;
-    let rb = shell.bottom_radius;
     SkyView::fill_rows(
         r,
-        rb,
+        medium.shell.bottom_radius,
         mu_s,
         half,
         azimuth,
-        groups.len(),
+        medium.groups.len(),
         ground_views,
-        |mu| Row::new(shell, media, groups, r, mu, steps),
+        |mu| Row::new(medium.shell, medium.media, medium.groups, r, mu, steps),
         |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {
-            let mu = v.y.clamp(-1.0, 1.0);
-            let nu = v.dot(sun).clamp(-1.0, 1.0);
-            let ground = row.ground;
-            if media.mie.is_some() {
-                super::count_mie_work(1);
-            }
-            let at = Lookup::new(shell, r, mu, ground, mu_s, clamp_nu(nu, mu, mu_s));
-            let ground_hit = ground.then(|| {
-                let d = distance_to_inner_sphere(r, mu, rb);
-                (columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
-            });
-            for (k, (sg, o)) in groups.iter().zip(out.iter_mut()).enumerate() {
-                let g = sg.coefficients;
-                let (sr, sm) = row.single(k, g, r, mu_s, nu);
-                let (segs, weights) = (&row.segs, &row.groups[k].0);
-                let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
-                // The forward lobe, gathered along the same segments.
-                if let Some(t) = sg.lobe_density {
-                    rest += gather_segments(shell, t, r, ground, mu_s, nu, segs, weights);
-                }
-                if let Some(t) = sg.transfer {
-                    rest += super::transfer::gather(t, g, r, mu_s, nu, segs, weights);
-                }
-                if let Some((cols, mu_s_g)) = ground_hit {
-                    let t = transmittance_of(g.optical_depth(cols));
-                    let mut e = sg.irradiance.at(rb, mu_s_g);
-                    if direct_sun {
-                        e += sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance;
-                    }
-                    rest += t * e * g.ground_albedo / PI as f32;
-                }
-                *o = Components {
-                    rayleigh: sr,
-                    mie: sm,
-                    rest,
-                };
-            }
+            medium.view(row, r, mu_s, v, sun, out)
         },
     )
+}
+
+/// The components of one view of an altitude set ([`super::Domain::Altitude`]), integrated
+/// along the view as a scene's sky-view texel is: from radius r (inside the atmosphere)
+/// along `view`, sun along `sun`, both with +Y up.
+pub fn components_at(
+    lut: &super::LutSet,
+    r: f64,
+    view: DVec3,
+    sun: DVec3,
+    steps: usize,
+    out: &mut [Components],
+) {
+    let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
+    let medium = SceneMedium {
+        shell: &lut.shell,
+        media: &lut.media,
+        columns: &lut.columns,
+        groups: &groups,
+        direct_sun: lut.direct_sun,
+    };
+    let mu = view.y.clamp(-1.0, 1.0);
+    let row = Row::new(&lut.shell, &lut.media, &groups, r, mu, steps);
+    medium.view(&row, r, sun.y.clamp(-1.0, 1.0), view, sun, out);
 }
 
 /// The order-1 field of a scene's order loop: single scattering on its coarse grid.

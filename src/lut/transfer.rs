@@ -69,6 +69,7 @@ const TAIL: usize = 7;
 type Texel = [Vec4; 8];
 
 /// The moments of single scattering over (r, μs), for one channel group.
+#[derive(Clone, Debug)]
 pub struct Transfer {
     shell: Shell,
     n_r: usize,
@@ -89,6 +90,11 @@ pub struct Source {
 }
 
 impl Transfer {
+    /// Memory held, bytes.
+    pub fn bytes(&self) -> usize {
+        self.texels.len() * std::mem::size_of::<Texel>()
+    }
+
     fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
         let unit = |i: usize, n: usize| super::table::Grid4::unit(i, n);
@@ -457,12 +463,16 @@ pub fn ground_irradiance(
             e * norm
         })
         .collect();
+    // Interpolated geometrically, as the order loop's: in twilight the sky's light on the
+    // ground falls by orders of magnitude across the sun axis, and a straight line between
+    // two texels overestimates it (ground views at sun 93°: +150 % against the reference).
+    out.table = out.table.into_log();
     out
 }
 
 /// Segments between two evaluations of the source in [`gather`]: the source of orders ≥ 2
 /// is smooth along a ray (the density's steep part is in the segments' own columns), so it
-/// is interpolated between every fourth segment.
+/// is interpolated between every eighth segment.
 const GATHER_STRIDE: usize = 8;
 
 /// Orders ≥ 2 along the segments of one view from r: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`.

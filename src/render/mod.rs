@@ -66,6 +66,16 @@ pub fn components_groups(
             Background::Sky { r, mu }
         };
     }
+    // An altitude set integrates each view (its observer is inside the atmosphere).
+    if let crate::lut::Domain::Altitude { .. } = lut.domain {
+        let steps = lut.options.quality.spec().single_steps;
+        crate::lut::scene::components_at(lut, r.min(rt), view, sun, steps, out);
+        return if ray_hits_sphere(r, mu, rb) {
+            Background::Ground
+        } else {
+            Background::Sky { r, mu }
+        };
+    }
     // From space: move the observer to where the ray enters the atmosphere.
     if r > rt {
         let Some((d, mu_entry)) = entry_into_sphere(r, mu, rt) else {

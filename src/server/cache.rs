@@ -148,14 +148,17 @@ impl LutCache {
     ) -> Result<Step, ApiError> {
         let full = key.full();
         let is_scene = full != key;
-        // A scene without ground views is served by the same scene with them.
+        // A scene without ground views is served by the same scene with them, any scene by
+        // the altitude set of its observer (every sun) or by the full set.
         let grounded = key.with_ground_views();
+        let altitude = key.at_altitude();
         let mut g = self.lock();
         let cached = g
             .sets
             .get(&key)
             .cloned()
             .or_else(|| grounded.as_ref().and_then(|k| g.sets.get(k).cloned()))
+            .or_else(|| altitude.as_ref().and_then(|k| g.sets.get(k).cloned()))
             .or_else(|| is_scene.then(|| g.sets.get(&full).cloned()).flatten());
         if let Some(lut) = cached {
             self.metrics.cache_hits.fetch_add(1, Ordering::Relaxed);
@@ -164,6 +167,7 @@ impl LutCache {
         let running = g
             .pending
             .get(&key)
+            .or_else(|| altitude.as_ref().and_then(|k| g.pending.get(k)))
             .or_else(|| is_scene.then(|| g.pending.get(&full)).flatten())
             .cloned();
         if let Some(rx) = running {

@@ -118,6 +118,8 @@ pub enum DomainName {
     #[default]
     Full,
     Scene,
+    /// One observer, every sun.
+    Altitude,
 }
 
 /// `POST /v1/luts`: which LUT set to build (or find).
@@ -132,7 +134,8 @@ pub struct LutRequest {
     pub tolerance: Option<f64>,
     #[serde(default)]
     pub max_orders: Option<u32>,
-    /// `full` (every altitude and sun angle) or `scene` (one observer and sun: needs `sun`).
+    /// `full` (every altitude and sun angle), `scene` (one observer and sun: needs `sun`) or
+    /// `altitude` (one observer, every sun: no `sun`).
     #[serde(default)]
     pub domain: DomainName,
     #[serde(default)]
@@ -157,9 +160,15 @@ impl LutRequest {
                 }
             }
         }
+        if self.domain == DomainName::Altitude && self.sun.is_some() {
+            return Err(ApiError::invalid(
+                "sun",
+                "is not allowed with \"domain\": \"altitude\" (the set serves every sun)",
+            ));
+        }
         let sun = match (&self.sun, self.domain) {
             (Some(s), _) => *s,
-            (None, DomainName::Full) => Angles {
+            (None, DomainName::Full | DomainName::Altitude) => Angles {
                 zenith_deg: 0.0,
                 azimuth_deg: 0.0,
             },
@@ -184,6 +193,9 @@ impl LutRequest {
         let domain = match self.domain {
             DomainName::Full => Domain::Full,
             DomainName::Scene => scene.domain(),
+            DomainName::Altitude => Domain::Altitude {
+                observer_radius: scene.observer_radius,
+            },
         };
         Ok((scene, domain))
     }
@@ -192,7 +204,9 @@ impl LutRequest {
 #[derive(Serialize)]
 pub struct SceneDomain {
     observer_radius_m: f64,
-    mu_s: f64,
+    /// Absent for an altitude set (every sun).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mu_s: Option<f64>,
 }
 
 /// The answer of `POST /v1/luts`.
@@ -230,12 +244,13 @@ fn fnv1a(s: &str, salt: u8) -> u64 {
 
 fn lut_id(key: &LutKey) -> String {
     let canonical = format!(
-        "{}|{}|{:016x}|{:?}|{:?}",
+        "{}|{}|{:016x}|{:?}|{:?}|{:?}",
         key.atmosphere.as_str(),
         key.quality.name(),
         key.tolerance_bits,
         key.max_orders,
-        key.scene
+        key.scene,
+        key.altitude
     );
     format!("{:016x}{:016x}", fnv1a(&canonical, 0), fnv1a(&canonical, 1))
 }
@@ -264,7 +279,14 @@ pub async fn luts(
             DomainName::Scene,
             Some(SceneDomain {
                 observer_radius_m: observer_radius,
-                mu_s,
+                mu_s: Some(mu_s),
+            }),
+        ),
+        Domain::Altitude { observer_radius } => (
+            DomainName::Altitude,
+            Some(SceneDomain {
+                observer_radius_m: observer_radius,
+                mu_s: None,
             }),
         ),
     };
