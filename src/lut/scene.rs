@@ -222,6 +222,26 @@ pub fn skyview(
     )
 }
 
+/// The sky-view table of an altitude set ([`super::Domain::Altitude`]) for one sun: the
+/// scene's own fill (one ray per zenith row), from the set's tables, nothing built.
+pub fn altitude_skyview(
+    lut: &super::LutSet,
+    r: f64,
+    mu_s: f64,
+    size: (usize, usize),
+    steps: usize,
+) -> SkyView {
+    let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
+    let medium = SceneMedium {
+        shell: &lut.shell,
+        media: &lut.media,
+        columns: &lut.columns,
+        groups: &groups,
+        direct_sun: lut.direct_sun,
+    };
+    skyview(&medium, r, mu_s, size, steps, true)
+}
+
 /// The components of one view of an altitude set ([`super::Domain::Altitude`]), integrated
 /// along the view as a scene's sky-view texel is: from radius r (inside the atmosphere)
 /// along `view`, sun along `sun`, both with +Y up.

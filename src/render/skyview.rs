@@ -6,8 +6,13 @@ use super::components_groups;
 use crate::lut::LutSet;
 
 /// The sky-view table of an observer at radius `r` (inside the atmosphere) with the sun at
-/// zenith cosine `mu_s`, read from the 4-D tables.
+/// zenith cosine `mu_s`, read from the 4-D tables (an altitude set's: integrated per row).
 pub fn from_luts(lut: &LutSet, r: f64, mu_s: f64, half: usize, azimuth: usize) -> SkyView {
+    // An altitude set integrates its views; the scene's fill shares one ray per row.
+    if let crate::lut::Domain::Altitude { .. } = lut.domain {
+        let steps = lut.options.quality.spec().single_steps;
+        return crate::lut::scene::altitude_skyview(lut, r, mu_s, (half, azimuth), steps);
+    }
     SkyView::fill(
         r,
         lut.shell.bottom_radius,
