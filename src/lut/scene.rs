@@ -222,6 +222,18 @@ pub fn skyview(
     )
 }
 
+/// A set as the scene integrals read it, handed to `f`.
+fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
+    let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
+    f(&SceneMedium {
+        shell: &lut.shell,
+        media: &lut.media,
+        columns: &lut.columns,
+        groups: &groups,
+        direct_sun: lut.direct_sun,
+    })
+}
+
 /// The sky-view table of an altitude set ([`super::Domain::Altitude`]) for one sun: the
 /// scene's own fill (one ray per zenith row), from the set's tables, nothing built.
 pub fn altitude_skyview(
@@ -231,15 +243,7 @@ pub fn altitude_skyview(
     size: (usize, usize),
     steps: usize,
 ) -> SkyView {
-    let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
-    let medium = SceneMedium {
-        shell: &lut.shell,
-        media: &lut.media,
-        columns: &lut.columns,
-        groups: &groups,
-        direct_sun: lut.direct_sun,
-    };
-    skyview(&medium, r, mu_s, size, steps, true)
+    with_medium(lut, |m| skyview(m, r, mu_s, size, steps, true))
 }
 
 /// The components of one view of an altitude set ([`super::Domain::Altitude`]), integrated
@@ -253,17 +257,17 @@ pub fn components_at(
     steps: usize,
     out: &mut [Components],
 ) {
-    let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
-    let medium = SceneMedium {
-        shell: &lut.shell,
-        media: &lut.media,
-        columns: &lut.columns,
-        groups: &groups,
-        direct_sun: lut.direct_sun,
-    };
-    let mu = view.y.clamp(-1.0, 1.0);
-    let row = Row::new(&lut.shell, &lut.media, &groups, r, mu, steps);
-    medium.view(&row, r, sun.y.clamp(-1.0, 1.0), view, sun, out);
+    with_medium(lut, |m| {
+        let row = Row::new(
+            m.shell,
+            m.media,
+            m.groups,
+            r,
+            view.y.clamp(-1.0, 1.0),
+            steps,
+        );
+        m.view(&row, r, sun.y.clamp(-1.0, 1.0), view, sun, out);
+    })
 }
 
 /// The order-1 field of a scene's order loop: single scattering on its coarse grid.
