@@ -323,16 +323,13 @@ pub async fn radiance(
             domain,
         )
         .await?;
-    let mut ans = if valid.views.len() <= INLINE_VIEWS {
-        answer(&valid, &found.lut, found.wait_ms)
-    } else {
-        let lut = Arc::clone(&found.lut);
-        let wait_ms = found.wait_ms;
-        s.pool
-            .try_admit()?
-            .run(move || answer(&valid, &lut, wait_ms))
-            .await?
-    };
+    let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
+    let mut ans = s
+        .pool
+        .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
+            answer(&valid, &lut, wait_ms)
+        })
+        .await?;
     ans.cache = Some(found.status.name().to_string());
     Ok(([(X_SKY_CACHE, cache_header(&found))], Json(ans)).into_response())
 }
@@ -351,16 +348,13 @@ pub async fn transmittance(
             Domain::Transmittance,
         )
         .await?;
-    let mut ans = if valid.views.len() <= INLINE_VIEWS {
-        transmittance_answer(&valid, &found.lut, found.wait_ms)
-    } else {
-        let lut = Arc::clone(&found.lut);
-        let wait_ms = found.wait_ms;
-        s.pool
-            .try_admit()?
-            .run(move || transmittance_answer(&valid, &lut, wait_ms))
-            .await?
-    };
+    let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
+    let mut ans = s
+        .pool
+        .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
+            transmittance_answer(&valid, &lut, wait_ms)
+        })
+        .await?;
     ans.cache = Some(found.status.name().to_string());
     Ok((
         [

@@ -40,6 +40,24 @@ impl WorkPool {
         })
     }
 
+    /// Runs `job` here when it is `small` (cheaper than a hop to a worker thread), else on
+    /// the pool like any heavy job ([`WorkPool::try_admit`], [`Ticket::run`]).
+    pub async fn run_unless_small<R, F>(
+        self: &Arc<Self>,
+        small: bool,
+        job: F,
+    ) -> Result<R, ApiError>
+    where
+        R: Send + 'static,
+        F: FnOnce() -> R + Send + 'static,
+    {
+        if small {
+            Ok(job())
+        } else {
+            self.try_admit()?.run(job).await
+        }
+    }
+
     /// Takes a place for one job, or refuses with 503 when `workers + queue` are taken.
     pub fn try_admit(self: &Arc<Self>) -> Result<Ticket, ApiError> {
         let limit = self.workers + self.queue;
