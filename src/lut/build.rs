@@ -238,6 +238,25 @@ fn scene_transfer(
     Some((report, out))
 }
 
+/// What a scene and an altitude set start from: the media, the plan so far and the
+/// scene-size transmittance table.
+fn scene_base(
+    atmosphere: &Atmosphere,
+    options: &LutOptions,
+    shell: Shell,
+    spec: &QualitySpec,
+) -> (Media, Plan, ColumnTable) {
+    let media = Media::new(atmosphere);
+    let mut plan = Plan::for_media(atmosphere, options);
+    let (n_mu, n_r) = spec.transmittance;
+    let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+    plan.built(
+        "transmittance",
+        format!("column densities {n_mu}×{n_r} (scene size)"),
+    );
+    (media, plan, columns)
+}
+
 /// Every channel group's coefficients and transmittance to the sun.
 fn group_suns(
     atmosphere: &Atmosphere,
@@ -308,13 +327,13 @@ impl LutSet {
                 );
             }
             // From space the planet's limb is thinner than a sky-view texel: full tables.
-            let mut full = LutSet::build_full(atmosphere, options);
-            full.plan.skip(
+            return LutSet::full_instead(
+                atmosphere,
+                options,
                 "scene plan",
                 "observer outside the atmosphere: the sky-view table cannot resolve the limb, \
                  so the full tables are built",
             );
-            return full;
         }
         if domain == Domain::Transmittance {
             return LutSet::build_transmittance(atmosphere, options);
@@ -323,14 +342,27 @@ impl LutSet {
             if observer_radius <= atmosphere.top_radius {
                 return LutSet::build_altitude(atmosphere, options, observer_radius);
             }
-            let mut full = LutSet::build_full(atmosphere, options);
-            full.plan.skip(
+            return LutSet::full_instead(
+                atmosphere,
+                options,
                 "altitude set",
                 "observer outside the atmosphere: the full tables are built",
             );
-            return full;
         }
         LutSet::build_full(atmosphere, options)
+    }
+
+    /// The full set built in place of a smaller one, the plan saying what was not built and
+    /// why.
+    fn full_instead(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        what: &str,
+        why: &str,
+    ) -> LutSet {
+        let mut full = LutSet::build_full(atmosphere, options);
+        full.plan.skip(what, why);
+        full
     }
 
     /// Only the transmittance table (and the sun's transmittance, a slice of it): the same
@@ -405,10 +437,7 @@ impl LutSet {
             mu_s_min(&atmosphere),
         );
         let spec = options.quality.altitude_spec(shell.mu_s_min);
-        let media = Media::new(&atmosphere);
-        let mut plan = Plan::for_media(&atmosphere, &options);
-        let (n_mu, n_r) = spec.transmittance;
-        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        let (media, mut plan, columns) = scene_base(&atmosphere, &options, shell, &spec);
         let ctx = GroupBuild {
             shell: &shell,
             media: &media,
@@ -418,18 +447,14 @@ impl LutSet {
         };
         let suns = group_suns(&atmosphere, &columns);
         let Some((orders, found)) = scene_transfer(&ctx, &suns, &mut plan) else {
-            let mut full = LutSet::build_full(atmosphere, options);
-            full.plan.skip(
+            return LutSet::full_instead(
+                atmosphere,
+                options,
                 "altitude set",
                 "this sky needs the order loop, which runs over every altitude and sun anyway: \
                  the full tables are built",
             );
-            return full;
         };
-        plan.built(
-            "transmittance",
-            format!("column densities {n_mu}×{n_r} (scene size)"),
-        );
         plan.built(
             "multiple scattering sun range",
             format!(
@@ -486,14 +511,7 @@ impl LutSet {
         let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
         let spec = options.quality.scene_spec((lo, hi));
         let shell = base.with_linear_mu_s(lo, hi);
-        let media = Media::new(&atmosphere);
-        let mut plan = Plan::for_media(&atmosphere, &options);
-        let (n_mu, n_r) = spec.transmittance;
-        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
-        plan.built(
-            "transmittance",
-            format!("column densities {n_mu}×{n_r} (scene size)"),
-        );
+        let (media, mut plan, columns) = scene_base(&atmosphere, &options, shell, &spec);
         let mut timing = StageTimings {
             transmittance: t0.elapsed().as_secs_f64() * 1e3,
             ..Default::default()

@@ -222,6 +222,12 @@ pub fn skyview(
     )
 }
 
+/// Segments per view of an altitude set: the scene's sky-view texels' (its quality's single
+/// scattering steps).
+fn altitude_steps(lut: &super::LutSet) -> usize {
+    lut.options.quality.spec().single_steps
+}
+
 /// A set as the scene integrals read it, handed to `f`.
 fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
     let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
@@ -236,36 +242,19 @@ fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
 
 /// The sky-view table of an altitude set ([`super::Domain::Altitude`]) for one sun: the
 /// scene's own fill (one ray per zenith row), from the set's tables, nothing built.
-pub fn altitude_skyview(
-    lut: &super::LutSet,
-    r: f64,
-    mu_s: f64,
-    size: (usize, usize),
-    steps: usize,
-) -> SkyView {
-    with_medium(lut, |m| skyview(m, r, mu_s, size, steps, true))
+pub fn altitude_skyview(lut: &super::LutSet, r: f64, mu_s: f64, size: (usize, usize)) -> SkyView {
+    with_medium(lut, |m| {
+        skyview(m, r, mu_s, size, altitude_steps(lut), true)
+    })
 }
 
 /// The components of one view of an altitude set ([`super::Domain::Altitude`]), integrated
 /// along the view as a scene's sky-view texel is: from radius r (inside the atmosphere)
 /// along `view`, sun along `sun`, both with +Y up.
-pub fn components_at(
-    lut: &super::LutSet,
-    r: f64,
-    view: DVec3,
-    sun: DVec3,
-    steps: usize,
-    out: &mut [Components],
-) {
+pub fn components_at(lut: &super::LutSet, r: f64, view: DVec3, sun: DVec3, out: &mut [Components]) {
     with_medium(lut, |m| {
-        let row = Row::new(
-            m.shell,
-            m.media,
-            m.groups,
-            r,
-            view.y.clamp(-1.0, 1.0),
-            steps,
-        );
+        let mu = view.y.clamp(-1.0, 1.0);
+        let row = Row::new(m.shell, m.media, m.groups, r, mu, altitude_steps(lut));
         m.view(&row, r, sun.y.clamp(-1.0, 1.0), view, sun, out);
     })
 }

@@ -68,8 +68,7 @@ pub fn components_groups(
     }
     // An altitude set integrates each view (its observer is inside the atmosphere).
     if let crate::lut::Domain::Altitude { .. } = lut.domain {
-        let steps = lut.options.quality.spec().single_steps;
-        crate::lut::scene::components_at(lut, r.min(rt), view, sun, steps, out);
+        crate::lut::scene::components_at(lut, r.min(rt), view, sun, out);
         return if ray_hits_sphere(r, mu, rb) {
             Background::Ground
         } else {

@@ -10,8 +10,7 @@ use crate::lut::LutSet;
 pub fn from_luts(lut: &LutSet, r: f64, mu_s: f64, half: usize, azimuth: usize) -> SkyView {
     // An altitude set integrates its views; the scene's fill shares one ray per row.
     if let crate::lut::Domain::Altitude { .. } = lut.domain {
-        let steps = lut.options.quality.spec().single_steps;
-        return crate::lut::scene::altitude_skyview(lut, r, mu_s, (half, azimuth), steps);
+        return crate::lut::scene::altitude_skyview(lut, r, mu_s, (half, azimuth));
     }
     SkyView::fill(
         r,
