@@ -6,6 +6,7 @@
 //! mixes the two. Every map comes with its inverse; tests check that they round-trip.
 
 use super::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
+use std::f64::consts::PI;
 
 /// The spherical shell of an atmosphere and the derived constants the maps need.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,15 +159,31 @@ impl Shell {
     }
 }
 
-/// Unit coordinate of ν = cos(view, sun): linear, `x = (ν + 1) / 2`.
+/// Unit coordinate of ν = cos(view, sun) for a view at zenith cosine μ and the sun at μs:
+/// the azimuth of the view about the zenith, measured from the sun, over π,
+/// `x = acos((ν − μ μs) / sqrt((1 − μ²)(1 − μs²))) / π`.
+///
+/// Only ν ∈ [μ μs − s, μ μs + s] (s the square root) can occur for a given μ and μs, so a
+/// grid linear in ν over [−1, 1] (Bruneton 2017) wastes most of its texels at the horizon
+/// and clamps the rest onto the ends of the range: with 4 texels, a horizontal view under a
+/// sun at 40° sees two texels inside its range and the end ones moved onto it, and a hazy
+/// sky's multiple scattering near the horizon came out 5 % low. In azimuth every texel lies
+/// inside the range. Where the azimuth is undefined (μ or μs = ±1) every ν is the same and
+/// x = 0.
 #[inline]
-pub fn unit_from_nu(nu: f64) -> f64 {
-    (0.5 * (nu + 1.0)).clamp(0.0, 1.0)
+pub fn unit_from_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
+    let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
+    if s < 1e-12 {
+        return 0.0;
+    }
+    ((nu - mu * mu_s) / s).clamp(-1.0, 1.0).acos() / PI
 }
 
+/// Inverse of [`unit_from_nu`]: `ν = μ μs + sqrt((1 − μ²)(1 − μs²)) cos(π x)`.
 #[inline]
-pub fn nu_from_unit(x: f64) -> f64 {
-    2.0 * x - 1.0
+pub fn nu_from_unit(x: f64, mu: f64, mu_s: f64) -> f64 {
+    let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
+    (mu * mu_s + s * (PI * x).cos()).clamp(-1.0, 1.0)
 }
 
 #[cfg(test)]
@@ -199,5 +216,27 @@ mod tests {
         }
         assert!((s.mu_s_from_unit(0.0) - (-0.309)).abs() < 1e-9);
         assert!((s.mu_s_from_unit(1.0) - 1.0).abs() < 1e-9);
+    }
+
+    /// Every ν texel lies inside the range μ and μs allow, the ends of the axis are the ends
+    /// of the range (toward and away from the sun), and the map inverts.
+    #[test]
+    fn nu_axis_spans_the_azimuths_of_the_view() {
+        for &(mu, mu_s) in &[(0.0, 0.766), (0.3, -0.1), (-0.8, 0.2), (0.999, 0.5)] {
+            let s = ((1.0f64 - mu * mu) * (1.0 - mu_s * mu_s)).sqrt();
+            assert!((nu_from_unit(0.0, mu, mu_s) - (mu * mu_s + s)).abs() < 1e-12);
+            assert!((nu_from_unit(1.0, mu, mu_s) - (mu * mu_s - s)).abs() < 1e-12);
+            for &x in &[0.0, 0.25, 0.5, 0.9, 1.0] {
+                let nu = nu_from_unit(x, mu, mu_s);
+                assert!(nu >= mu * mu_s - s - 1e-12 && nu <= mu * mu_s + s + 1e-12);
+                assert!(
+                    (unit_from_nu(nu, mu, mu_s) - x).abs() < 1e-6,
+                    "x {x} μ {mu}"
+                );
+            }
+        }
+        // The zenith view: every azimuth is the same ν.
+        assert_eq!(unit_from_nu(0.3, 1.0, 0.3), 0.0);
+        assert!((nu_from_unit(0.7, 1.0, 0.3) - 0.3).abs() < 1e-12);
     }
 }

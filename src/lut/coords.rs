@@ -30,14 +30,15 @@ pub fn cell_mu_s(shell: &Shell, grid: &Grid4, imu_s: usize) -> f64 {
     shell.mu_s_from_unit(Grid4::unit(imu_s, grid.mu_s))
 }
 
-/// ν of texel `inu`, clamped to the values μ and μs allow:
-/// `ν ∈ [μ μs − sqrt((1−μ²)(1−μs²)), μ μs + sqrt((1−μ²)(1−μs²))]`.
+/// ν of texel `inu` for the view μ and the sun μs (the texels span the azimuths of the
+/// view about the zenith, [`unit_from_nu`]).
 #[inline]
 pub fn cell_nu(grid: &Grid4, inu: usize, mu: f64, mu_s: f64) -> f64 {
-    let nu = nu_from_unit(Grid4::unit(inu, grid.nu));
-    clamp_nu(nu, mu, mu_s)
+    nu_from_unit(Grid4::unit(inu, grid.nu), mu, mu_s)
 }
 
+/// ν clamped to the values μ and μs allow:
+/// `ν ∈ [μ μs − sqrt((1−μ²)(1−μs²)), μ μs + sqrt((1−μ²)(1−μs²))]`.
 #[inline]
 pub fn clamp_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
     let s = safe_sqrt((1.0 - mu * mu) * (1.0 - mu_s * mu_s));
@@ -85,7 +86,7 @@ impl Lookup {
             },
             ground,
             x_mu_s: shell.unit_from_mu_s(mu_s),
-            x_nu: unit_from_nu(nu),
+            x_nu: unit_from_nu(nu, mu, mu_s),
             length: integrated_length(shell, r, mu, ground) as f32,
         }
     }

@@ -17,7 +17,7 @@ use super::table::{Grid4, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{lobe, sunframe};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
-use crate::geometry::param::Shell;
+use crate::geometry::param::{Shell, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
@@ -405,13 +405,12 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
                 let mu_s = cell_mu_s(shell, &grid, imu_s);
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
-                    let x_nu = crate::geometry::param::unit_from_nu(nu);
                     let mut sum = Vec4::ZERO;
                     for ((s, w), p) in segs.iter().zip(weights.iter()).zip(points.iter()) {
                         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
                         let at = Lookup {
                             x_mu_s: shell.unit_from_mu_s(mu_s_y),
-                            x_nu,
+                            x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
                             ..*p
                         };
                         sum += *w * at.sample(density) * s.ds as f32;
