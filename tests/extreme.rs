@@ -294,10 +294,11 @@ fn a_conservative_atmosphere_conserves_energy() {
                  incident {incident:.4} ({err:+.4})",
                 up[c]
             );
-            // Stated bounds at `balanced`: 3 % with a black ground, 10 % with albedo 1 (the
-            // excess is discretisation of the ground–sky exchange: in green 5.3 % at balanced,
-            // 4.1 % at high; see docs/accuracy.md).
-            let bound = if albedo == 0.0 { 0.03 } else { 0.10 };
+            // Stated bounds at `balanced`: 2 % with a black ground, 3 % with albedo 1
+            // (measured −0.1/−0.2/−0.8 % and −0.2/−0.4/−1.8 %, R/G/B). Until the
+            // multiple-scattering grid's sun axis gave day its own texels the albedo-1 sky
+            // came out +2.6/+5.5/+9.2 % (docs/accuracy.md).
+            let bound = if albedo == 0.0 { 0.02 } else { 0.03 };
             assert!(
                 err.abs() < bound,
                 "albedo {albedo} channel {c}: up {:.4} ground {:.4} incident {incident:.4} ({err:+.3})",
@@ -433,22 +434,24 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
 }
 
 /// The stiff skies within the error measured for them (4096 reference paths, noise ≈ 1–2 %
-/// per view). Full tables: earth-hazy 5.5 %, ×50 Mie 4.5 %, conservative albedo 1 2.8 % RMS;
+/// per view). Full tables: earth-hazy 2.8 %, ×50 Mie 1.5 %, conservative albedo 1 1.0 % RMS;
 /// the scene plan (single scattering integrated per view with the exact sun, the lobe
-/// gathered per view): 1.6 %, 2.5 %, 1.0 %. Before the forward lobe had its own grid the
-/// haze was 24 % and the ×50 layer 13 % (full tables); the bounds hold that gain, and the two
-/// hazes must take the lobe grid while the clear one must not.
+/// gathered per view): 1.9 %, 1.9 %, 1.0 %. Before the forward lobe had its own grid the
+/// haze was 24 % and the ×50 layer 13 % (full tables); before the ν axis went to azimuth and
+/// the sun axis of multiple scattering gave day its texels, 5.4 / 4.6 / 2.8 % (full) and
+/// 1.6 / 2.8 / 1.0 % (scene). The bounds hold those gains, and the two hazes must take the
+/// lobe grid while the clear one must not.
 #[test]
 fn stiff_skies_stay_within_their_measured_error() {
     for scene in [false, true] {
         for (name, rms, lobe) in stiff_errors(4096, scene) {
             let (bound, wants_lobe) = match (name, scene) {
-                ("earth-hazy", false) => (0.08, true),
-                ("mie ×50", false) => (0.07, true),
-                (_, false) => (0.04, false),
-                ("earth-hazy", true) => (0.03, true),
-                ("mie ×50", true) => (0.04, true),
-                (_, true) => (0.02, false),
+                ("earth-hazy", false) => (0.04, true),
+                ("mie ×50", false) => (0.025, true),
+                (_, false) => (0.02, false),
+                ("earth-hazy", true) => (0.025, true),
+                ("mie ×50", true) => (0.025, true),
+                (_, true) => (0.015, false),
             };
             assert!(rms < bound, "{name} (scene plan {scene}): RMS {rms:.4}");
             assert_eq!(lobe, wants_lobe, "{name}: forward lobe grid");

@@ -123,27 +123,66 @@ impl Shell {
         (-(rho * rho + d * d) / (2.0 * r * d)).clamp(-1.0, 1.0)
     }
 
-    /// Sun zenith map: with `a` the distance to the top from the ground towards the sun
-    /// (normalised) and `A` the same for `mu_s_min`, `x = max(1 − a/A, 0) / (1 + a)`.
+    /// Sun zenith map of `axis` ([`SunAxis`]); a scene's shell maps its range linearly
+    /// whatever the axis.
     #[inline]
-    pub fn unit_from_mu_s(&self, mu_s: f64) -> f64 {
+    pub fn unit_from_mu_s(&self, mu_s: f64, axis: SunAxis) -> f64 {
+        let (twilight, even) = self.units_from_mu_s(mu_s);
+        match axis {
+            SunAxis::Twilight => twilight,
+            SunAxis::Even => even,
+        }
+    }
+
+    /// Unit coordinates of μs on both axes, ([`SunAxis::Twilight`], [`SunAxis::Even`]):
+    /// with `a` the distance to the top from the ground towards the sun (normalised) and `A`
+    /// the same for `mu_s_min`, Bruneton's `x_B = max(1 − a/A, 0) / (1 + a)`, and the mean of
+    /// `x_B` and `(μs − mu_s_min) / (1 − mu_s_min)`.
+    #[inline]
+    pub fn units_from_mu_s(&self, mu_s: f64) -> (f64, f64) {
         if let Some((lo, hi)) = self.mu_s_linear {
-            return ((mu_s - lo) / (hi - lo)).clamp(0.0, 1.0);
+            let x = ((mu_s - lo) / (hi - lo)).clamp(0.0, 1.0);
+            return (x, x);
         }
         let d_min = self.top_radius - self.bottom_radius;
         let d_max = self.horizon_length;
         let d = distance_to_outer_sphere(self.bottom_radius, mu_s, self.top_radius);
         let a = (d - d_min) / (d_max - d_min);
         let big_a = self.mu_s_big_a;
-        ((1.0 - a / big_a).max(0.0) / (1.0 + a)).clamp(0.0, 1.0)
+        let bruneton = ((1.0 - a / big_a).max(0.0) / (1.0 + a)).clamp(0.0, 1.0);
+        let linear = ((mu_s - self.mu_s_min) / (1.0 - self.mu_s_min)).clamp(0.0, 1.0);
+        (bruneton, 0.5 * (bruneton + linear))
     }
 
     /// Inverse of [`Shell::unit_from_mu_s`].
-    #[inline]
-    pub fn mu_s_from_unit(&self, x: f64) -> f64 {
+    pub fn mu_s_from_unit(&self, x: f64, axis: SunAxis) -> f64 {
         if let Some((lo, hi)) = self.mu_s_linear {
             return lo + x * (hi - lo);
         }
+        match axis {
+            SunAxis::Twilight => self.mu_s_from_bruneton(x),
+            // By bisection: the map increases with μs, and this runs once per texel.
+            SunAxis::Even => {
+                let x = x.clamp(0.0, 1.0);
+                let (mut lo, mut hi) = (self.mu_s_min, 1.0);
+                if x <= 0.0 || x >= 1.0 {
+                    return if x <= 0.0 { lo } else { hi };
+                }
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.unit_from_mu_s(mid, SunAxis::Even) < x {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            }
+        }
+    }
+
+    /// Inverse of Bruneton's map.
+    fn mu_s_from_bruneton(&self, x: f64) -> f64 {
         let d_min = self.top_radius - self.bottom_radius;
         let d_max = self.horizon_length;
         let big_a = self.mu_s_big_a;
@@ -157,6 +196,22 @@ impl Shell {
         // From d² + 2 rb μs d + rb² = rt²: μs = (H² − d²) / (2 rb d).
         ((h * h - d * d) / (2.0 * rb * d)).clamp(-1.0, 1.0)
     }
+}
+
+/// How a 4-D grid spaces its sun-angle texels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum SunAxis {
+    /// Bruneton's map, crowded toward the horizon, where single scattering changes fastest
+    /// in twilight (×5 per texel at sun 95° even so).
+    Twilight,
+    /// The mean of Bruneton's map and a linear one, for multiple scattering. Bruneton's map
+    /// alone leaves day almost without texels: of 16, one interval spans μs ∈ [0.55, 1]
+    /// (zenith angles 0°–57°), and a sun at 40° sat halfway across it; interpolated there,
+    /// multiple scattering came out 5 % high in a conservative sky and up to 17 % low near
+    /// the horizon toward the sun in a haze. The mean keeps half of the twilight crowding and
+    /// gives day a texel about every 0.17 of μs. (Single scattering keeps Bruneton's map:
+    /// with the mean its twilight sky came out 40–70 % low at `draft`.)
+    Even,
 }
 
 /// Unit coordinate of ν = cos(view, sun) for a view at zenith cosine μ and the sun at μs:
@@ -211,11 +266,22 @@ mod tests {
                     assert!((s.unit_from_mu_ground(r, mu) - y).abs() < 1e-6, "ground");
                 }
             }
-            let mu_s = s.mu_s_from_unit(x);
-            assert!((s.unit_from_mu_s(mu_s) - x).abs() < 1e-9);
+            for axis in [SunAxis::Twilight, SunAxis::Even] {
+                let mu_s = s.mu_s_from_unit(x, axis);
+                assert!((s.unit_from_mu_s(mu_s, axis) - x).abs() < 1e-9, "{axis:?}");
+                assert!((s.mu_s_from_unit(0.0, axis) - (-0.309)).abs() < 1e-9);
+                assert!((s.mu_s_from_unit(1.0, axis) - 1.0).abs() < 1e-9);
+            }
         }
-        assert!((s.mu_s_from_unit(0.0) - (-0.309)).abs() < 1e-9);
-        assert!((s.mu_s_from_unit(1.0) - 1.0).abs() < 1e-9);
+        // Of 16 texels, Bruneton's map puts one at μs > 0.6 (the sun within 53° of the
+        // zenith), the even axis three.
+        let day = |axis| {
+            (0..16)
+                .filter(|&i| s.mu_s_from_unit(i as f64 / 15.0, axis) > 0.6)
+                .count()
+        };
+        assert_eq!(day(SunAxis::Twilight), 1);
+        assert_eq!(day(SunAxis::Even), 3);
     }
 
     /// Every ν texel lies inside the range μ and μs allow, the ends of the axis are the ends

@@ -1,7 +1,7 @@
 //! Texel centres of the 4-D scattering grids in physical coordinates, and back.
 
 use super::table::{Grid4, Table4};
-use crate::geometry::param::{Shell, nu_from_unit, unit_from_nu};
+use crate::geometry::param::{Shell, SunAxis, nu_from_unit, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
 
@@ -27,7 +27,7 @@ pub fn cell_mu(shell: &Shell, grid: &Grid4, r: f64, imu: usize) -> (f64, bool) {
 
 #[inline]
 pub fn cell_mu_s(shell: &Shell, grid: &Grid4, imu_s: usize) -> f64 {
-    shell.mu_s_from_unit(Grid4::unit(imu_s, grid.mu_s))
+    shell.mu_s_from_unit(Grid4::unit(imu_s, grid.mu_s), grid.sun_axis)
 }
 
 /// ν of texel `inu` for the view μ and the sun μs (the texels span the azimuths of the
@@ -67,7 +67,8 @@ pub struct Lookup {
     pub x_r: f64,
     pub x_mu: f64,
     pub ground: bool,
-    pub x_mu_s: f64,
+    /// μs on a [`SunAxis::Twilight`] grid and on a [`SunAxis::Even`] one.
+    pub x_mu_s: (f64, f64),
     pub x_nu: f64,
     /// [`integrated_length`] of the ray: log tables store radiance per unit of it.
     pub length: f32,
@@ -85,7 +86,7 @@ impl Lookup {
                 shell.unit_from_mu_sky(r, mu)
             },
             ground,
-            x_mu_s: shell.unit_from_mu_s(mu_s),
+            x_mu_s: shell.units_from_mu_s(mu_s),
             x_nu: unit_from_nu(nu, mu, mu_s),
             length: integrated_length(shell, r, mu, ground) as f32,
         }
@@ -93,7 +94,11 @@ impl Lookup {
 
     #[inline]
     pub fn sample(&self, t: &Table4) -> Vec4 {
-        let v = t.sample(self.x_r, self.x_mu, self.ground, self.x_mu_s, self.x_nu);
+        let x_mu_s = match t.grid.sun_axis {
+            SunAxis::Twilight => self.x_mu_s.0,
+            SunAxis::Even => self.x_mu_s.1,
+        };
+        let v = t.sample(self.x_r, self.x_mu, self.ground, x_mu_s, self.x_nu);
         if t.log { v * self.length } else { v }
     }
 }

@@ -79,6 +79,7 @@ pub fn grid(multiple: Grid4, (gamma, psi): (usize, usize)) -> Grid4 {
         mu: 2 * gamma,
         mu_s: multiple.mu_s,
         nu: psi,
+        sun_axis: multiple.sun_axis,
     }
 }
 

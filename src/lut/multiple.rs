@@ -409,7 +409,7 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
                     for ((s, w), p) in segs.iter().zip(weights.iter()).zip(points.iter()) {
                         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
                         let at = Lookup {
-                            x_mu_s: shell.unit_from_mu_s(mu_s_y),
+                            x_mu_s: shell.units_from_mu_s(mu_s_y),
                             x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
                             ..*p
                         };

@@ -2,6 +2,7 @@
 
 use super::table::Grid4;
 use super::transfer::TransferSpec;
+use crate::geometry::param::SunAxis;
 use serde::{Deserialize, Serialize};
 
 /// A named quality level; each sets every table size and sample count ([`QualitySpec`]).
@@ -45,6 +46,7 @@ impl Quality {
                 mu: (m.mu / 2).max(16),
                 mu_s: 12,
                 nu: m.nu,
+                sun_axis: SunAxis::Even,
             },
             multiple_steps: (full.multiple_steps * 3 / 4).max(12),
             directions: (full.directions.0.max(8), full.directions.1 * 2 / 3),
@@ -81,13 +83,15 @@ impl Quality {
                     mu: 64,
                     mu_s: 16,
                     nu: 8,
+                    sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 24,
                 multiple: Grid4 {
                     r: 8,
                     mu: 32,
-                    mu_s: 12,
+                    mu_s: 16,
                     nu: 4,
+                    sun_axis: SunAxis::Even,
                 },
                 multiple_steps: 20,
                 lobe: (12, 6),
@@ -111,13 +115,17 @@ impl Quality {
                     mu: 128,
                     mu_s: 32,
                     nu: 8,
+                    sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 40,
                 multiple: Grid4 {
                     r: 16,
                     mu: 64,
-                    mu_s: 16,
+                    // 24 on the even axis: twilight keeps the texels it had with 16 on
+                    // Bruneton's, and day gets them too (docs/accuracy.md).
+                    mu_s: 24,
                     nu: 4,
+                    sun_axis: SunAxis::Even,
                 },
                 multiple_steps: 32,
                 lobe: (16, 8),
@@ -141,13 +149,15 @@ impl Quality {
                     mu: 192,
                     mu_s: 48,
                     nu: 12,
+                    sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 64,
                 multiple: Grid4 {
                     r: 24,
                     mu: 96,
-                    mu_s: 24,
+                    mu_s: 32,
                     nu: 6,
+                    sun_axis: SunAxis::Even,
                 },
                 multiple_steps: 48,
                 lobe: (24, 12),

@@ -102,7 +102,7 @@ pub fn lookup(shell: &Shell, r: f64, mu: f64, ground: bool, mu_s: f64, nu: f64) 
         x_r: shell.unit_from_r(r),
         x_mu: (gamma / PI).sqrt(),
         ground,
-        x_mu_s: shell.unit_from_mu_s(mu_s),
+        x_mu_s: shell.units_from_mu_s(mu_s),
         x_nu: cos_psi.acos() / PI,
         length: 1.0,
     }

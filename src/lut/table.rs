@@ -5,6 +5,7 @@
 //! overflows and bands (DESIGN.md), f32 keeps the horizon and the sun's glow.
 
 use super::medium::exp4;
+use crate::geometry::param::SunAxis;
 use glam::Vec4;
 
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
@@ -104,6 +105,8 @@ pub struct Grid4 {
     pub mu: usize,
     pub mu_s: usize,
     pub nu: usize,
+    /// How the μs texels are spaced.
+    pub sun_axis: SunAxis,
 }
 
 impl Grid4 {
@@ -252,6 +255,7 @@ mod tests {
             mu: 4,
             mu_s: 2,
             nu: 2,
+            sun_axis: SunAxis::Twilight,
         };
         let mut t = Table4::zeros(grid);
         for ir in 0..3 {
