@@ -434,23 +434,24 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
 }
 
 /// The stiff skies within the error measured for them (4096 reference paths, noise ≈ 1–2 %
-/// per view). Full tables: earth-hazy 2.8 %, ×50 Mie 1.5 %, conservative albedo 1 1.0 % RMS;
+/// per view). Full tables: earth-hazy 2.4 %, ×50 Mie 0.9 %, conservative albedo 1 0.9 % RMS;
 /// the scene plan (single scattering integrated per view with the exact sun, the lobe
-/// gathered per view): 1.9 %, 1.9 %, 1.0 %. Before the forward lobe had its own grid the
-/// haze was 24 % and the ×50 layer 13 % (full tables); before the ν axis went to azimuth and
-/// the sun axis of multiple scattering gave day its texels, 5.4 / 4.6 / 2.8 % (full) and
-/// 1.6 / 2.8 / 1.0 % (scene). The bounds hold those gains, and the two hazes must take the
-/// lobe grid while the clear one must not.
+/// gathered per view): 2.0 %, 1.4 %, 0.9 %. Before the forward lobe had its own grid the
+/// haze was 24 % and the ×50 layer 13 % (full tables); before the ν axis went to azimuth,
+/// the sun axis of multiple scattering gave day its texels and the density was stored per
+/// unit scattering coefficient, 5.4 / 4.6 / 2.8 % (full) and 1.6 / 2.8 / 1.0 % (scene). The
+/// bounds hold those gains, and the two hazes must take the lobe grid while the clear one
+/// must not.
 #[test]
 fn stiff_skies_stay_within_their_measured_error() {
     for scene in [false, true] {
         for (name, rms, lobe) in stiff_errors(4096, scene) {
             let (bound, wants_lobe) = match (name, scene) {
-                ("earth-hazy", false) => (0.04, true),
-                ("mie ×50", false) => (0.025, true),
-                (_, false) => (0.02, false),
+                ("earth-hazy", false) => (0.03, true),
+                ("mie ×50", false) => (0.015, true),
+                (_, false) => (0.015, false),
                 ("earth-hazy", true) => (0.025, true),
-                ("mie ×50", true) => (0.025, true),
+                ("mie ×50", true) => (0.02, true),
                 (_, true) => (0.015, false),
             };
             assert!(rms < bound, "{name} (scene plan {scene}): RMS {rms:.4}");

@@ -217,8 +217,11 @@ pub struct OrderContext<'a> {
     pub lobe: Option<Grid4>,
 }
 
-/// The scattering density of one order: on the Bruneton grid, and the forward lobe's part on
-/// the sun-centred grid when there is one.
+/// The scattering density of one order: on the Bruneton grid per unit scattering
+/// coefficient, `S = J / (β_R + β_M)` ([`scattering`] says why), and the forward lobe's part
+/// `J_lobe` on the sun-centred grid when there is one. (The lobe stored per unit Mie
+/// scattering coefficient as well took the stiff skies' error from 1.9 to 3.2 % (earth-hazy,
+/// scene plan) and 2.3 to 2.5 % (full tables), for reasons not yet understood.)
 pub struct Density {
     pub smooth: Table4,
     pub lobe: Option<Table4>,
@@ -281,6 +284,8 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                 .collect();
             let dens = ctx.media.densities(r - rb);
             let (beta_r, beta_m) = g.scattering(dens);
+            // The smooth part is stored per unit scattering coefficient ([`scattering`]).
+            let per_beta = Vec4::ONE / (beta_r + beta_m).max(Vec4::splat(1e-30));
             let mie_gf = mie_g as f32;
             let mut out = vec![Vec4::ZERO; grid.mu * grid.nu];
             for imu in 0..grid.mu {
@@ -310,7 +315,7 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
                     if has_mie && norm_m > 0.0 {
                         j += beta_m * (sum_m / norm_m);
                     }
-                    out[imu * grid.nu + inu] = j;
+                    out[imu * grid.nu + inu] = j * per_beta;
                 }
             }
             // The lobe: β_M ∮ w p_M L dω' over the sun-centred cells of this (r, μs).
@@ -373,7 +378,15 @@ fn phase_mie_f32(c: f32, g: f32) -> f32 {
     (1.0 + c * c) / (t * t.sqrt())
 }
 
-/// Scattering of order n: `L^(n)(x, ω) = ∫ T(x→y) J^(n)(y, ω) dy` on the coarse grid.
+/// Scattering of order n: `L^(n)(x, ω) = ∫ T(x→y) J^(n)(y, ω) dy` on the coarse grid, from
+/// the density per unit scattering coefficient `S = J / β_s`:
+/// `∫ T β_s S dy ≈ Σ_k w_k (β_R N_R,k + β_M N_M,k) S(y_k)`, N the segment's column
+/// densities and w its transmittance weight. The altitude structure of β_s is then exact
+/// within each segment (where the Rayleigh–Mie mix is locally constant), and only the
+/// smooth S is interpolated between r texels: J itself, interpolated linearly between
+/// texels 250 m and 1 km high in a 1.2 km Mie layer, stood for an exponential by its chord.
+/// Measured against Rayleigh and Mie kept apart (two tables): the same errors to ±0.1 %,
+/// 12 % more build time.
 pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
     let grid = ctx.grid;
     let shell = ctx.shell;
@@ -395,6 +408,11 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
             let d = ray_length(shell, r, mu, ground);
             segments(ctx.media, r, mu, d, ctx.steps, segs);
             segment_weights(ctx.group, segs, weights);
+            // Each segment's weight times its scattering column, β_R N_R + β_M N_M.
+            let g = ctx.group;
+            for (w, s) in weights.iter_mut().zip(segs.iter()) {
+                *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
+            }
             // (r, μ) of each segment is fixed for the row: map it once.
             points.clear();
             points.extend(
@@ -413,7 +431,7 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
                             x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
                             ..*p
                         };
-                        sum += *w * at.sample(density) * s.ds as f32;
+                        sum += *w * at.sample(density);
                     }
                     out[imu_s * grid.nu + inu] = sum;
                 }
