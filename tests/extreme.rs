@@ -433,42 +433,26 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
     results
 }
 
-/// The stiff skies within the error measured for them (4096 reference paths, noise ≈ 1–2 %
-/// per view). Full tables: earth-hazy 2.4 %, ×50 Mie 0.9 %, conservative albedo 1 0.9 % RMS;
-/// the scene plan (single scattering integrated per view with the exact sun, the lobe
-/// gathered per view): 2.0 %, 1.4 %, 0.9 %. Before the forward lobe had its own grid the
-/// haze was 24 % and the ×50 layer 13 % (full tables); before the ν axis went to azimuth,
-/// the sun axis of multiple scattering gave day its texels and the density was stored per
-/// unit scattering coefficient, 5.4 / 4.6 / 2.8 % (full) and 1.6 / 2.8 / 1.0 % (scene). The
-/// bounds hold those gains, and the two hazes must take the lobe grid while the clear one
-/// must not.
+/// Issue 5's target: the three stiff skies within 2 % RMS luminance of the Monte Carlo
+/// reference, for the scene plan (what radiance and map requests are answered from) and the
+/// full tables (`"domain": "full"`, views from space). 16384 reference paths per view (noise
+/// 0.7–1.2 % per view; at 4096 it adds about 1 % to the RMS). Measured: full tables
+/// earth-hazy 1.7 %, ×50 Mie 0.9 %, conservative albedo 1 0.6 %; scene plan 1.8 %, 1.2 %,
+/// 0.9 %. Before the forward lobe had its own grid the haze was 24 % and the ×50 layer 13 %
+/// (full tables); before the ν axis went to azimuth, the sun axis of multiple scattering gave
+/// day its texels, the density was stored per unit scattering coefficient and a haze's full
+/// tables got twice the r texels: 5.4 / 4.6 / 2.8 % (full) and 1.6 / 2.8 / 1.0 % (scene,
+/// 4096 paths). The two hazes must take the lobe grid, the clear one must not.
 #[test]
-fn stiff_skies_stay_within_their_measured_error() {
-    for scene in [false, true] {
-        for (name, rms, lobe) in stiff_errors(4096, scene) {
-            let (bound, wants_lobe) = match (name, scene) {
-                ("earth-hazy", false) => (0.03, true),
-                ("mie ×50", false) => (0.015, true),
-                (_, false) => (0.015, false),
-                ("earth-hazy", true) => (0.025, true),
-                ("mie ×50", true) => (0.02, true),
-                (_, true) => (0.015, false),
-            };
-            assert!(rms < bound, "{name} (scene plan {scene}): RMS {rms:.4}");
-            assert_eq!(lobe, wants_lobe, "{name}: forward lobe grid");
-        }
-    }
-}
-
-/// Stiff skies against the Monte Carlo reference (issue 5's target): within 2 % RMS
-/// luminance, for the scene plan that answers radiance and map requests. NOT MET for the ×50
-/// Mie layer (2.5 %; its views near the horizon away from the sun are 3–6 % low), so ignored
-/// (issue 5 stays open); earth-hazy (1.6 %) and the conservative sky (1.0 %) pass. Run it
-/// with `cargo test --release --test extreme -- --ignored`.
-#[test]
-#[ignore = "issue 5's 2 % target is not met for the ×50 Mie layer (2.5 % RMS)"]
 fn stiff_skies_match_the_reference() {
-    for (name, rms, _) in stiff_errors(4096, true) {
-        assert!(rms < 0.02, "{name}: RMS {rms:.4} against the reference");
+    for scene in [false, true] {
+        for (name, rms, lobe) in stiff_errors(16384, scene) {
+            assert!(rms < 0.02, "{name} (scene plan {scene}): RMS {rms:.4}");
+            assert_eq!(
+                lobe,
+                name != "conservative, albedo 1",
+                "{name}: forward lobe grid"
+            );
+        }
     }
 }

@@ -4,6 +4,7 @@
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::IrradianceTable;
 use super::single::{self, SingleScattering};
+use super::table::Grid4;
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{
     Domain, GroupLut, LutOptions, LutSet, OrderReport, Plan, QualitySpec, StageTimings, coords,
@@ -93,6 +94,15 @@ impl FullBase {
             columns,
         }
     }
+}
+
+/// The grid the orders ran on ([`QualitySpec::multiple_grid`]): the finest of the groups'.
+fn multiple_grid(groups: &[GroupLut], spec: &QualitySpec) -> Grid4 {
+    groups
+        .iter()
+        .filter_map(|g| g.multiple.as_ref().map(|t| t.grid))
+        .max_by_key(|g| g.r)
+        .unwrap_or(spec.multiple)
 }
 
 /// Says in the plan whether the forward lobe got its own grid, and why.
@@ -540,7 +550,7 @@ impl LutSet {
                 groups.push(group);
             }
             orders = OrderReport::merge(&order_reports);
-            plan.record_orders(&orders, &spec);
+            plan.record_orders(&orders, &spec, multiple_grid(&groups, &spec));
             record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
         }
         timing.orders = t1.elapsed().as_secs_f64() * 1e3;
@@ -670,7 +680,7 @@ impl LutSet {
             groups.push(group);
         }
         let orders = OrderReport::merge(&order_reports);
-        plan.record_orders(&orders, &spec);
+        plan.record_orders(&orders, &spec, multiple_grid(&groups, &spec));
         record_lobe(&mut plan, &shell, &media, &columns, &groups, &orders);
         plan.built(
             "single scattering",

@@ -150,17 +150,18 @@ pub fn compute(
     }
     let directions = Directions::new(spec.directions.0, spec.directions.1);
     let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
+    let forward_lobe = lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN;
+    let grid = spec.multiple_grid(forward_lobe);
     let ctx = OrderContext {
         hemisphere: &hemisphere,
         shell,
         media,
         group: g,
         columns,
-        grid: spec.multiple,
+        grid,
         steps: spec.multiple_steps,
         directions: &directions,
-        lobe: (lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN)
-            .then(|| lobe::grid(spec.multiple, spec.lobe)),
+        lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
@@ -168,13 +169,13 @@ pub fn compute(
         mie: ss.mie.as_ref(),
         g: media.mie_g,
     };
-    let mut total_norm = field_norm(shell, &spec.multiple, &|r, mu, ground, mu_s, nu| {
+    let mut total_norm = field_norm(shell, &grid, &|r, mu, ground, mu_s, nu| {
         field1.radiance(shell, r, mu, ground, mu_s, nu)
     });
     let mut e_prev1 = irradiance(&ctx, &field1, &total_irradiance); // E^(1)
     let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
     let mut prev: Option<(Table4, Option<Table4>)> = None; // L^(n−1) for n ≥ 3
-    let mut multiple = Table4::zeros(spec.multiple);
+    let mut multiple = Table4::zeros(grid);
     let mut lobe_density = ctx.lobe.map(Table4::zeros);
     let mut report = OrderReport {
         method: ORDER_LOOP,
@@ -214,7 +215,7 @@ pub fn compute(
         // The lobe's radiance counted on the Bruneton cells, as order 1 is.
         let norm = order.sum()
             + order_lobe.as_ref().map_or(0.0, |t| {
-                field_norm(shell, &spec.multiple, &|r, mu, ground, mu_s, nu| {
+                field_norm(shell, &grid, &|r, mu, ground, mu_s, nu| {
                     sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu)
                 })
             });

@@ -1,6 +1,7 @@
 //! The build plan: what was computed, what was left out, and why. Returned with every answer.
 
 use super::orders::OrderReport;
+use super::table::Grid4;
 use super::{LutOptions, QualitySpec};
 use crate::atmosphere::Atmosphere;
 use serde::Serialize;
@@ -59,9 +60,10 @@ impl Plan {
         });
     }
 
-    pub fn record_orders(&mut self, o: &OrderReport, spec: &QualitySpec) {
+    /// `grid`: the multiple-scattering grid the orders ran on.
+    pub fn record_orders(&mut self, o: &OrderReport, spec: &QualitySpec, grid: Grid4) {
         if o.orders_computed >= 2 {
-            let g = spec.multiple;
+            let g = grid;
             self.built(
                 "multiple scattering",
                 format!(

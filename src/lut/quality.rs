@@ -49,6 +49,7 @@ impl Quality {
                 sun_axis: SunAxis::Even,
             },
             multiple_steps: (full.multiple_steps * 3 / 4).max(12),
+            lobe_r_factor: 1,
             directions: (full.directions.0.max(8), full.directions.1 * 2 / 3),
             hemisphere: (full.hemisphere.0.min(8), full.hemisphere.1.min(16)),
             irradiance: (1, 16),
@@ -95,6 +96,7 @@ impl Quality {
                 },
                 multiple_steps: 20,
                 lobe: (12, 6),
+                lobe_r_factor: 2,
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
@@ -129,6 +131,7 @@ impl Quality {
                 },
                 multiple_steps: 32,
                 lobe: (16, 8),
+                lobe_r_factor: 2,
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
@@ -161,6 +164,7 @@ impl Quality {
                 },
                 multiple_steps: 48,
                 lobe: (24, 12),
+                lobe_r_factor: 2,
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
@@ -206,6 +210,12 @@ pub struct QualitySpec {
     /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]):
     /// (scattering-angle texels per horizon half, rotations about the sun).
     pub lobe: (usize, usize),
+    /// Factor on the r texels of the multiple-scattering grid (and the lobe's) of a sky
+    /// that keeps a forward lobe: a haze's radiance field changes within its layer, which
+    /// Bruneton's r map gives 3 texels of 16 below 2.4 km. Full tables 2, measured on
+    /// earth-hazy (observer 10 m, sun 40°, 16384 reference paths): 16 texels 2.6 % RMS,
+    /// 24 2.2 %, 32 1.7 %; a scene 1: its error did not fall with more (1.8 % at 16, 24, 32).
+    pub lobe_r_factor: usize,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
     /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).
@@ -219,4 +229,19 @@ pub struct QualitySpec {
     pub irradiance_mu_s_range: (f64, f64),
     /// The scene plan's isotropic-transfer tables ([`super::transfer`]).
     pub transfer: TransferSpec,
+}
+
+impl QualitySpec {
+    /// The multiple-scattering grid of a sky with or without its own forward-lobe grid.
+    pub fn multiple_grid(&self, forward_lobe: bool) -> Grid4 {
+        let m = self.multiple;
+        if forward_lobe {
+            Grid4 {
+                r: m.r * self.lobe_r_factor,
+                ..m
+            }
+        } else {
+            m
+        }
+    }
 }
