@@ -30,6 +30,12 @@ pub fn cell_mu_s(shell: &Shell, grid: &Grid4, imu_s: usize) -> f64 {
     shell.mu_s_from_unit(Grid4::unit(imu_s, grid.mu_s), grid.sun_axis)
 }
 
+/// μs of every sun texel of the grid, for loops that visit them per ray (the even axis's
+/// inverse is a bisection: mapped per ray it took 9 % of a full set's build).
+pub fn mu_s_cells(shell: &Shell, grid: &Grid4) -> Vec<f64> {
+    (0..grid.mu_s).map(|i| cell_mu_s(shell, grid, i)).collect()
+}
+
 /// ν of texel `inu` for the view μ and the sun μs (the texels span the azimuths of the
 /// view about the zenith, [`unit_from_nu`]).
 #[inline]

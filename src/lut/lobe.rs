@@ -24,7 +24,7 @@
 //! and 6.2 / 2.7 / 6.0 % (the sharp edge makes a ring neither grid holds); the smooth weight
 //! over 90° / 120° / 150° 8.0 / 5.5 / 5.7 % and 3.6 / 4.5 / 6.2 %.
 
-use super::coords::cell_mu_s;
+use super::coords::mu_s_cells;
 use super::medium::{GroupCoefficients, Media};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
@@ -94,6 +94,7 @@ pub fn scattering(
     density: &Table4,
 ) -> Table4 {
     let half = grid.half_mu();
+    let mu_s_cells = mu_s_cells(shell, &grid);
     let mut t = Table4::zeros(grid);
     t.data
         .par_chunks_mut(grid.row_len())
@@ -106,8 +107,7 @@ pub fn scattering(
                 let ground = ig < half;
                 let gamma = sunframe::gamma_of(ig % half, half);
                 let r = super::coords::cell_r(shell, &grid, ir);
-                for imu_s in 0..grid.mu_s {
-                    let mu_s = cell_mu_s(shell, &grid, imu_s);
+                for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                     for ipsi in 0..grid.nu {
                         let psi = sunframe::psi_of(ipsi, grid.nu);
                         let (mu, nu) = sunframe::radiance_cell(shell, r, gamma, psi, mu_s, ground);

@@ -9,7 +9,7 @@
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
 //! sharp features (DESIGN.md cost model).
 
-use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r, mu_s_cells};
 use super::medium::{GroupCoefficients, Media, transmittance_of};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
@@ -391,6 +391,7 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
     let grid = ctx.grid;
     let shell = ctx.shell;
     let row_len = grid.row_len();
+    let mu_s_cells = mu_s_cells(shell, &grid);
     let mut t = Table4::zeros(grid);
     t.data.par_chunks_mut(row_len).enumerate().for_each_init(
         || {
@@ -419,8 +420,7 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
                 segs.iter()
                     .map(|s| Lookup::new(shell, s.r_mid, s.mu_mid, ground, 1.0, 0.0)),
             );
-            for imu_s in 0..grid.mu_s {
-                let mu_s = cell_mu_s(shell, &grid, imu_s);
+            for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
                     let mut sum = Vec4::ZERO;

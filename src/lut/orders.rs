@@ -14,7 +14,7 @@
 //! moves as much as the last one did) the remaining orders are already accounted for. A clear
 //! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
 
-use super::coords::{cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::coords::{cell_mu, cell_nu, cell_r, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
     Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
@@ -98,12 +98,12 @@ fn field_norm(
     l: &(dyn Fn(f64, f64, bool, f64, f64) -> glam::Vec4 + Sync),
 ) -> f64 {
     let mut sum = 0.0;
+    let mu_s_cells = mu_s_cells(shell, grid);
     for ir in 0..grid.r {
         let r = cell_r(shell, grid, ir);
         for imu in 0..grid.mu {
             let (mu, ground) = cell_mu(shell, grid, r, imu);
-            for imu_s in 0..grid.mu_s {
-                let mu_s = cell_mu_s(shell, grid, imu_s);
+            for &mu_s in &mu_s_cells {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(grid, inu, mu, mu_s);
                     let v = l(r, mu, ground, mu_s, nu);
