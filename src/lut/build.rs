@@ -73,11 +73,7 @@ struct FullBase {
 impl FullBase {
     fn new(atmosphere: &Atmosphere, options: &LutOptions) -> FullBase {
         let spec = options.quality.spec();
-        let shell = Shell::new(
-            atmosphere.bottom_radius,
-            atmosphere.top_radius,
-            mu_s_min(atmosphere),
-        );
+        let shell = domain_shell(atmosphere);
         let media = Media::new(atmosphere);
         let mut plan = Plan::for_media(atmosphere, options);
         let (n_mu, n_r) = spec.transmittance;
@@ -309,6 +305,12 @@ pub fn mu_s_min(a: &Atmosphere) -> f64 {
     (108f64.to_radians().cos()).min(shadow - 0.05).max(-1.0)
 }
 
+/// The shell of the whole domain: the planet's radii and every sun down to [`mu_s_min`]
+/// (a scene narrows its sun axis from it with [`Shell::with_linear_mu_s`]).
+fn domain_shell(a: &Atmosphere) -> Shell {
+    Shell::new(a.bottom_radius, a.top_radius, mu_s_min(a))
+}
+
 impl LutSet {
     /// Builds the full-domain set.
     pub fn build(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
@@ -441,11 +443,7 @@ impl LutSet {
         observer_radius: f64,
     ) -> LutSet {
         let t0 = Instant::now();
-        let shell = Shell::new(
-            atmosphere.bottom_radius,
-            atmosphere.top_radius,
-            mu_s_min(&atmosphere),
-        );
+        let shell = domain_shell(&atmosphere);
         let spec = options.quality.altitude_spec(shell.mu_s_min);
         let (media, mut plan, columns) = scene_base(&atmosphere, &options, shell, &spec);
         let ctx = GroupBuild {
@@ -513,11 +511,7 @@ impl LutSet {
         ground_views: bool,
     ) -> LutSet {
         let t0 = Instant::now();
-        let base = Shell::new(
-            atmosphere.bottom_radius,
-            atmosphere.top_radius,
-            mu_s_min(&atmosphere),
-        );
+        let base = domain_shell(&atmosphere);
         let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
         let spec = options.quality.scene_spec((lo, hi));
         let shell = base.with_linear_mu_s(lo, hi);
