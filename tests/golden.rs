@@ -59,10 +59,10 @@ fn preset(name: &str) -> Value {
     json!({"preset": name})
 }
 
-/// One golden request: a name (the key in the store), the method, the path, the JSON body.
+/// One golden request: a name (the key in the store), the path, and the JSON body of a POST
+/// (none for a GET).
 struct Case {
     name: &'static str,
-    method: &'static str,
     path: String,
     body: Option<Value>,
 }
@@ -70,7 +70,6 @@ struct Case {
 fn post(name: &'static str, path: &str, body: Value) -> Case {
     Case {
         name,
-        method: "POST",
         path: path.to_string(),
         body: Some(body),
     }
@@ -79,7 +78,6 @@ fn post(name: &'static str, path: &str, body: Value) -> Case {
 fn get(name: &'static str, path: &str) -> Case {
     Case {
         name,
-        method: "GET",
         path: path.to_string(),
         body: None,
     }
@@ -330,7 +328,7 @@ fn diff(path: &str, got: &Value, want: &Value, max_rel: &mut f64, out: &mut Vec<
                 (a - b).abs() / a.abs().max(b.abs())
             };
             *max_rel = max_rel.max(rel);
-            if !(rel <= REL) {
+            if rel.is_nan() || rel > REL {
                 out.push(format!("{path}: {a} (golden {b}, {rel:.2e} relative)"));
             }
         }
@@ -427,7 +425,7 @@ fn compare_maps(name: &str, got: &[u8], want: &[u8], out: &mut Vec<String>) {
             Precision::Absolute(p) => (x - y).abs() / p,
         };
         worst = worst.max(off);
-        bad += usize::from(!(off <= 1.0));
+        bad += usize::from(off.is_nan() || off > 1.0);
     }
     if bad > 0 {
         out.push(format!(

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Resp, Server, metric, request};
+use common::{Resp, Server, request};
 use serde_json::{Value, json};
 use std::process::Command;
 use std::time::{Duration, Instant};
