@@ -10,6 +10,19 @@
 //! `(R − r)(R + r)`, so that rays from an observer a millimetre above the ground, or exactly at
 //! the top, keep their precision.
 
+/// A ray as the tables see it (docs/design.md §2): it starts at distance `r` from the
+/// planet's centre with zenith cosine `mu`; the sun's zenith cosine there is `mu_s`, the
+/// cosine between the ray and the sun `nu`; `ground` says whether it ends on the ground,
+/// decided once from the exact ray and passed down (never recomputed from a rounded μ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub r: f64,
+    pub mu: f64,
+    pub mu_s: f64,
+    pub nu: f64,
+    pub ground: bool,
+}
+
 /// Clamps a cosine to [−1, 1].
 #[inline]
 pub fn clamp_cosine(mu: f64) -> f64 {

@@ -16,13 +16,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// What every channel group's order loop shares.
-struct GroupBuild<'a> {
-    shell: &'a Shell,
-    media: &'a Media,
-    columns: &'a ColumnTable,
-    options: &'a LutOptions,
-    spec: &'a QualitySpec,
-}
+type GroupBuild<'a> = orders::OrderInputs<'a>;
 
 impl GroupBuild<'_> {
     /// Runs the order loop of one group, from `order1` (or from the stored `single` when
@@ -34,16 +28,7 @@ impl GroupBuild<'_> {
         single: SingleScattering,
         order1: Option<&SingleScattering>,
     ) -> (GroupLut, OrderReport) {
-        let orders = orders::compute(
-            self.shell,
-            self.media,
-            &coefficients,
-            self.columns,
-            &sun,
-            order1.unwrap_or(&single),
-            self.options,
-            self.spec,
-        );
+        let orders = orders::compute(self, &coefficients, &sun, order1.unwrap_or(&single));
         let report = orders.report.clone();
         (
             GroupLut {

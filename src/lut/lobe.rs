@@ -31,8 +31,8 @@ use super::single::ray_length;
 use super::sunframe;
 use super::table::{Grid4, Table4};
 use super::transmittance::ColumnTable;
-use crate::geometry::mu_s_at;
 use crate::geometry::param::Shell;
+use crate::geometry::{Ray, mu_s_at};
 use glam::Vec4;
 use rayon::prelude::*;
 
@@ -101,7 +101,7 @@ pub fn scattering(
         .enumerate()
         .for_each_init(
             || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
-            |(segs, weights), (row, out)| {
+            |scratch, (row, out)| {
                 let ir = row / grid.mu;
                 let ig = row % grid.mu;
                 let ground = ig < half;
@@ -111,9 +111,14 @@ pub fn scattering(
                     for ipsi in 0..grid.nu {
                         let psi = sunframe::psi_of(ipsi, grid.nu);
                         let (mu, nu) = sunframe::radiance_cell(shell, r, gamma, psi, mu_s, ground);
-                        let l = gather(
-                            shell, media, g, density, r, mu, ground, mu_s, nu, steps, segs, weights,
-                        );
+                        let ray = Ray {
+                            r,
+                            mu,
+                            mu_s,
+                            nu,
+                            ground,
+                        };
+                        let l = gather(shell, media, g, density, &ray, steps, scratch);
                         out[imu_s * grid.nu + ipsi] = l / ray_length(shell, r, mu, ground) as f32;
                     }
                 }
@@ -122,42 +127,41 @@ pub fn scattering(
     t
 }
 
-/// `∫ T(x→y) J(y, ω) dy` along the ray (r, μ, μs, ν), J a sun-centred density table.
-/// `segs` and `weights` are scratch.
-#[allow(clippy::too_many_arguments)]
+/// Scratch space of [`gather`]: the segments of a ray and their weights.
+pub type Scratch = (Vec<Segment>, Vec<Vec4>);
+
+/// `∫ T(x→y) J(y, ω) dy` along `ray`, J a sun-centred density table, over `steps` segments.
 pub fn gather(
     shell: &Shell,
     media: &Media,
     g: &GroupCoefficients,
     density: &Table4,
-    r: f64,
-    mu: f64,
-    ground: bool,
-    mu_s: f64,
-    nu: f64,
+    ray: &Ray,
     steps: usize,
-    segs: &mut Vec<Segment>,
-    weights: &mut Vec<Vec4>,
+    (segs, weights): &mut Scratch,
 ) -> Vec4 {
-    let d = ray_length(shell, r, mu, ground);
-    segments(media, r, mu, d, steps, segs);
+    let d = ray_length(shell, ray.r, ray.mu, ray.ground);
+    segments(media, ray.r, ray.mu, d, steps, segs);
     segment_weights(g, segs, weights);
-    gather_segments(shell, density, r, ground, mu_s, nu, segs, weights)
+    gather_segments(shell, density, ray, segs, weights)
 }
 
 /// [`gather`] over segments and weights already cut for the ray.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn gather_segments(
     shell: &Shell,
     density: &Table4,
-    r: f64,
-    ground: bool,
-    mu_s: f64,
-    nu: f64,
+    ray: &Ray,
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
+    let Ray {
+        r,
+        mu_s,
+        nu,
+        ground,
+        ..
+    } = *ray;
     let mut sum = Vec4::ZERO;
     for (s, w) in segs.iter().zip(weights) {
         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);

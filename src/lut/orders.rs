@@ -115,20 +115,32 @@ fn field_norm(
     sum
 }
 
-/// The order loop for one channel group; `ss` is the order-1 field (full-resolution single
-/// scattering, or a scene's coarse one) and `spec` the sizes to use.
-// Each argument is a distinct input of the physics; bundling them would only rename them.
-#[allow(clippy::too_many_arguments)]
+/// What the order loops of every channel group of a set share: the shell and media, the
+/// transmittance table, the options and the table sizes.
+#[derive(Clone, Copy)]
+pub struct OrderInputs<'a> {
+    pub shell: &'a Shell,
+    pub media: &'a Media,
+    pub columns: &'a ColumnTable,
+    pub options: &'a LutOptions,
+    pub spec: &'a QualitySpec,
+}
+
+/// The order loop for one channel group `g` with transmittance to the sun `sun`; `ss` is the
+/// order-1 field (full-resolution single scattering, or a scene's coarse one).
 pub fn compute(
-    shell: &Shell,
-    media: &Media,
+    inputs: &OrderInputs,
     g: &GroupCoefficients,
-    columns: &ColumnTable,
     sun: &SunTransmittance,
     ss: &single::SingleScattering,
-    options: &LutOptions,
-    spec: &QualitySpec,
 ) -> Orders {
+    let OrderInputs {
+        shell,
+        media,
+        columns,
+        options,
+        spec,
+    } = *inputs;
     let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
     let extrapolate = options.max_orders.is_none();
     let (irr_r, irr_mu_s) = spec.irradiance;

@@ -16,11 +16,11 @@ use super::medium::{GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
 use super::segments::{Segment, cut_ray, segment_weights};
 use super::single::{self, SingleScattering};
-use super::skyview::{Components, SkyView};
+use super::skyview::{Components, Shape, SkyView, Viewpoint};
 use super::table::Table4;
 use super::transmittance::{ColumnTable, SunAtRadius, SunTransmittance};
 use crate::geometry::param::Shell;
-use crate::geometry::{distance_to_inner_sphere, mu_s_at};
+use crate::geometry::{Ray, distance_to_inner_sphere, mu_s_at};
 use glam::{DVec3, Vec4};
 use std::f64::consts::PI;
 
@@ -152,14 +152,27 @@ pub struct SceneMedium<'a> {
 
 impl SceneMedium<'_> {
     /// The components of the view `v` from radius r along the ray `row` (made for v's zenith
-    /// cosine), sun along `sun`: single scattering with the exact sun, orders ≥ 2 (the
-    /// coarse table, the lobe or the transfer series, as the set holds them) and the ground.
-    #[allow(clippy::too_many_arguments)]
-    fn view(&self, row: &Row, r: f64, mu_s: f64, v: DVec3, sun: DVec3, out: &mut [Components]) {
+    /// cosine), sun along `sun` at zenith cosine `mu_s` at the observer: single scattering
+    /// with the exact sun, orders ≥ 2 (the coarse table, the lobe or the transfer series, as
+    /// the set holds them) and the ground.
+    fn view(
+        &self,
+        row: &Row,
+        (r, mu_s): (f64, f64),
+        (v, sun): (DVec3, DVec3),
+        out: &mut [Components],
+    ) {
         let (shell, rb) = (self.shell, self.shell.bottom_radius);
         let mu = v.y.clamp(-1.0, 1.0);
         let nu = v.dot(sun).clamp(-1.0, 1.0);
         let ground = row.ground;
+        let ray = Ray {
+            r,
+            mu,
+            mu_s,
+            nu,
+            ground,
+        };
         if self.media.mie.is_some() {
             super::count_mie_work(1);
         }
@@ -175,10 +188,10 @@ impl SceneMedium<'_> {
             let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
             // The forward lobe, gathered along the same segments.
             if let Some(t) = sg.lobe_density {
-                rest += gather_segments(shell, t, r, ground, mu_s, nu, segs, weights);
+                rest += gather_segments(shell, t, &ray, segs, weights);
             }
             if let Some(t) = sg.transfer {
-                rest += super::transfer::gather(t, g, r, mu_s, nu, segs, weights);
+                rest += super::transfer::gather(t, g, &ray, segs, weights);
             }
             if let Some((cols, mu_s_g)) = ground_hit {
                 let t = transmittance_of(g.optical_depth(cols));
@@ -207,17 +220,23 @@ pub fn skyview(
     ground_views: bool,
 ) -> SkyView {
     let r = observer_radius;
-    SkyView::fill_rows(
+    let at = Viewpoint {
         r,
-        medium.shell.bottom_radius,
+        bottom_radius: medium.shell.bottom_radius,
         mu_s,
+    };
+    let shape = Shape {
         half,
         azimuth,
-        medium.groups.len(),
+        groups: medium.groups.len(),
         ground_views,
+    };
+    SkyView::fill_rows(
+        at,
+        shape,
         |mu| Row::new(medium.shell, medium.media, medium.groups, r, mu, steps),
         |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {
-            medium.view(row, r, mu_s, v, sun, out)
+            medium.view(row, (r, mu_s), (v, sun), out)
         },
     )
 }
@@ -255,7 +274,7 @@ pub fn components_at(lut: &super::LutSet, r: f64, view: DVec3, sun: DVec3, out: 
     with_medium(lut, |m| {
         let mu = view.y.clamp(-1.0, 1.0);
         let row = Row::new(m.shell, m.media, m.groups, r, mu, altitude_steps(lut));
-        m.view(&row, r, sun.y.clamp(-1.0, 1.0), view, sun, out);
+        m.view(&row, (r, sun.y.clamp(-1.0, 1.0)), (view, sun), out);
     })
 }
 

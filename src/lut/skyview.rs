@@ -95,53 +95,54 @@ pub fn frame_view(theta: f64, phi: f64) -> DVec3 {
     )
 }
 
+/// Where a sky-view table looks from: the observer's distance from the planet's centre
+/// (inside the atmosphere), the ground's radius, and the sun's zenith cosine there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Viewpoint {
+    pub r: f64,
+    pub bottom_radius: f64,
+    pub mu_s: f64,
+}
+
+/// The shape of a sky-view table: texels per zenith half (sky, ground) and along the azimuth
+/// [0, π], channel groups per texel, and whether the ground half is filled (without, it
+/// stays 0: no view asks for it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shape {
+    pub half: usize,
+    pub azimuth: usize,
+    pub groups: usize,
+    pub ground_views: bool,
+}
+
 impl SkyView {
-    /// Fills the table for an observer at radius `r` (inside the atmosphere) and the sun at
-    /// zenith cosine `mu_s`: `cell(view, sun, out)` writes the components of one view, with
-    /// both directions in a frame where the sun is at azimuth 0 and +Y is up. With `ground`
-    /// false the ground half is left at 0 (no view asks for it).
-    // The observer, the sun, the table's shape and the integrand: each its own input.
-    #[allow(clippy::too_many_arguments)]
+    /// Fills the table: `cell(view, sun, out)` writes the components of one view, with both
+    /// directions in a frame where the sun is at azimuth 0 and +Y is up.
     pub fn fill(
-        r: f64,
-        bottom_radius: f64,
-        mu_s: f64,
-        half: usize,
-        azimuth: usize,
-        groups: usize,
-        ground: bool,
+        at: Viewpoint,
+        shape: Shape,
         cell: impl Fn(DVec3, DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
-        SkyView::fill_rows(
-            r,
-            bottom_radius,
-            mu_s,
-            half,
-            azimuth,
-            groups,
-            ground,
-            |_| (),
-            |_, v, sun, out| cell(v, sun, out),
-        )
+        SkyView::fill_rows(at, shape, |_| (), |_, v, sun, out| cell(v, sun, out))
     }
 
     /// [`SkyView::fill`] where the views of one zenith row share work: `prepare(μ)` runs
     /// once per row (every view of a row has the same zenith cosine, so the same ray
     /// through the atmosphere up to its azimuth) and `cell` gets what it made.
-    #[allow(clippy::too_many_arguments)]
     pub fn fill_rows<P>(
-        r: f64,
-        bottom_radius: f64,
-        mu_s: f64,
-        half: usize,
-        azimuth: usize,
-        groups: usize,
-        ground: bool,
+        at: Viewpoint,
+        shape: Shape,
         prepare: impl Fn(f64) -> P + Sync,
         cell: impl Fn(&P, DVec3, DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
-        let theta_h = horizon_cosine(r, bottom_radius).acos();
-        let sun = frame_sun(mu_s);
+        let Shape {
+            half,
+            azimuth,
+            groups,
+            ground_views: ground,
+        } = shape;
+        let theta_h = horizon_cosine(at.r, at.bottom_radius).acos();
+        let sun = frame_sun(at.mu_s);
         let rows: Vec<Vec<Components>> = (0..2 * half)
             .into_par_iter()
             .map(|iz| {

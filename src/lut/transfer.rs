@@ -34,7 +34,7 @@ use super::segments::{Segment, cut_ray, segment_weights, total_transmittance};
 use super::transmittance::{SunAtRadius, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::Shell;
-use crate::geometry::{horizon_cosine, mu_s_at, safe_sqrt};
+use crate::geometry::{Ray, horizon_cosine, mu_s_at, safe_sqrt};
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -209,7 +209,7 @@ impl Rings {
 
 /// One ray from radius r at zenith cosine μ, cut into segments once for every direction of
 /// its ring and every sun: the sun only changes ν and the sun angle along it.
-struct Ray<'a> {
+struct TracedRay<'a> {
     r: f64,
     d: f64,
     ground: bool,
@@ -225,8 +225,7 @@ struct Ray<'a> {
     transfer: Vec4,
 }
 
-impl<'a> Ray<'a> {
-    #[allow(clippy::too_many_arguments)]
+impl<'a> TracedRay<'a> {
     fn new(
         shell: &Shell,
         media: &Media,
@@ -235,7 +234,7 @@ impl<'a> Ray<'a> {
         r: f64,
         mu: f64,
         steps: usize,
-    ) -> Ray<'a> {
+    ) -> TracedRay<'a> {
         let (ground, d, segs) = cut_ray(shell, media, r, mu, steps);
         let mut weights = Vec::with_capacity(segs.len());
         segment_weights(g, &segs, &mut weights);
@@ -259,7 +258,7 @@ impl<'a> Ray<'a> {
         };
         // The ground reflects an ambient radiance of 1 as a radiance a (it receives π).
         transfer += t_ground * g.ground_albedo;
-        Ray {
+        TracedRay {
             r,
             d,
             ground,
@@ -355,7 +354,7 @@ pub fn build(
             let mut moments = vec![[Vec4::ZERO; 7]; spec.mu_s];
             let mut f = Vec4::ZERO;
             for &ring in &rings.rings {
-                let ray = Ray::new(shell, media, g, sun, r, ring.0, spec.steps);
+                let ray = TracedRay::new(shell, media, g, sun, r, ring.0, spec.steps);
                 f += ray.transfer * (2.0 * ring.1 as f32 * PI as f32 / rings.total());
                 for (imu_s, m) in moments.iter_mut().enumerate() {
                     let (_, mu_s) = out.cell(imu_s, ir);
@@ -431,10 +430,10 @@ pub fn ground_irradiance(
         0.0,
         false,
     );
-    let rays: Vec<Ray> = rings
+    let rays: Vec<TracedRay> = rings
         .rings
         .iter()
-        .map(|&(mu, _)| Ray::new(shell, media, g, sun, rb, mu, spec.steps))
+        .map(|&(mu, _)| TracedRay::new(shell, media, g, sun, rb, mu, spec.steps))
         .collect();
     // Normalised so that a uniform radiance of 1 gives exactly π.
     let cos_sum: f32 = rings
@@ -456,7 +455,14 @@ pub fn ground_irradiance(
                 for (w, dw) in rings.cells(ring) {
                     let nu = sin_s * w.x as f64 + mu_s * ring.0;
                     let l1 = ray.single(sun, g, media.mie_g, mu_s, nu);
-                    let lm = gather(transfer, g, rb, mu_s, nu, &ray.segs, &ray.weights);
+                    let view = Ray {
+                        r: rb,
+                        mu: ring.0,
+                        mu_s,
+                        nu,
+                        ground: ray.ground,
+                    };
+                    let lm = gather(transfer, g, &view, &ray.segs, &ray.weights);
                     e += (l1 * g.solar_irradiance + lm) * (w.z * dw);
                 }
             }
@@ -475,16 +481,15 @@ pub fn ground_irradiance(
 /// is interpolated between every eighth segment.
 const GATHER_STRIDE: usize = 8;
 
-/// Orders ≥ 2 along the segments of one view from r: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`.
+/// Orders ≥ 2 along the segments of one view `ray`: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`.
 pub fn gather(
     transfer: &Transfer,
     g: &GroupCoefficients,
-    r: f64,
-    mu_s: f64,
-    nu: f64,
+    ray: &Ray,
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
+    let (r, mu_s, nu) = (ray.r, ray.mu_s, ray.nu);
     let n = segs.len();
     if n == 0 {
         return Vec4::ZERO;

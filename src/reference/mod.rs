@@ -183,7 +183,7 @@ pub fn radiance_monte_carlo(
         .flat_map_iter(|i| {
             let mut rng = Rng::new(opts.seed, stream, i as u64);
             let mut out = vec![0.0; n];
-            montecarlo::view_path(&m, eye, view, sun, first_order, last, &mut rng, &mut out);
+            montecarlo::view_path(&m, eye, view, sun, first_order..=last, &mut rng, &mut out);
             out
         })
         .collect();

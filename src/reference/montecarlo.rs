@@ -332,19 +332,18 @@ fn roulette(mut w: Vec<f64>, reference: f64, rng: &mut Rng) -> Option<Vec<f64>> 
 }
 
 /// One camera path from `eye` along `view`: adds to `out` (zeroed first) the NEE estimates of
-/// the scattering orders `first ..= last` (vertex n gives order n: vertex 1 is the first
+/// the scattering `orders` `first ..= last` (vertex n gives order n: vertex 1 is the first
 /// scattering or ground reflection).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn view_path(
     m: &Media,
     eye: DVec3,
     view: DVec3,
     sun: DVec3,
-    first: u32,
-    last: u32,
+    orders: std::ops::RangeInclusive<u32>,
     rng: &mut Rng,
     out: &mut [f64],
 ) {
+    let (first, last) = (*orders.start(), *orders.end());
     out.fill(0.0);
     if last < first.max(1) {
         return;

@@ -105,20 +105,22 @@ pub fn components_groups(
             o.rest = at.sample(t);
         }
         if let Some(t) = &gl.lobe_density {
-            let (mut segs, mut weights) = (Vec::new(), Vec::new());
+            let ray = crate::geometry::Ray {
+                r,
+                mu,
+                mu_s,
+                nu,
+                ground,
+            };
+            let mut scratch = Default::default();
             o.rest += crate::lut::lobe::gather(
                 shell,
                 &lut.media,
                 &gl.coefficients,
                 t,
-                r,
-                mu,
-                ground,
-                mu_s,
-                nu,
+                &ray,
                 lut.lobe_steps,
-                &mut segs,
-                &mut weights,
+                &mut scratch,
             );
         }
         if let Some((cols, mu_s_g)) = ground_hit {

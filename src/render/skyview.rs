@@ -1,6 +1,8 @@
 //! The sky-view table filled from a LUT set's 4-D tables (see [`crate::lut::skyview`]).
 
-pub use crate::lut::skyview::{Components, SkyView, relative_azimuth, zero_components};
+pub use crate::lut::skyview::{
+    Components, Shape, SkyView, Viewpoint, relative_azimuth, zero_components,
+};
 
 use super::components_groups;
 use crate::lut::LutSet;
@@ -12,16 +14,18 @@ pub fn from_luts(lut: &LutSet, r: f64, mu_s: f64, half: usize, azimuth: usize) -
     if let crate::lut::Domain::Altitude { .. } = lut.domain {
         return crate::lut::scene::altitude_skyview(lut, r, mu_s, (half, azimuth));
     }
-    SkyView::fill(
+    let at = Viewpoint {
         r,
-        lut.shell.bottom_radius,
+        bottom_radius: lut.shell.bottom_radius,
         mu_s,
+    };
+    let shape = Shape {
         half,
         azimuth,
-        lut.groups.len(),
-        true,
-        |v, sun, out| {
-            components_groups(lut, r, v, sun, out);
-        },
-    )
+        groups: lut.groups.len(),
+        ground_views: true,
+    };
+    SkyView::fill(at, shape, |v, sun, out| {
+        components_groups(lut, r, v, sun, out);
+    })
 }
