@@ -3,14 +3,13 @@
 pub mod encode;
 pub mod request;
 
-use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::direction_from_angles;
 use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
+use crate::lut::skyview::{relative_azimuth, zero_components};
 use crate::render::request::Scene;
-use crate::render::skyview::{from_luts, relative_azimuth, zero_components};
 use crate::render::units::{UnitConverter, Units};
-use crate::render::{Background, RadianceParts, add_sun_disc_for, combine, radiance_groups};
+use crate::render::{Background, RadianceParts, Shader, radiance_groups};
 use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -68,13 +67,15 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
     let skyview = match &lut.skyview {
         Some(sv) => Some(sv),
         None if r <= lut.shell.top_radius => {
-            own = from_luts(lut, r, sun.y, SKYVIEW_HALF, SKYVIEW_AZIMUTH);
+            own = lut.skyview_at(r, sun.y, (SKYVIEW_HALF, SKYVIEW_AZIMUTH));
             Some(&own)
         }
         None => None,
     };
-    let p_m_g = lut.media.mie_g;
-    let cos_disc = lut.atmosphere.sun_angular_radius.cos();
+    let parts = RadianceParts {
+        sun_disc: scene.sun_disc,
+    };
+    let shader = Shader::new(lut, parts);
     // Rows share a zenith angle, columns an azimuth: direction pieces computed once.
     let columns: Vec<(f64, f64)> = (0..width)
         .map(|i| {
@@ -111,30 +112,9 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
                     (Some(sv), Some(z)) => {
                         sv.sample_at(z, col_az[i], comps);
                         let nu = v.dot(sun).clamp(-1.0, 1.0);
-                        let p_r = phase_rayleigh(nu) as f32;
-                        let p_m = phase_mie(nu, p_m_g) as f32;
-                        for (o, c) in groups.iter_mut().zip(comps.iter()) {
-                            *o = combine(c, p_r, p_m);
-                        }
-                        if scene.sun_disc && nu >= cos_disc {
-                            let bg = if ground {
-                                Background::Ground
-                            } else {
-                                Background::Sky { r, mu: v.y }
-                            };
-                            add_sun_disc_for(lut, bg, nu, groups);
-                        }
+                        shader.shade(comps, nu, Background::of(ground, r, v.y), groups);
                     }
-                    _ => radiance_groups(
-                        lut,
-                        r,
-                        v,
-                        sun,
-                        RadianceParts {
-                            sun_disc: scene.sun_disc,
-                        },
-                        groups,
-                    ),
+                    _ => radiance_groups(lut, r, v, sun, parts, groups),
                 }
                 let lane = |c: usize| groups[c / 4][c % 4];
                 *px = match conv.units() {

@@ -9,6 +9,7 @@ pub mod multiple;
 mod orders;
 pub mod plan;
 pub mod quality;
+mod query;
 pub mod scene;
 pub mod segments;
 pub mod single;
@@ -22,6 +23,7 @@ pub use build::mu_s_min;
 pub use orders::OrderReport;
 pub use plan::{Plan, PlanItem};
 pub use quality::{Quality, QualitySpec};
+pub use query::Background;
 
 use crate::atmosphere::Atmosphere;
 use crate::geometry::param::Shell;

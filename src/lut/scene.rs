@@ -12,7 +12,7 @@
 
 use super::coords::{Lookup, clamp_nu};
 use super::lobe::gather_segments;
-use super::medium::{GroupCoefficients, Media, transmittance_of};
+use super::medium::{Columns, GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
 use super::segments::{Segment, cut_ray, segment_weights};
 use super::single::{self, SingleScattering};
@@ -127,6 +127,19 @@ pub struct SceneGroup<'a> {
 }
 
 impl<'a> SceneGroup<'a> {
+    /// The light the ground sends back along a view that ends on it, through the columns
+    /// `cols` to the ground point, where the sun's zenith cosine is `mu_s_g`:
+    /// `T(x→g) · (a/π) · (E_sky(g) + E_direct(g))`, the direct term only with `direct_sun`.
+    pub fn ground_light(&self, cols: Columns, mu_s_g: f64, direct_sun: bool) -> Vec4 {
+        let (g, rb) = (self.coefficients, self.sun.shell.bottom_radius);
+        let t = transmittance_of(g.optical_depth(cols));
+        let mut e = self.irradiance.at(rb, mu_s_g);
+        if direct_sun {
+            e += self.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance;
+        }
+        t * e * g.ground_albedo / PI as f32
+    }
+
     /// A set's group as the scene integrals read it.
     pub fn of(g: &'a super::GroupLut) -> SceneGroup<'a> {
         SceneGroup {
@@ -194,12 +207,7 @@ impl SceneMedium<'_> {
                 rest += super::transfer::gather(t, g, &ray, segs, weights);
             }
             if let Some((cols, mu_s_g)) = ground_hit {
-                let t = transmittance_of(g.optical_depth(cols));
-                let mut e = sg.irradiance.at(rb, mu_s_g);
-                if self.direct_sun {
-                    e += sg.sun.direct_irradiance_factor(rb, mu_s_g) * g.solar_irradiance;
-                }
-                rest += t * e * g.ground_albedo / PI as f32;
+                rest += sg.ground_light(cols, mu_s_g, self.direct_sun);
             }
             *o = Components {
                 rayleigh: sr,
