@@ -5,6 +5,9 @@ use super::transfer::TransferSpec;
 use crate::geometry::param::SunAxis;
 use serde::{Deserialize, Serialize};
 
+/// Every sun zenith cosine.
+pub const EVERY_SUN: (f64, f64) = (-1.0, 1.0);
+
 /// A named quality level; each sets every table size and sample count ([`QualitySpec`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -54,16 +57,10 @@ impl Quality {
             hemisphere: (full.hemisphere.0.min(8), full.hemisphere.1.min(16)),
             irradiance: (1, 16),
             irradiance_mu_s_range: mu_s_range,
-
-            skyview: match self {
-                Quality::Draft => (48, 24),
-                Quality::Balanced => (72, 36),
-                Quality::High => (128, 64),
-            },
-            transfer: TransferSpec {
-                mu_s: transfer_mu_s(full.transfer.mu_s, mu_s_range),
-                ..full.transfer
-            },
+            transfer: full.transfer.map(|t| TransferSpec {
+                mu_s: transfer_mu_s(t.mu_s, mu_s_range),
+                ..t
+            }),
             ..full
         }
     }
@@ -74,6 +71,16 @@ impl Quality {
         self.scene_spec((mu_s_min, 1.0))
     }
 
+    /// A scene's sky-view table: (texels per zenith half, azimuth texels).
+    pub fn skyview(self) -> (usize, usize) {
+        match self {
+            Quality::Draft => (48, 24),
+            Quality::Balanced => (72, 36),
+            Quality::High => (128, 64),
+        }
+    }
+
+    /// Sizes for the full domain (every altitude, every sun).
     pub fn spec(self) -> QualitySpec {
         match self {
             Quality::Draft => QualitySpec {
@@ -100,14 +107,13 @@ impl Quality {
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
-                skyview: (128, 64),
-                irradiance_mu_s_range: (-1.0, 1.0),
-                transfer: TransferSpec {
+                irradiance_mu_s_range: EVERY_SUN,
+                transfer: Some(TransferSpec {
                     r: 16,
                     mu_s: 6,
                     directions: (12, 8),
                     steps: 16,
-                },
+                }),
             },
             Quality::Balanced => QualitySpec {
                 transmittance: (256, 64),
@@ -135,14 +141,13 @@ impl Quality {
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
-                skyview: (128, 64),
-                irradiance_mu_s_range: (-1.0, 1.0),
-                transfer: TransferSpec {
+                irradiance_mu_s_range: EVERY_SUN,
+                transfer: Some(TransferSpec {
                     r: 24,
                     mu_s: 8,
                     directions: (16, 12),
                     steps: 24,
-                },
+                }),
             },
             Quality::High => QualitySpec {
                 transmittance: (512, 128),
@@ -168,15 +173,10 @@ impl Quality {
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
-                skyview: (128, 64),
-                irradiance_mu_s_range: (-1.0, 1.0),
-                // Not used by the plan: `high` scenes keep the order loop (build.rs).
-                transfer: TransferSpec {
-                    r: 32,
-                    mu_s: 12,
-                    directions: (24, 16),
-                    steps: 32,
-                },
+                irradiance_mu_s_range: EVERY_SUN,
+                // `high` scenes keep the order loop, whose error by day is below the series'
+                // (docs/accuracy.md).
+                transfer: None,
             },
         }
     }
@@ -223,12 +223,12 @@ pub struct QualitySpec {
     /// Ground irradiance table: (r texels, μs texels); one r texel = the ground only, which is
     /// all the render and the ground bounce read.
     pub irradiance: (usize, usize),
-    /// Sky-view table of a scene: (texels per zenith half, azimuth texels).
-    pub skyview: (usize, usize),
-    /// Sun zenith cosines the irradiance table covers.
+    /// Sun zenith cosines the irradiance table covers: [`EVERY_SUN`] for the full domain, a
+    /// scene's range for a scene.
     pub irradiance_mu_s_range: (f64, f64),
-    /// The scene plan's isotropic-transfer tables ([`super::transfer`]).
-    pub transfer: TransferSpec,
+    /// The scene plan's isotropic-transfer tables ([`super::transfer`]); `None` where the
+    /// quality keeps the order loop for every scene.
+    pub transfer: Option<TransferSpec>,
 }
 
 impl QualitySpec {

@@ -218,16 +218,16 @@ impl SceneMedium<'_> {
     }
 }
 
-/// Fills the scene's sky-view table.
+/// Fills the sky-view table of the observer at radius `r` with the sun at zenith cosine
+/// `mu_s`: `(half, azimuth)` texels, `steps` segments per ray, the ground half only with
+/// `ground_views`.
 pub fn skyview(
     medium: &SceneMedium,
-    observer_radius: f64,
-    mu_s: f64,
+    (r, mu_s): (f64, f64),
     (half, azimuth): (usize, usize),
     steps: usize,
     ground_views: bool,
 ) -> SkyView {
-    let r = observer_radius;
     let at = Viewpoint {
         r,
         bottom_radius: medium.shell.bottom_radius,
@@ -271,7 +271,7 @@ fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
 /// scene's own fill (one ray per zenith row), from the set's tables, nothing built.
 pub fn altitude_skyview(lut: &super::LutSet, r: f64, mu_s: f64, size: (usize, usize)) -> SkyView {
     with_medium(lut, |m| {
-        skyview(m, r, mu_s, size, altitude_steps(lut), true)
+        skyview(m, (r, mu_s), size, altitude_steps(lut), true)
     })
 }
 
@@ -294,10 +294,6 @@ pub fn coarse_single(
     sun: &SunTransmittance,
     spec: &super::QualitySpec,
 ) -> SingleScattering {
-    let ss = single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps);
     // Geometric interpolation, as the full set's tables: twilight falls exponentially.
-    SingleScattering {
-        rayleigh: ss.rayleigh.map(|t| super::coords::into_log_table(shell, t)),
-        mie: ss.mie.map(|t| super::coords::into_log_table(shell, t)),
-    }
+    single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps).into_log(shell)
 }

@@ -30,6 +30,17 @@ impl SingleScattering {
             mie: None,
         }
     }
+
+    /// The tables in their log form, per unit ray length, for geometric interpolation: in
+    /// twilight and toward the horizon the light falls exponentially across a texel.
+    pub fn into_log(self, shell: &Shell) -> SingleScattering {
+        SingleScattering {
+            rayleigh: self
+                .rayleigh
+                .map(|t| super::coords::into_log_table(shell, t)),
+            mie: self.mie.map(|t| super::coords::into_log_table(shell, t)),
+        }
+    }
 }
 
 /// Length of the ray (r, μ) the integrals cover: to the ground or to the top, at least

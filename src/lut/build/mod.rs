@@ -1,0 +1,288 @@
+//! Building a LUT set, in three steps (docs/design.md §5):
+//!
+//! 1. [`plan`]: from the atmosphere, the options and the domain alone, the [`Strategy`] — the
+//!    transmittance table only, the full set, one scene, or one altitude, or the full set in
+//!    place of a smaller one that cannot serve ([`Fallback`]);
+//! 2. [`Strategy::build`]: the tables the strategy names, in [`full`] and [`scene`]; the
+//!    choice between the order loop and the transfer series for orders ≥ 2 is the one decision
+//!    that needs a probe of the medium, and it is made in one place ([`multiple`]);
+//! 3. one assembly step ([`Assembly::finish`]) that makes every kind of set the same way.
+//!
+//! Each step records in the set's [`Plan`] what it built and what it left out, and why.
+
+mod full;
+mod multiple;
+mod scene;
+
+use super::medium::{GroupCoefficients, Media};
+use super::orders::{self, OrderInputs};
+use super::single::SingleScattering;
+use super::skyview::SkyView;
+use super::transmittance::{ColumnTable, SunTransmittance};
+use super::{
+    Domain, GroupLut, LutOptions, LutSet, OrderReport, Plan, QualitySpec, StageTimings, lobe,
+};
+use crate::atmosphere::Atmosphere;
+use crate::geometry::param::Shell;
+use std::fmt;
+use std::sync::Arc;
+
+/// What a build makes, decided before any table is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Strategy {
+    /// The column-density table alone: nothing scatters into a transmittance question.
+    Transmittance,
+    /// Every altitude and every sun.
+    Full,
+    /// One observer inside the atmosphere (distance from the centre, m) and one sun: a
+    /// sky-view table and orders ≥ 2 over the sun angles the scene's rays reach.
+    Scene {
+        observer_radius: f64,
+        mu_s: f64,
+        ground_views: bool,
+    },
+    /// One observer inside the atmosphere and every sun: the transfer series over every sun
+    /// angle, each view integrated when asked (a sky that needs the order loop gets the full
+    /// set instead: [`Fallback::AltitudeNeedsOrderLoop`]).
+    Altitude { observer_radius: f64 },
+    /// The full set in place of the smaller one the domain asked for.
+    FullInstead(Fallback),
+}
+
+/// Why the full set is built in place of a smaller one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fallback {
+    /// A scene seen from space: the sky-view table cannot resolve the planet's limb.
+    SceneFromSpace,
+    /// An altitude above the top of the atmosphere.
+    AltitudeFromSpace,
+    /// An altitude set of a sky whose orders ≥ 2 need the order loop, which runs over every
+    /// altitude and sun anyway.
+    AltitudeNeedsOrderLoop,
+}
+
+impl Fallback {
+    /// The plan item the fallback leaves out.
+    pub fn what(self) -> &'static str {
+        match self {
+            Fallback::SceneFromSpace => "scene plan",
+            Fallback::AltitudeFromSpace | Fallback::AltitudeNeedsOrderLoop => "altitude set",
+        }
+    }
+}
+
+impl fmt::Display for Fallback {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Fallback::SceneFromSpace => {
+                "observer outside the atmosphere: the sky-view table cannot resolve the limb, \
+                 so the full tables are built"
+            }
+            Fallback::AltitudeFromSpace => {
+                "observer outside the atmosphere: the full tables are built"
+            }
+            Fallback::AltitudeNeedsOrderLoop => {
+                "this sky needs the order loop, which runs over every altitude and sun anyway: \
+                 the full tables are built"
+            }
+        })
+    }
+}
+
+/// The strategy for `domain`: what can be decided from the geometry alone.
+pub fn plan(atmosphere: &Atmosphere, domain: Domain) -> Strategy {
+    let inside = |r: f64| r <= atmosphere.top_radius;
+    match domain {
+        Domain::Transmittance => Strategy::Transmittance,
+        Domain::Full => Strategy::Full,
+        Domain::Scene {
+            observer_radius,
+            mu_s,
+            ground_views,
+        } if inside(observer_radius) => Strategy::Scene {
+            observer_radius,
+            mu_s,
+            ground_views,
+        },
+        Domain::Scene { .. } => Strategy::FullInstead(Fallback::SceneFromSpace),
+        Domain::Altitude { observer_radius } if inside(observer_radius) => {
+            Strategy::Altitude { observer_radius }
+        }
+        Domain::Altitude { .. } => Strategy::FullInstead(Fallback::AltitudeFromSpace),
+    }
+}
+
+impl Strategy {
+    /// Builds every table the strategy names.
+    pub fn build(self, atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        match self {
+            Strategy::Transmittance => full::transmittance(atmosphere, options),
+            Strategy::Full => full::full(atmosphere, options),
+            Strategy::Scene {
+                observer_radius,
+                mu_s,
+                ground_views,
+            } => scene::scene(atmosphere, options, observer_radius, (mu_s, ground_views)),
+            Strategy::Altitude { observer_radius } => {
+                scene::altitude(atmosphere, options, observer_radius)
+            }
+            Strategy::FullInstead(why) => full_instead(atmosphere, options, why),
+        }
+    }
+}
+
+/// The full set built in place of a smaller one, the plan saying what was not built and why.
+fn full_instead(atmosphere: Arc<Atmosphere>, options: LutOptions, why: Fallback) -> LutSet {
+    let mut set = full::full(atmosphere, options);
+    set.plan.skip(why.what(), why.to_string());
+    set
+}
+
+impl LutSet {
+    /// Builds the full-domain set.
+    pub fn build(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
+        LutSet::build_domain(atmosphere, options, Domain::Full)
+    }
+
+    /// Builds every table the options and the domain ask for: [`plan`], then
+    /// [`Strategy::build`].
+    pub fn build_domain(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        domain: Domain,
+    ) -> LutSet {
+        plan(&atmosphere, domain).build(atmosphere, options)
+    }
+}
+
+/// What every kind of set starts from and ends with: the atmosphere, the options, the sizes,
+/// the shell and media, the transmittance table and the plan so far.
+struct Assembly {
+    atmosphere: Arc<Atmosphere>,
+    options: LutOptions,
+    spec: QualitySpec,
+    shell: Shell,
+    media: Media,
+    columns: ColumnTable,
+    plan: Plan,
+}
+
+/// What differs between kinds of set once the tables are made.
+struct Made {
+    groups: Vec<GroupLut>,
+    domain: Domain,
+    skyview: Option<SkyView>,
+    orders: OrderReport,
+    timing_ms: StageTimings,
+    direct_sun: bool,
+}
+
+impl Assembly {
+    /// The shell, media, plan so far and transmittance table of a set with sizes `spec`;
+    /// `scope` says in the plan what size the table is.
+    fn new(
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        spec: QualitySpec,
+        shell: Shell,
+        scope: &str,
+    ) -> Assembly {
+        let media = Media::new(&atmosphere);
+        let mut plan = Plan::for_media(&atmosphere, &options);
+        let (n_mu, n_r) = spec.transmittance;
+        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        plan.built(
+            "transmittance",
+            format!("column densities {n_mu}×{n_r}{scope}"),
+        );
+        Assembly {
+            atmosphere,
+            options,
+            spec,
+            shell,
+            media,
+            columns,
+            plan,
+        }
+    }
+
+    /// What every channel group's order loop shares.
+    fn order_inputs(&self) -> OrderInputs<'_> {
+        OrderInputs {
+            shell: &self.shell,
+            media: &self.media,
+            columns: &self.columns,
+            options: &self.options,
+            spec: &self.spec,
+        }
+    }
+
+    /// Every channel group's coefficients and transmittance to the sun.
+    fn group_suns(&self) -> Vec<(GroupCoefficients, SunTransmittance)> {
+        GroupCoefficients::groups(&self.atmosphere)
+            .into_iter()
+            .map(|c| {
+                let sun =
+                    SunTransmittance::new(&self.columns, &c, self.atmosphere.sun_angular_radius);
+                (c, sun)
+            })
+            .collect()
+    }
+
+    /// The set.
+    fn finish(self, made: Made) -> LutSet {
+        LutSet {
+            atmosphere: self.atmosphere,
+            options: self.options,
+            shell: self.shell,
+            media: self.media,
+            columns: self.columns,
+            groups: made.groups,
+            domain: made.domain,
+            skyview: made.skyview,
+            orders: made.orders,
+            plan: self.plan,
+            timing_ms: made.timing_ms,
+            direct_sun: made.direct_sun,
+            lobe_steps: lobe::gather_steps(self.spec.multiple_steps),
+        }
+    }
+}
+
+/// Runs the order loop of one group, from `order1` (or from the stored `single` when `None`),
+/// and assembles the group's tables.
+fn order_loop_group(
+    inputs: &OrderInputs,
+    (coefficients, sun): (GroupCoefficients, SunTransmittance),
+    single: SingleScattering,
+    order1: Option<&SingleScattering>,
+) -> (GroupLut, OrderReport) {
+    let orders = orders::compute(inputs, &coefficients, &sun, order1.unwrap_or(&single));
+    let report = orders.report.clone();
+    (
+        GroupLut {
+            coefficients,
+            sun,
+            single,
+            multiple: orders.multiple,
+            irradiance: orders.irradiance,
+            lobe_density: orders.lobe_density,
+            transfer: None,
+        },
+        report,
+    )
+}
+
+/// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,
+/// μs = cos 108°) or further where the planet's shadow at the top of the atmosphere is lower,
+/// so that every point that can see the sun is in the table.
+pub fn mu_s_min(a: &Atmosphere) -> f64 {
+    let shadow = -(1.0 - (a.bottom_radius / a.top_radius).powi(2)).sqrt();
+    (108f64.to_radians().cos()).min(shadow - 0.05).max(-1.0)
+}
+
+/// The shell of the whole domain: the planet's radii and every sun down to [`mu_s_min`]
+/// (a scene narrows its sun axis from it with [`Shell::with_linear_mu_s`]).
+fn domain_shell(a: &Atmosphere) -> Shell {
+    Shell::new(a.bottom_radius, a.top_radius, mu_s_min(a))
+}

@@ -1,0 +1,172 @@
+//! One observer: one sun (a scene, [`crate::lut::scene`]) or every sun (an altitude set).
+
+use super::multiple::{multiple_grid, record_lobe, transfer_groups, transfer_series};
+use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_group};
+use crate::atmosphere::Atmosphere;
+use crate::lut::single::SingleScattering;
+use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, scene};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// One altitude, every sun ([`Domain::Altitude`]): for a thin sky the transfer table over
+/// every sun angle, each view integrated when asked ([`scene::components_at`]); any other
+/// sky takes the full set, and the plan says why.
+pub(super) fn altitude(
+    atmosphere: Arc<Atmosphere>,
+    options: LutOptions,
+    observer_radius: f64,
+) -> LutSet {
+    let t0 = Instant::now();
+    let shell = domain_shell(&atmosphere);
+    let spec = options.quality.altitude_spec(shell.mu_s_min);
+    let mut a = Assembly::new(atmosphere, options, spec, shell, " (scene size)");
+    let suns = a.group_suns();
+    let Some((orders, found)) = transfer_series(&mut a, &suns) else {
+        return full_instead(a.atmosphere, options, Fallback::AltitudeNeedsOrderLoop);
+    };
+    a.plan.built(
+        "multiple scattering sun range",
+        format!(
+            "μs ∈ [{:.3}, 1]: every sun angle, for a sweep of suns at this altitude",
+            shell.mu_s_min
+        ),
+    );
+    a.plan.skip(
+        "sky view",
+        "every sun: each view's single scattering (exact sun) and orders ≥ 2 are integrated \
+         when it is asked for",
+    );
+    a.plan.skip(
+        "4-D single scattering",
+        "one altitude: each view is integrated instead",
+    );
+    let groups = transfer_groups(suns, found);
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    a.finish(Made {
+        groups,
+        domain: Domain::Altitude { observer_radius },
+        skyview: None,
+        orders,
+        timing_ms: StageTimings {
+            orders: ms,
+            total: ms,
+            ..Default::default()
+        },
+        direct_sun: true,
+    })
+}
+
+/// The scene plan ([`scene`]): the sun range the scene's rays reach, orders ≥ 2 by the
+/// transfer series or the order loop, and the sky-view table with the exact sun.
+pub(super) fn scene(
+    atmosphere: Arc<Atmosphere>,
+    options: LutOptions,
+    observer_radius: f64,
+    (mu_s, ground_views): (f64, bool),
+) -> LutSet {
+    let t0 = Instant::now();
+    let base = domain_shell(&atmosphere);
+    let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
+    let spec = options.quality.scene_spec((lo, hi));
+    let shell = base.with_linear_mu_s(lo, hi);
+    let sun_radius = atmosphere.sun_angular_radius;
+    let mut a = Assembly::new(atmosphere, options, spec, shell, " (scene size)");
+    let mut timing = StageTimings {
+        transmittance: t0.elapsed().as_secs_f64() * 1e3,
+        ..Default::default()
+    };
+    let t1 = Instant::now();
+    let suns = a.group_suns();
+    let mut groups = Vec::new();
+    let orders;
+    if let Some(found) = transfer_series(&mut a, &suns) {
+        orders = found.0;
+        groups = transfer_groups(suns, found.1);
+    } else {
+        let mut order_reports = Vec::new();
+        for (coefficients, sun) in suns {
+            let ss = scene::coarse_single(&shell, &a.media, &coefficients, &sun, &spec);
+            let (group, report) = order_loop_group(
+                &a.order_inputs(),
+                (coefficients, sun),
+                SingleScattering::none(),
+                Some(&ss),
+            );
+            order_reports.push(report);
+            groups.push(group);
+        }
+        orders = OrderReport::merge(&order_reports);
+        a.plan
+            .record_orders(&orders, &spec, multiple_grid(&groups, &spec));
+        record_lobe(&mut a, &groups, &orders);
+    }
+    timing.orders = t1.elapsed().as_secs_f64() * 1e3;
+    a.plan.built(
+        "multiple scattering sun range",
+        format!("μs ∈ [{lo:.3}, {hi:.3}]: the sun angles this scene's rays can reach"),
+    );
+    let direct_sun = scene::direct_sun_reaches(&shell, observer_radius, mu_s, sun_radius);
+    if !direct_sun {
+        a.plan.skip(
+            "direct sun",
+            format!(
+                "the sun ({:.1}° below the horizon) is below the horizon of the observer \
+                 and of every ground point it sees: no sun disc, no direct light on the \
+                 ground",
+                mu_s.clamp(-1.0, 1.0).acos().to_degrees() - 90.0
+            ),
+        );
+    }
+    let t2 = Instant::now();
+    let skyview_size = options.quality.skyview();
+    let scene_groups: Vec<scene::SceneGroup> = groups.iter().map(scene::SceneGroup::of).collect();
+    let medium = scene::SceneMedium {
+        shell: &shell,
+        media: &a.media,
+        columns: &a.columns,
+        groups: &scene_groups,
+        direct_sun,
+    };
+    let sv = scene::skyview(
+        &medium,
+        (observer_radius, mu_s),
+        skyview_size,
+        spec.single_steps,
+        ground_views,
+    );
+    drop(scene_groups);
+    if !ground_views {
+        a.plan.skip(
+            "ground views",
+            "no view of the request reaches the ground: the sky-view table's ground half \
+             is not integrated",
+        );
+    }
+    timing.single = t2.elapsed().as_secs_f64() * 1e3;
+    a.plan.built(
+        "sky view",
+        format!(
+            "{}×{} (zenith × azimuth) for this observer and sun, single scattering \
+             integrated with the exact sun",
+            2 * skyview_size.0,
+            skyview_size.1
+        ),
+    );
+    a.plan.skip(
+        "4-D single scattering",
+        "one observer and one sun: the sky-view table replaces it",
+    );
+    timing.total = t0.elapsed().as_secs_f64() * 1e3;
+    a.finish(Made {
+        groups,
+        domain: Domain::Scene {
+            observer_radius,
+            mu_s,
+            ground_views,
+        },
+        skyview: Some(sv),
+        orders,
+        timing_ms: timing,
+        direct_sun,
+    })
+}
