@@ -28,14 +28,16 @@
 //! of its own: a thin sky without a strong Mie layer. The plan uses it only there (and only
 //! where the largest f stays below [`F_MAX`]); elsewhere the order loop runs.
 
+mod quadrature;
+
 use super::medium::{GroupCoefficients, Media, exp4};
 use super::multiple::{IrradianceTable, local_view};
-use super::segments::{Segment, cut_ray, segment_weights, total_transmittance};
-use super::transmittance::{SunAtRadius, SunTransmittance};
-use crate::atmosphere::{phase_mie, phase_rayleigh};
+use super::segments::Segment;
+use super::transmittance::SunTransmittance;
 use crate::geometry::param::Shell;
 use crate::geometry::{Ray, horizon_cosine, mu_s_at, safe_sqrt};
-use glam::{Vec3, Vec4};
+use glam::Vec4;
+use quadrature::{Rings, TracedRay, mie_legendre};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -145,172 +147,6 @@ impl Transfer {
             .max(Vec4::ZERO);
         Source { rayleigh, mie }
     }
-}
-
-/// The rings of a sphere quadrature, `(μ, Δμ)`, crowded quadratically toward the horizon's
-/// cosine `mu_h` from both sides, `μ = μh ∓ (1 ± μh) u²`: single scattering is brightest in a
-/// narrow band at the horizon (the longest paths), which uniform rings either miss or
-/// straddle, and no ring straddles the ground's edge. With `lower` false only the rings
-/// above μh are made (the sky hemisphere, with μh = 0). Each ring is cut into
-/// [`Rings::half_phi`] cells over φ ∈ (0, π), the sun's side; the other side mirrors it
-/// (the light is symmetric about the sun's vertical plane), so a cell's solid angle is
-/// `2 Δμ Δφ`.
-struct Rings {
-    rings: Vec<(f64, f64)>,
-    half_phi: usize,
-}
-
-impl Rings {
-    fn new(n_theta: usize, n_phi: usize, mu_h: f64, lower: bool) -> Rings {
-        let mut edges = Vec::with_capacity(n_theta + 1);
-        let n_below = if lower { n_theta / 2 } else { 0 };
-        let n_above = n_theta - n_below;
-        for k in 0..n_below {
-            let u = 1.0 - k as f64 / n_below as f64;
-            edges.push(mu_h - (1.0 + mu_h) * u * u);
-        }
-        for k in 0..=n_above {
-            let u = k as f64 / n_above as f64;
-            edges.push(mu_h + (1.0 - mu_h) * u * u);
-        }
-        Rings {
-            rings: edges
-                .windows(2)
-                .map(|e| (0.5 * (e[0] + e[1]), e[1] - e[0]))
-                .collect(),
-            half_phi: (n_phi / 2).max(1),
-        }
-    }
-
-    /// The directions of ring (μ, Δμ) and their solid angles.
-    fn cells(&self, (mu, dmu): (f64, f64)) -> impl Iterator<Item = (Vec3, f32)> + '_ {
-        let dphi = PI / self.half_phi as f64;
-        let sin = safe_sqrt(1.0 - mu * mu);
-        let dw = (2.0 * dmu * dphi) as f32;
-        (0..self.half_phi).map(move |j| {
-            let phi = (j as f64 + 0.5) * dphi;
-            let w = Vec3::new(
-                (sin * phi.cos()) as f32,
-                (sin * phi.sin()) as f32,
-                mu as f32,
-            );
-            (w, dw)
-        })
-    }
-
-    /// Sum of the solid angles: 4π for the sphere (2π for the hemisphere) up to rounding.
-    fn total(&self) -> f32 {
-        self.rings
-            .iter()
-            .map(|&(_, dmu)| 2.0 * dmu as f32 * PI as f32)
-            .sum()
-    }
-}
-
-/// One ray from radius r at zenith cosine μ, cut into segments once for every direction of
-/// its ring and every sun: the sun only changes ν and the sun angle along it.
-struct TracedRay<'a> {
-    r: f64,
-    d: f64,
-    ground: bool,
-    segs: Vec<Segment>,
-    weights: Vec<Vec4>,
-    /// Per segment: σs Δs (Rayleigh, Mie) times the segment weight, and the sun's
-    /// transmittance there, r fixed.
-    terms: Vec<(Vec4, Vec4, SunAtRadius<'a>)>,
-    /// Transmittance to the ground (0 for rays that leave at the top).
-    t_ground: Vec4,
-    /// `∫ T σs dy` (+ `T · a` at the ground): what the surroundings send back of a uniform
-    /// radiance of 1.
-    transfer: Vec4,
-}
-
-impl<'a> TracedRay<'a> {
-    fn new(
-        shell: &Shell,
-        media: &Media,
-        g: &GroupCoefficients,
-        sun: &'a SunTransmittance,
-        r: f64,
-        mu: f64,
-        steps: usize,
-    ) -> TracedRay<'a> {
-        let (ground, d, segs) = cut_ray(shell, media, r, mu, steps);
-        let mut weights = Vec::with_capacity(segs.len());
-        segment_weights(g, &segs, &mut weights);
-        let mut transfer = Vec4::ZERO;
-        let terms = segs
-            .iter()
-            .zip(&weights)
-            .map(|(s, wt)| {
-                let (s_r, s_m) = (
-                    *wt * g.rayleigh_scattering * s.columns.x,
-                    *wt * g.mie_scattering * s.columns.y,
-                );
-                transfer += s_r + s_m;
-                (s_r, s_m, sun.at_radius(s.r_mid))
-            })
-            .collect();
-        let t_ground = if ground {
-            total_transmittance(g, &segs)
-        } else {
-            Vec4::ZERO
-        };
-        // The ground reflects an ambient radiance of 1 as a radiance a (it receives π).
-        transfer += t_ground * g.ground_albedo;
-        TracedRay {
-            r,
-            d,
-            ground,
-            segs,
-            weights,
-            terms,
-            t_ground,
-            transfer,
-        }
-    }
-
-    /// Single scattering `L₁` per unit solar irradiance along this ray with the sun at μs and
-    /// `ν = ω·sun`, the directly lit ground included.
-    fn single(
-        &self,
-        sun: &SunTransmittance,
-        g: &GroupCoefficients,
-        mie_g: f64,
-        mu_s: f64,
-        nu: f64,
-    ) -> Vec4 {
-        let p_r = phase_rayleigh(nu) as f32;
-        let p_m = phase_mie(nu, mie_g) as f32;
-        let mut l1 = Vec4::ZERO;
-        for (s, (s_r, s_m, t_sun)) in self.segs.iter().zip(&self.terms) {
-            let mu_s_y = mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid);
-            l1 += t_sun.at(mu_s_y) * (*s_r * p_r + *s_m * p_m);
-        }
-        if self.ground {
-            let mu_s_g = mu_s_at(self.r, mu_s, nu, self.d, sun.shell.bottom_radius);
-            l1 += self.t_ground * g.ground_albedo / PI as f32
-                * sun.direct_irradiance_factor(sun.shell.bottom_radius, mu_s_g);
-        }
-        l1
-    }
-}
-
-/// Legendre coefficients `k_l = 2π ∫ p(c) P_l(c) dc` (l = 1, 2) of the Cornette–Shanks phase,
-/// by the midpoint rule on a grid fine enough for g = 0.999's peak to be summed well.
-fn mie_legendre(g: f64) -> (f32, f32) {
-    let n = 20000;
-    let (mut k1, mut k2) = (0.0, 0.0);
-    for i in 0..n {
-        // Crowded toward c = 1 (c = 1 − 2u²), where the peak is.
-        let (u0, u1) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
-        let (c0, c1) = (1.0 - 2.0 * u0 * u0, 1.0 - 2.0 * u1 * u1);
-        let c = 0.5 * (c0 + c1);
-        let w = 2.0 * PI * phase_mie(c, g) * (c0 - c1);
-        k1 += w * c;
-        k2 += w * 0.5 * (3.0 * c * c - 1.0);
-    }
-    (k1 as f32, k2 as f32)
 }
 
 /// Builds the moments over (r, μs) for one channel group.
@@ -526,71 +362,4 @@ pub fn gather(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_horizon_quadrature_integrates_polynomials_in_mu() {
-        // Both sides of the horizon of a point 20 km up, and the sky hemisphere.
-        for (mu_h, lower, whole) in [(-0.0792, true, 4.0 * PI), (0.0, false, 2.0 * PI)] {
-            let rings = Rings::new(16, 12, mu_h, lower);
-            let (mut w, mut mu2) = (0.0f64, 0.0f64);
-            for &ring in &rings.rings {
-                for (d, dw) in rings.cells(ring) {
-                    w += dw as f64;
-                    mu2 += dw as f64 * (d.z as f64).powi(2);
-                }
-            }
-            assert!((w / whole - 1.0).abs() < 1e-6, "solid angle {w}");
-            assert!((rings.total() as f64 / whole - 1.0).abs() < 1e-6);
-            // ∫ μ² dω = 4π/3 over the sphere, 2π/3 over a hemisphere. The rings take the
-            // midpoint rule, and crowding them at the horizon widens those at the poles:
-            // −0.8 % here, a few 0.1 % of order 2's Rayleigh anisotropy, < 0.1 % of the sky.
-            assert!((mu2 / (whole / 3.0) - 1.0).abs() < 1e-2, "∫μ² {mu2}");
-        }
-    }
-
-    #[test]
-    fn a_uniform_field_scatters_uniformly() {
-        // Moments of L₁ = 1 everywhere: m = 0, M = L₀/3 · I. Rayleigh's order 2 is then L₀/4π
-        // in every direction, and so is Mie's (its Legendre terms vanish on a uniform field).
-        let shell = Shell::new(6.36e6, 6.42e6, -0.3);
-        let t = Transfer {
-            shell,
-            n_r: 1,
-            n_mu_s: 1,
-            mu_s_range: (-1.0, 1.0),
-            texels: vec![[
-                Vec4::ZERO, // ln(L₀/4π) = 0
-                Vec4::ZERO,
-                Vec4::ZERO,
-                Vec4::splat(1.0 / 3.0),
-                Vec4::splat(1.0 / 3.0),
-                Vec4::splat(1.0 / 3.0),
-                Vec4::ZERO,
-                Vec4::ZERO,
-            ]],
-            mie_k: mie_legendre(0.8),
-            f_max: 0.0,
-        };
-        // (μ, μs, ν) of real views: ν = μ μs + sqrt(1 − μ²) sqrt(1 − μs²) cos φ.
-        let view = |mu: f64, mu_s: f64, phi: f64| {
-            let nu = mu * mu_s + ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).sqrt() * phi.cos();
-            (mu, mu_s, nu)
-        };
-        for (mu, mu_s, nu) in [
-            view(1.0, 0.5, 0.0),
-            view(0.0, 0.3, 2.0),
-            view(-0.7, 0.9, 1.0),
-        ] {
-            let s = t.source(6.37e6, mu, mu_s, nu);
-            assert!((s.rayleigh.x - 1.0).abs() < 1e-5, "{s:?}");
-            assert!((s.mie.x - 1.0).abs() < 1e-5, "{s:?}");
-        }
-        // Henyey–Greenstein has k_l = g^l; Cornette–Shanks is close to it: k₁ = 0.76 for
-        // g = 0.8 by its own mean cosine, 3g(4 + g²) / (5(2 + g²)).
-        let (k1, _) = mie_legendre(0.8);
-        let mean_cos = 3.0 * 0.8 * (4.0 + 0.64) / (5.0 * (2.0 + 0.64));
-        assert!((k1 as f64 - mean_cos).abs() < 1e-3, "k1 {k1} vs {mean_cos}");
-    }
-}
+mod tests;
