@@ -1,4 +1,4 @@
-//! Stress suite (issue 5): stiff and extreme atmospheres must give finite, non-negative,
+//! Stress suite: stiff and extreme atmospheres must give finite, non-negative,
 //! continuous skies, and say when the order series did not converge.
 // Channels index several parallel arrays.
 #![allow(clippy::needless_range_loop)]
@@ -328,7 +328,7 @@ fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> Vec<f64> {
     sum
 }
 
-/// The three stiff skies of issue 5: (name, parameters).
+/// The three stiff skies: (name, parameters).
 fn stiff_cases() -> Vec<(&'static str, AtmosphereParams)> {
     let mut haze50 = earth();
     let m = haze50.mie.as_mut().unwrap();
@@ -433,7 +433,7 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
     results
 }
 
-/// Issue 5's target: the three stiff skies within 2 % RMS luminance of the Monte Carlo
+/// The target: the three stiff skies within 2 % RMS luminance of the Monte Carlo
 /// reference, for the scene plan (what radiance and map requests are answered from) and the
 /// full tables (`"domain": "full"`, views from space). 16384 reference paths per view (noise
 /// 0.7–1.2 % per view; at 4096 it adds about 1 % to the RMS). Measured: full tables

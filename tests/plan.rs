@@ -1,4 +1,4 @@
-//! The plan leaves out what a scene does not need (issue 6): each rule takes effect, says so,
+//! The plan leaves out what a scene does not need: each rule takes effect, says so,
 //! and leaves the answer unchanged within tolerance.
 //!
 //! One test function (this file is its own process): the Mie work counter is global.

@@ -41,7 +41,7 @@ pub struct OzoneParams {
     pub half_width_m: f64,
 }
 
-/// A complete atmosphere description (DESIGN.md, "Default Earth").
+/// A complete atmosphere description (docs/design.md §3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AtmosphereParams {

@@ -1,4 +1,4 @@
-//! Named atmospheres. `earth` is DESIGN.md's default Earth.
+//! Named atmospheres. `earth` is the default Earth (docs/design.md §3).
 
 use super::params::{AtmosphereParams, MieParams, OzoneParams, RayleighParams};
 use super::spectrum::{
@@ -14,7 +14,7 @@ const KOSCHMIEDER: f64 = 3.912;
 
 const EARTH_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
 
-/// Earth's parameters at the given wavelengths (DESIGN.md "Default Earth"), with the Mie
+/// Earth's parameters at the given wavelengths (docs/design.md §3), with the Mie
 /// extinction and scattering set to the given values (m⁻¹) and the asymmetry `mie_g`.
 fn earth_at(
     wavelengths_nm: &[f64],
@@ -22,7 +22,7 @@ fn earth_at(
     mie_scattering: f64,
     mie_g: f64,
 ) -> AtmosphereParams {
-    // DESIGN.md lists the RGB values; the spectral preset evaluates the same formulas.
+    // The RGB values are these formulas at 680, 550 and 440 nm; the spectral preset evaluates the same formulas.
     let rgb = wavelengths_nm == EARTH_RGB_NM;
     let per = |f: &dyn Fn(f64) -> f64| wavelengths_nm.iter().map(|&l| f(l)).collect::<Vec<_>>();
     let solar = if rgb {
@@ -69,8 +69,8 @@ fn earth_at(
 
 /// The preset called `name`, if there is one.
 pub fn preset(name: &str) -> Option<AtmosphereParams> {
-    // Mie of DESIGN.md's Earth: extinction 5.328e-3 / 1200 = 4.44e-6 m⁻¹ (Ångström α = 0),
-    // single-scattering albedo 0.9, written as DESIGN.md writes them so the full object in the
+    // Mie of the default Earth: extinction 5.328e-3 / 1200 = 4.44e-6 m⁻¹ (Ångström α = 0),
+    // single-scattering albedo 0.9, written as the default Earth states them so the full object in the
     // docs has the same canonical key as the preset.
     let (earth_ext, earth_sca) = (4.44e-6, 3.996e-6);
     match name {

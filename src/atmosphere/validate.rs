@@ -77,7 +77,7 @@ fn positive(field: &str, v: f64) -> Result<(), ValidationError> {
     }
 }
 
-/// Every rule of DESIGN.md and issue 2, checked in field order.
+/// Every rule of the atmosphere object, checked in field order.
 pub fn validate(p: &AtmosphereParams) -> Result<(), ValidationError> {
     positive("bottom_radius_m", p.bottom_radius_m)?;
     positive("top_radius_m", p.top_radius_m)?;

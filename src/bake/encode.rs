@@ -62,10 +62,9 @@ pub fn encode(map: &EnvMap, format: Format, exposure: f64) -> Result<Vec<u8>, St
     }
 }
 
-/// OpenEXR, three f32 channels, uncompressed. Measured for 1024×512 on 2 cores: RLE 12–15 ms
-/// and 6.3 MB (f32 sky data has no runs: RLE saved nothing), uncompressed 8–10 ms and the same
-/// 6.3 MB, ZIP16 120 ms and 3.1 MB, ZIP1 110 ms and 3.8 MB; a cold map's latency budget has
-/// room for neither ZIP.
+/// OpenEXR, three f32 channels, uncompressed: f32 sky data has no runs for RLE to save, and
+/// ZIP costs more than a cold map's whole latency budget (docs/accuracy.md, "Measurements
+/// behind the design").
 pub fn encode_exr(map: &EnvMap) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let w = map.width;

@@ -23,7 +23,7 @@ pub struct EnvMap {
 }
 
 /// Direction of the centre of pixel (i, j) of an equirectangular map of the given size
-/// (Blender / three.js convention, DESIGN.md): row 0 is the zenith, `u = (i + ½) / width`,
+/// (Blender / three.js convention, docs/design.md §2): row 0 is the zenith, `u = (i + ½) / width`,
 /// azimuth `φ = 2π (u − ¼)` so that u = 0.25 looks north, 0.5 east (+X), 0.75 south.
 pub fn equirect_direction(i: usize, j: usize, width: usize, height: usize) -> DVec3 {
     let u = (i as f64 + 0.5) / width as f64;

@@ -1,4 +1,4 @@
-//! The plan's cost targets (issue 6), measured in process: a cold environment map for one
+//! The plan's cost targets, measured in process: a cold environment map for one
 //! scene (scene plan + bake + OpenEXR encode of 1024×512, what `GET /v1/envmap` does before
 //! its first byte, less the HTTP), against building the full-domain set first; and how many
 //! orders each kind of sky computes.

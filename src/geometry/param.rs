@@ -206,11 +206,9 @@ pub enum SunAxis {
     Twilight,
     /// The mean of Bruneton's map and a linear one, for multiple scattering. Bruneton's map
     /// alone leaves day almost without texels: of 16, one interval spans μs ∈ [0.55, 1]
-    /// (zenith angles 0°–57°), and a sun at 40° sat halfway across it; interpolated there,
-    /// multiple scattering came out 5 % high in a conservative sky and up to 17 % low near
-    /// the horizon toward the sun in a haze. The mean keeps half of the twilight crowding and
-    /// gives day a texel about every 0.17 of μs. (Single scattering keeps Bruneton's map:
-    /// with the mean its twilight sky came out 40–70 % low at `draft`.)
+    /// (zenith angles 0°–57°), and a sun at 40° sits halfway across it. The mean keeps half of
+    /// the twilight crowding and gives day a texel about every 0.17 of μs. Single scattering
+    /// keeps Bruneton's map, which its twilight needs (docs/accuracy.md, design).
     Even,
 }
 
@@ -221,10 +219,9 @@ pub enum SunAxis {
 /// Only ν ∈ [μ μs − s, μ μs + s] (s the square root) can occur for a given μ and μs, so a
 /// grid linear in ν over [−1, 1] (Bruneton 2017) wastes most of its texels at the horizon
 /// and clamps the rest onto the ends of the range: with 4 texels, a horizontal view under a
-/// sun at 40° sees two texels inside its range and the end ones moved onto it, and a hazy
-/// sky's multiple scattering near the horizon came out 5 % low. In azimuth every texel lies
-/// inside the range. Where the azimuth is undefined (μ or μs = ±1) every ν is the same and
-/// x = 0.
+/// sun at 40° sees two texels inside its range and the end ones moved onto it
+/// (docs/accuracy.md, design). In azimuth every texel lies inside the range. Where the
+/// azimuth is undefined (μ or μs = ±1) every ν is the same and x = 0.
 #[inline]
 pub fn unit_from_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
     let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();

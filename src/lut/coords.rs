@@ -31,7 +31,7 @@ pub fn cell_mu_s(shell: &Shell, grid: &Grid4, imu_s: usize) -> f64 {
 }
 
 /// μs of every sun texel of the grid, for loops that visit them per ray (the even axis's
-/// inverse is a bisection: mapped per ray it took 9 % of a full set's build).
+/// inverse is a bisection, too dear to run per ray).
 pub fn mu_s_cells(shell: &Shell, grid: &Grid4) -> Vec<f64> {
     (0..grid.mu_s).map(|i| cell_mu_s(shell, grid, i)).collect()
 }

@@ -18,11 +18,8 @@
 //! ([`super::sunframe::sample_radiance`]), and its final radiance is gathered along each view
 //! from `Σ J_lobe`.
 //!
-//! Measured (earth-hazy and a ×50 Mie layer, balanced, observer 10 m, sun 40°, 8 views,
-//! 4096 reference paths; `tests/extreme.rs`, ignored test): no lobe grid 24 % / 13 % RMS;
-//! a split by sky and ground 8.9 / 10.4 %; a hard cone of 35° / 60° / 75° 11.9 / 5.2 / 7.5 %
-//! and 6.2 / 2.7 / 6.0 % (the sharp edge makes a ring neither grid holds); the smooth weight
-//! over 90° / 120° / 150° 8.0 / 5.5 / 5.7 % and 3.6 / 4.5 / 6.2 %.
+//! A hard cone makes a ring at its edge that neither grid holds; the smooth weight over 120°
+//! was the best of the splits measured (docs/accuracy.md, design).
 
 use super::coords::mu_s_cells;
 use super::medium::{GroupCoefficients, Media};
@@ -64,9 +61,8 @@ pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &C
 }
 
 /// Segments per view when the lobe is gathered at render time: half the order loop's (at
-/// least 12). The lobe's density is smooth along a ray; on the stiff-sky scene of
-/// `tests/extreme.rs` 16 segments instead of 32 moved the full tables' error by 0.1 point
-/// (earth-hazy 5.48 → 5.40 %, ×50 Mie 4.46 → 4.56 %) and halve a hazy map's bake from space.
+/// least 12). The lobe's density is smooth along a ray: half the segments cost no accuracy
+/// and halve a hazy map's bake from space (docs/accuracy.md, design).
 pub fn gather_steps(multiple_steps: usize) -> usize {
     (multiple_steps / 2).max(12)
 }

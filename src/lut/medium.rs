@@ -5,7 +5,7 @@ use crate::atmosphere::{Atmosphere, DensityProfile};
 use glam::Vec4;
 
 /// Which media are present and how their density varies; channel independent.
-/// An absent medium is `None` and is never evaluated (DESIGN.md "leave out").
+/// An absent medium is `None` and is never evaluated (docs/design.md §3).
 #[derive(Clone, Copy, Debug)]
 pub struct Media {
     pub bottom_radius: f64,

@@ -7,7 +7,7 @@
 //! - ground irradiance of order n: `E^(n)(x) = ∫_{hemisphere} L^(n)(x, ω') cos θ' dω'`.
 //!
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
-//! sharp features (DESIGN.md cost model).
+//! sharp features (docs/design.md §5, the cost model).
 
 use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r, mu_s_cells};
 use super::medium::{GroupCoefficients, Media, transmittance_of};

@@ -184,8 +184,7 @@ impl Quality {
 
 /// Sun texels of a transfer table over `(lo, hi)`: the quality's count by day; where the range
 /// reaches twilight (lo < 0.1), one texel per 0.035 of μs at least, as light there falls by
-/// orders of magnitude across the axis (an 8-texel axis over a twilight scene's range left
-/// its sky 22 % low and its ground 25 % low at sun 93°, against 0–5 % with 0.04 spacing).
+/// orders of magnitude across the axis (docs/accuracy.md, design).
 fn transfer_mu_s(by_day: usize, (lo, hi): (f64, f64)) -> usize {
     if lo >= 0.1 {
         by_day
@@ -204,7 +203,8 @@ pub struct QualitySpec {
     /// Single scattering, full resolution.
     pub single: Grid4,
     pub single_steps: usize,
-    /// Scattering density and orders ≥ 2: smooth light, coarse grid (DESIGN.md cost model).
+    /// Scattering density and orders ≥ 2: smooth light, coarse grid (docs/design.md §5, the
+    /// cost model).
     pub multiple: Grid4,
     pub multiple_steps: usize,
     /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]):
@@ -212,9 +212,8 @@ pub struct QualitySpec {
     pub lobe: (usize, usize),
     /// Factor on the r texels of the multiple-scattering grid (and the lobe's) of a sky
     /// that keeps a forward lobe: a haze's radiance field changes within its layer, which
-    /// Bruneton's r map gives 3 texels of 16 below 2.4 km. Full tables 2, measured on
-    /// earth-hazy (observer 10 m, sun 40°, 16384 reference paths): 16 texels 2.6 % RMS,
-    /// 24 2.2 %, 32 1.7 %; a scene 1: its error did not fall with more (1.8 % at 16, 24, 32).
+    /// Bruneton's r map gives 3 texels of 16 below 2.4 km. Full tables 2; a scene 1, as its
+    /// error did not fall with more (docs/accuracy.md, design).
     pub lobe_r_factor: usize,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),

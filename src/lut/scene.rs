@@ -1,5 +1,5 @@
-//! The scene plan: tables for one observer and one sun (DESIGN.md "leave out what a scene does
-//! not need").
+//! The scene plan: tables for one observer and one sun (docs/design.md §5, "leave out what a
+//! scene does not need").
 //!
 //! A scene sees only points within a few hundred kilometres of its observer, where the local
 //! sun angle spans a few degrees, so:

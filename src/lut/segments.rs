@@ -30,8 +30,8 @@ pub struct Segment {
 /// ray's lowest point (its start for upward rays, the ground for rays that hit it, the
 /// perigee for rays that dip and rise again), where the density is highest: a 1.2 km Mie
 /// layer under a 60 km ray gets segments of tens of metres, not 1.5 km. (With equal segments
-/// the sun's transmittance at a segment's middle stood for a layer whose light comes from
-/// its bottom: single scattering of a 5 km-visibility haze came out 10–40 % high.)
+/// the sun's transmittance at a segment's middle stands for a layer whose light comes from
+/// its bottom, and a haze's single scattering comes out high.)
 pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<Segment>) {
     out.clear();
     let n = n.max(1);

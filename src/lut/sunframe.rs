@@ -3,10 +3,9 @@
 //! A forward-peaked Mie phase function turns the light scattered twice or more into a lobe
 //! around the sun: `J(ω) = β_M ∮ p_M(ω·ω') L(ω') dω'` of a hazy sky peaks at `ω = s`. In the
 //! (r, μ, μs, ν) grid of Bruneton 2017 that peak lies on the diagonal μ = μs, ν = 1, and a
-//! coarse μs axis interpolates straight across it: the zenith of a 5 km-visibility haze came
-//! out 21 % bright and a view 45° from the sun 40 % dark against the reference; only a μs axis
-//! of 48 texels (×3 the work) brought it near. Here the view is instead placed by its angle
-//! to the sun and its rotation about the sun:
+//! coarse μs axis interpolates straight across it, and only a μs axis three times as fine
+//! brought a haze near the reference (docs/accuracy.md, design). Here the view is instead
+//! placed by its angle to the sun and its rotation about the sun:
 //!
 //! - `γ = acos ν`, the scattering angle, with `x_γ = sqrt(γ / π)`: texels crowd at the sun
 //!   (0.8°, 3°, 7°, 13° … for 16 texels), where the lobe is;

@@ -2,7 +2,7 @@
 //!
 //! Texel i of an axis with n texels sits at the unit coordinate `i / (n − 1)`, so both ends of
 //! every axis (zenith, horizon, the ground, the top) are sampled exactly. Storage is f32: f16
-//! overflows and bands (DESIGN.md), f32 keeps the horizon and the sun's glow.
+//! overflows and bands (docs/design.md §9), f32 keeps the horizon and the sun's glow.
 
 use super::medium::exp4;
 use crate::geometry::param::SunAxis;

@@ -2,7 +2,7 @@
 //! ground truth of the tests and of the accuracy report. It shares nothing with `lut` or
 //! `geometry`; it reads only [`crate::atmosphere`].
 //!
-//! The radiance of a view ray splits into orders (DESIGN.md): order 1 is sunlight scattered
+//! The radiance of a view ray splits into orders (docs/design.md §1): order 1 is sunlight scattered
 //! once in the atmosphere into the eye, plus, for a view that hits the ground, the direct sun
 //! reflected once by the ground; every further volume scattering or ground reflection is one
 //! more order. The sun disc itself is never part of the radiance.
@@ -26,11 +26,8 @@
 //! thread count never changes a result. `std_error` is the sample standard deviation of the
 //! per-path estimates divided by √paths.
 //!
-//! Cost (release, one thread of the development machine, `earth`, ground observer, 4096
-//! paths): about 0.3 s per view (0.27–0.37 s over zenith, horizon, near-sun, anti-sun and
-//! ground views, sun at 30° or 85°), of which the order-1 quadrature is 5–40 ms; relative
-//! std_error 0.2–0.5 % at the zenith with the sun at 30°, up to 1.5 % (440 nm) at the horizon
-//! with the sun at 85°. `radiance_many` runs views and paths in parallel.
+//! Its cost and noise per view are in docs/accuracy.md ("The reference and its noise" and
+//! "Measurements behind the design"). `radiance_many` runs views and paths in parallel.
 
 mod medium;
 mod montecarlo;

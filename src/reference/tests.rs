@@ -364,10 +364,7 @@ fn ground_bounce_order_two_matches_the_thin_limit() {
 
 #[test]
 fn earth_zenith_sky_is_blue_with_a_plausible_ms_share() {
-    // Measured (release, one thread of the 2-core development machine, 4096 paths): about
-    // 0.34 s per view (order-1 quadrature 16 ms of it); relative std_error of the radiance
-    // 0.2 % (680 nm), 0.26 % (550 nm), 0.5 % (440 nm). Over other views and a sun at 85°:
-    // 0.27–0.37 s, relative std_error 0.05–1.5 %.
+    // Its cost and noise: docs/accuracy.md, "Measurements behind the design".
     let atm = earth();
     let start = Instant::now();
     let r = radiance(

@@ -18,11 +18,9 @@
 //! f, so orders ≥ 3 add `f / (1 − f)` times order 2. Hillaire spreads that tail isotropically;
 //! here it keeps the angular shape of order 2, whose main feature (more light arriving near
 //! the horizon, the longest paths through a thin shell) every order inherits from the one
-//! before. Against the order loop at `high` (earth, ground, sun 45°, 40 views) the sky's RMS
-//! difference is 0.66 % with the isotropic tail and 0.51 % with the shaped one; against the
-//! reference (quick bench, `balanced`, ground, suns 0° and 45°) 0.91 / 1.11 % and 0.83 /
-//! 1.01 %. A view integrates this source along its own segments next to its exact single
-//! scattering.
+//! before, and it measured closer to the order loop and to the reference than the isotropic
+//! tail (docs/accuracy.md, design). A view integrates this source along its own segments
+//! next to its exact single scattering.
 //!
 //! The approximation holds where the series converges fast and no order has a sharp feature
 //! of its own: a thin sky without a strong Mie layer. The plan uses it only there (and only
@@ -307,7 +305,7 @@ pub fn ground_irradiance(
         .collect();
     // Interpolated geometrically, as the order loop's: in twilight the sky's light on the
     // ground falls by orders of magnitude across the sun axis, and a straight line between
-    // two texels overestimates it (ground views at sun 93°: +150 % against the reference).
+    // two texels overestimates it (ground views in twilight, docs/accuracy.md).
     out.table = out.table.into_log();
     out
 }
