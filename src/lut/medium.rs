@@ -242,3 +242,12 @@ mod tests {
         }
     }
 }
+
+/// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density
+/// integrals evaluated. Only tests read it, to show that a sky without Mie does no Mie work.
+pub static MIE_WORK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Counts `n` units of Mie work.
+pub fn count_mie_work(n: usize) {
+    MIE_WORK.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+}

@@ -238,7 +238,7 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
     let has_mie = ctx.media.mie.is_some();
     let albedo_over_pi = g.ground_albedo / PI as f32;
     if has_mie {
-        super::count_mie_work(grid.cells());
+        super::medium::count_mie_work(grid.cells());
     }
     let lobe = ctx.lobe;
     // One task per (r, μs): the incident field there is shared by every (μ, ν) cell (and

@@ -20,9 +20,11 @@ use super::multiple::{
     Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
     scattering,
 };
+use super::options::{DEFAULT_MAX_ORDERS, LutOptions};
+use super::quality::QualitySpec;
+use super::single;
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
-use super::{DEFAULT_MAX_ORDERS, LutOptions, QualitySpec, single};
 use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use serde::Serialize;

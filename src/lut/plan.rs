@@ -1,8 +1,9 @@
 //! The build plan: what was computed, what was left out, and why. Returned with every answer.
 
+use super::options::LutOptions;
 use super::orders::OrderReport;
+use super::quality::QualitySpec;
 use super::table::Grid4;
-use super::{LutOptions, QualitySpec};
 use crate::atmosphere::Atmosphere;
 use serde::Serialize;
 

@@ -33,7 +33,7 @@ impl Quality {
         Quality::ALL.into_iter().find(|q| q.name() == s)
     }
 
-    /// Sizes for one scene (one observer, one sun; [`super::Domain::Scene`]): a sky-view table
+    /// Sizes for one scene (one observer, one sun; [`super::options::Domain::Scene`]): a sky-view table
     /// integrated directly replaces the 4-D single scattering, and the multiple-scattering
     /// grid covers only the sun angles the scene's visible points can have.
     /// `mu_s_range` is the scene's range of sun zenith cosines (see [`super::scene`]).
@@ -65,7 +65,7 @@ impl Quality {
         }
     }
 
-    /// Sizes for one altitude and every sun ([`super::Domain::Altitude`]): the scene's, with
+    /// Sizes for one altitude and every sun ([`super::options::Domain::Altitude`]): the scene's, with
     /// the transfer table's sun axis over every sun angle.
     pub fn altitude_spec(self, mu_s_min: f64) -> QualitySpec {
         self.scene_spec((mu_s_min, 1.0))

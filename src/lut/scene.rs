@@ -187,7 +187,7 @@ impl SceneMedium<'_> {
             ground,
         };
         if self.media.mie.is_some() {
-            super::count_mie_work(1);
+            super::medium::count_mie_work(1);
         }
         let at = Lookup::new(shell, r, mu, ground, mu_s, clamp_nu(nu, mu, mu_s));
         let ground_hit = ground.then(|| {
@@ -267,7 +267,7 @@ fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
     })
 }
 
-/// The sky-view table of an altitude set ([`super::Domain::Altitude`]) for one sun: the
+/// The sky-view table of an altitude set ([`super::options::Domain::Altitude`]) for one sun: the
 /// scene's own fill (one ray per zenith row), from the set's tables, nothing built.
 pub fn altitude_skyview(lut: &super::LutSet, r: f64, mu_s: f64, size: (usize, usize)) -> SkyView {
     with_medium(lut, |m| {
@@ -275,7 +275,7 @@ pub fn altitude_skyview(lut: &super::LutSet, r: f64, mu_s: f64, size: (usize, us
     })
 }
 
-/// The components of one view of an altitude set ([`super::Domain::Altitude`]), integrated
+/// The components of one view of an altitude set ([`super::options::Domain::Altitude`]), integrated
 /// along the view as a scene's sky-view texel is: from radius r (inside the atmosphere)
 /// along `view`, sun along `sun`, both with +Y up.
 pub fn components_at(lut: &super::LutSet, r: f64, view: DVec3, sun: DVec3, out: &mut [Components]) {
@@ -292,7 +292,7 @@ pub fn coarse_single(
     media: &Media,
     g: &GroupCoefficients,
     sun: &SunTransmittance,
-    spec: &super::QualitySpec,
+    spec: &super::quality::QualitySpec,
 ) -> SingleScattering {
     // Geometric interpolation, as the full set's tables: twilight falls exponentially.
     single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps).into_log(shell)

@@ -72,7 +72,7 @@ pub fn build(
     }
     let row_len = grid.row_len();
     if want_m {
-        super::count_mie_work(grid.cells());
+        super::medium::count_mie_work(grid.cells());
     }
     // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell.
     let rows: Vec<RowPair> = (0..grid.r * grid.mu)
