@@ -205,6 +205,15 @@ pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
     Vec4::new(f(tau.x, t.x), f(tau.y, t.y), f(tau.z, t.z), f(tau.w, t.w))
 }
 
+/// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density
+/// integrals evaluated. Only tests read it, to show that a sky without Mie does no Mie work.
+pub static MIE_WORK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Counts `n` units of Mie work.
+pub fn count_mie_work(n: usize) {
+    MIE_WORK.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -241,13 +250,4 @@ mod tests {
             assert!((got / want - 1.0).abs() < 1e-5, "τ {tau}: {got} vs {want}");
         }
     }
-}
-
-/// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density
-/// integrals evaluated. Only tests read it, to show that a sky without Mie does no Mie work.
-pub static MIE_WORK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-
-/// Counts `n` units of Mie work.
-pub fn count_mie_work(n: usize) {
-    MIE_WORK.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
 }
