@@ -1,6 +1,8 @@
 //! The command-line commands: thin wrappers that read input, call the library, write output.
+//! Every flag is parsed here; the library sees configurations, never flags.
 
 use clap::Args;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use skyserve::atmosphere::{AtmosphereParams, AtmosphereSpec};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{Format, encode};
@@ -9,12 +11,28 @@ use skyserve::lut::{LutSet, Quality};
 use skyserve::render::request::{Angles, Observer};
 use skyserve::render::request::{RadianceRequest, answer};
 use skyserve::render::units::Units;
+use skyserve::server::{self, Config};
 use std::io::Read;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+/// An example body, shown by `skyserve radiance --help`.
+const RADIANCE_EXAMPLE: &str = r#"Example (the same body as POST /v1/radiance; see openapi.yaml for every field):
+
+  echo '{"atmosphere": {"preset": "earth"}, "observer": {"altitude_m": 0},
+         "sun": {"zenith_deg": 30, "azimuth_deg": 90},
+         "views": [{"zenith_deg": 0}, {"zenith_deg": 85, "azimuth_deg": 90}],
+         "units": "luminance", "quality": "draft"}' | skyserve radiance
+
+Fields: atmosphere ({"preset": NAME} or a full object), observer.altitude_m, sun, views
+(zenith_deg in [0, 180], azimuth_deg clockwise from north), units (radiance | luminance),
+quality (draft | balanced | high), max_orders (1..=256), tolerance (0..1),
+include_sun_disc. Radiance is W·m⁻²·sr⁻¹·nm⁻¹ per wavelength; luminance is linear sRGB
+with Y in cd/m²."#;
 
 #[derive(Args)]
+#[command(after_long_help = RADIANCE_EXAMPLE, after_help = RADIANCE_EXAMPLE)]
 pub struct RadianceArgs {
     /// Request file (JSON); `-` or absent reads stdin.
     pub request: Option<PathBuf>,
@@ -48,36 +66,57 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// `skyserve render`: the options of `GET /v1/envmap`, with the same defaults.
 #[derive(Args)]
 pub struct RenderArgs {
-    /// A preset name (earth, earth-hazy, rayleigh-only, earth-spectral).
+    /// A preset name: earth, earth-hazy, rayleigh-only, earth-spectral.
     #[arg(long, default_value = "earth", conflicts_with = "atmosphere")]
     pub preset: String,
-    /// A JSON file holding a full atmosphere object.
+    /// A JSON file holding a full atmosphere object (instead of --preset).
     #[arg(long)]
     pub atmosphere: Option<PathBuf>,
-    #[arg(long, default_value_t = 45.0)]
+    /// Sun zenith angle, degrees in [0, 180] (0: overhead, 90: on the horizon, > 90: below
+    /// it). Required, as in GET /v1/envmap.
+    #[arg(long)]
     pub sun_zenith_deg: f64,
-    #[arg(long, default_value_t = 90.0)]
+    /// Sun azimuth, degrees clockwise from north.
+    #[arg(long, default_value_t = 0.0)]
     pub sun_azimuth_deg: f64,
+    /// Observer height above the ground, m: 0 up to 100 top-of-atmosphere radii (space).
     #[arg(long, default_value_t = 0.0)]
     pub altitude_m: f64,
-    /// Width in pixels; the height is width / 2.
+    /// Width in pixels: even, at least 8; the height is width / 2.
     #[arg(long, default_value_t = 1024)]
     pub width: u32,
-    #[arg(long, default_value = "balanced", value_parser = parse_quality)]
+    /// Table sizes and sample counts (docs/accuracy.md gives error and time of each).
+    #[arg(long, default_value = "balanced", value_parser = quality_parser())]
     pub quality: Quality,
-    #[arg(long, default_value = "luminance")]
+    /// radiance: W·m⁻²·sr⁻¹·nm⁻¹ at the atmosphere's 3 wavelengths as R, G, B; luminance:
+    /// linear sRGB with Y in cd/m².
+    #[arg(long, default_value = "luminance", value_parser = PossibleValuesParser::new(["radiance", "luminance"]))]
     pub units: String,
-    /// Linear exposure applied before tone mapping (PNG only); default depends on the units.
+    /// Linear exposure applied before tone mapping (PNG only) [default: 1e-4 for luminance,
+    /// 5 for radiance].
     #[arg(long)]
     pub exposure: Option<f64>,
     /// Draw the sun's disc.
     #[arg(long)]
     pub sun_disc: bool,
-    /// Output file: .exr, .hdr or .png.
+    /// Cap on scattering orders, 1..=256 (1: single scattering) [default: converge to the
+    /// tolerance].
+    #[arg(long)]
+    pub max_orders: Option<u32>,
+    /// Relative tolerance of the order loop, in (0, 1) [default: 1e-3].
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Output file: .exr, .hdr or .png (the extension picks the format).
     #[arg(short = 'o', long)]
     pub output: PathBuf,
+}
+
+/// `--quality`: one of the names, listed in `--help`.
+fn quality_parser() -> impl TypedValueParser<Value = Quality> {
+    PossibleValuesParser::new(Quality::ALL.map(Quality::name)).try_map(|s| parse_quality(&s))
 }
 
 fn parse_quality(s: &str) -> Result<Quality, String> {
@@ -105,25 +144,23 @@ pub fn render(a: RenderArgs) -> Result<(), String> {
     };
     let units = Units::parse(&a.units)
         .ok_or_else(|| format!("unknown units \"{}\" (radiance, luminance)", a.units))?;
-    let req = EnvmapRequest {
-        atmosphere,
-        observer: Observer {
-            altitude_m: a.altitude_m,
-        },
-        sun: Angles {
-            zenith_deg: a.sun_zenith_deg,
-            azimuth_deg: a.sun_azimuth_deg,
-        },
-        width: a.width as u64,
-        format,
-        quality: a.quality,
-        units,
-        exposure: a.exposure,
-        sun_disc: a.sun_disc,
-        max_orders: None,
-        tolerance: None,
+    let sun = Angles {
+        zenith_deg: a.sun_zenith_deg,
+        azimuth_deg: a.sun_azimuth_deg,
     };
-    let valid = req.validate(usize::MAX).map_err(|e| e.to_string())?;
+    let mut req = EnvmapRequest::new(atmosphere, sun);
+    req.scene.medium.observer = Observer {
+        altitude_m: a.altitude_m,
+    };
+    req.scene.medium.quality = a.quality;
+    req.scene.max_orders = a.max_orders;
+    req.scene.tolerance = a.tolerance;
+    req.width = u64::from(a.width);
+    req.format = format;
+    req.units = units;
+    req.exposure = a.exposure;
+    req.sun_disc = a.sun_disc;
+    let valid = req.validate().map_err(|e| e.to_string())?;
     let t0 = Instant::now();
     let lut = LutSet::build_domain(
         Arc::clone(&valid.scene.atmosphere),
@@ -168,7 +205,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub reference_paths: Option<usize>,
     /// Only these quality levels (comma separated).
-    #[arg(long, value_delimiter = ',', value_parser = parse_quality)]
+    #[arg(long, value_delimiter = ',', value_parser = quality_parser())]
     pub quality: Vec<Quality>,
     /// Only the cold-map targets (scene plan + bake + EXR encode against the full set), no
     /// reference: about half a minute.
@@ -228,4 +265,133 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             .map_err(|e| format!("{}: {e}", p.display()))?;
     }
     Ok(())
+}
+
+/// Command-line options of `skyserve serve`.
+#[derive(Args, Debug, Clone)]
+pub struct ServeArgs {
+    /// Address to listen on (port 0 picks a free port; the address is printed).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub addr: String,
+    /// Byte bound of the LUT cache (a number, or with a KiB/MiB/GiB suffix).
+    #[arg(long, default_value = "512MiB", value_parser = parse_bytes)]
+    pub cache_bytes: u64,
+    /// Heavy jobs (LUT builds, bakes, encodes) that may run at once [default: CPU count].
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Heavy jobs that may wait for a worker; beyond that requests get 503 with Retry-After.
+    #[arg(long, default_value_t = server::DEFAULT_QUEUE)]
+    pub queue: usize,
+    /// Widest environment map served (height is width / 2); wider gets 413.
+    #[arg(long, default_value_t = server::DEFAULT_MAX_WIDTH)]
+    pub max_width: usize,
+    /// Largest request body, bytes; larger gets 413.
+    #[arg(long, default_value_t = server::DEFAULT_MAX_BODY_BYTES)]
+    pub max_body_bytes: usize,
+    /// Longest a request may take before it is answered 503: a number of seconds (`30`,
+    /// `0.5`) or with a unit (`50ms`, `30s`, `2m`).
+    #[arg(long, default_value = "30s", value_parser = parse_duration)]
+    pub request_timeout: Duration,
+    /// The one origin browsers may call the service from (`https://example.org`)
+    /// [default: any origin may GET and POST].
+    #[arg(long)]
+    pub cors_origin: Option<String>,
+    /// Do not build the `earth` preset (balanced quality) in the background at start.
+    #[arg(long)]
+    pub no_prewarm: bool,
+}
+
+/// `512`, `64KiB`, `512MiB`, `2GiB` (also K/M/G, KB/MB/GB as binary multiples).
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len());
+    let (digits, unit) = t.split_at(split);
+    let n: u64 = digits
+        .parse()
+        .map_err(|_| format!("\"{s}\": expected a number of bytes such as 536870912 or 512MiB"))?;
+    let shift = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 0,
+        "k" | "kb" | "kib" => 10,
+        "m" | "mb" | "mib" => 20,
+        "g" | "gb" | "gib" => 30,
+        other => {
+            return Err(format!(
+                "\"{s}\": unknown unit \"{other}\" (use KiB, MiB or GiB)"
+            ));
+        }
+    };
+    n.checked_mul(1u64 << shift)
+        .ok_or_else(|| format!("\"{s}\": too large"))
+}
+
+/// `30` or `0.5` (seconds), `50ms`, `30s`, `2m`; more than zero.
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let n: f64 = number
+        .parse()
+        .map_err(|_| format!("\"{s}\": expected a duration such as 30s, 0.5 or 50ms"))?;
+    let seconds = match unit.trim() {
+        "" | "s" => n,
+        "ms" => n / 1e3,
+        "m" | "min" => n * 60.0,
+        other => {
+            return Err(format!(
+                "\"{s}\": unknown unit \"{other}\" (use ms, s or m)"
+            ));
+        }
+    };
+    Duration::try_from_secs_f64(seconds)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .ok_or_else(|| format!("\"{s}\": must be more than zero"))
+}
+
+impl ServeArgs {
+    fn config(&self) -> Result<Config, String> {
+        let cors_origin = self
+            .cors_origin
+            .as_deref()
+            .map(|o| {
+                axum::http::HeaderValue::from_str(o.trim())
+                    .map_err(|_| format!("--cors-origin \"{o}\": not a valid origin"))
+            })
+            .transpose()?;
+        Ok(Config {
+            addr: self.addr.clone(),
+            cache_bytes: usize::try_from(self.cache_bytes).unwrap_or(usize::MAX),
+            workers: self.workers.unwrap_or_else(server::default_workers).max(1),
+            queue: self.queue,
+            max_width: self.max_width,
+            max_body_bytes: self.max_body_bytes,
+            prewarm: !self.no_prewarm,
+            request_timeout: self.request_timeout,
+            cors_origin,
+        })
+    }
+}
+
+/// `skyserve serve`: its own runtime, logs to stderr (`RUST_LOG` filters them, `info` by
+/// default), and a clean exit after SIGTERM or Ctrl-C.
+pub fn serve(a: ServeArgs) -> Result<(), String> {
+    let config = a.config()?;
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| format!("tokio runtime: {e}"))?;
+    let result = runtime.block_on(server::serve(config));
+    // A background build still running (the prewarm, say) is abandoned, not waited for.
+    runtime.shutdown_timeout(Duration::from_millis(100));
+    result
 }

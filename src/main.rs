@@ -8,7 +8,7 @@ mod cli;
 #[derive(Parser)]
 #[command(
     name = "skyserve",
-    version,
+    version = skyserve_version(),
     about = "Physically based sky rendering: LUTs, radiance, HDR environment maps"
 )]
 struct Args {
@@ -25,7 +25,13 @@ enum Command {
     /// Error against run time for every quality level (see docs/accuracy.md).
     Bench(cli::BenchArgs),
     /// Serve sky radiance and environment maps over HTTP.
-    Serve(skyserve::server::ServeArgs),
+    Serve(cli::ServeArgs),
+}
+
+/// `skyserve --version`: the crate version, the commit and the table format, as
+/// `GET /v1/version` answers them.
+fn skyserve_version() -> &'static str {
+    Box::leak(skyserve::server::version::Version::line().into_boxed_str())
 }
 
 fn main() -> ExitCode {
@@ -33,7 +39,7 @@ fn main() -> ExitCode {
     let result = match args.command {
         Command::Radiance(a) => cli::radiance(a),
         Command::Render(a) => cli::render(a),
-        Command::Serve(a) => skyserve::server::serve(a),
+        Command::Serve(a) => cli::serve(a),
         Command::Bench(a) => cli::bench(a),
     };
     match result {

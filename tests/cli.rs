@@ -89,7 +89,14 @@ fn image_exr(path: &PathBuf) -> (u32, u32, Vec<f32>) {
 #[test]
 fn render_refuses_bad_arguments_with_a_message() {
     let out = bin()
-        .args(["render", "--preset", "venus", "-o"])
+        .args([
+            "render",
+            "--preset",
+            "venus",
+            "--sun-zenith-deg",
+            "45",
+            "-o",
+        ])
         .arg(out_dir().join("x.exr"))
         .output()
         .expect("run");
@@ -97,7 +104,7 @@ fn render_refuses_bad_arguments_with_a_message() {
     let msg = String::from_utf8_lossy(&out.stderr);
     assert!(msg.contains("atmosphere.preset"), "{msg}");
     let out = bin()
-        .args(["render", "-o"])
+        .args(["render", "--sun-zenith-deg", "45", "-o"])
         .arg(out_dir().join("x.tiff"))
         .output()
         .expect("run");

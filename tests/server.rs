@@ -86,7 +86,7 @@ fn operational_routes_and_presets_answer_as_documented() {
     assert!(
         m.header("content-type")
             .unwrap_or_default()
-            .starts_with("text/plain")
+            .starts_with("application/openmetrics-text")
     );
     let text = m.text();
     for name in [

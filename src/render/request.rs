@@ -56,28 +56,219 @@ impl Angles {
     }
 }
 
+/// The medium part every request shares: which atmosphere, where the observer is, and the
+/// quality of the tables. Flattened into [`SceneRequest`] and the transmittance request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MediumRequest {
+    #[serde(default, deserialize_with = "traced::atmosphere")]
+    pub atmosphere: AtmosphereSpec,
+    #[serde(default, deserialize_with = "traced::observer")]
+    pub observer: Observer,
+    #[serde(default, deserialize_with = "traced::quality")]
+    pub quality: Quality,
+}
+
+/// The scene part every scene request shares: the medium, the sun and how the orders of
+/// scattering are summed. Flattened (`#[serde(flatten)]`) into the radiance and the
+/// environment-map requests, so the fields sit at the top level of their JSON bodies.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneRequest {
+    #[serde(flatten)]
+    pub medium: MediumRequest,
+    #[serde(deserialize_with = "traced::sun")]
+    pub sun: Angles,
+    /// Cap on scattering orders; 1 = single scattering. Absent: converge to the tolerance.
+    #[serde(default, deserialize_with = "traced::max_orders")]
+    pub max_orders: Option<u32>,
+    /// Relative tolerance of the order loop (default 1e-3).
+    #[serde(default, deserialize_with = "traced::tolerance")]
+    pub tolerance: Option<f64>,
+}
+
+impl SceneRequest {
+    /// The request for `atmosphere` seen from the ground under `sun`, other fields at their
+    /// defaults.
+    pub fn new(atmosphere: AtmosphereSpec, sun: Angles) -> SceneRequest {
+        SceneRequest {
+            medium: MediumRequest {
+                atmosphere,
+                ..Default::default()
+            },
+            sun,
+            max_orders: None,
+            tolerance: None,
+        }
+    }
+
+    /// Validates the scene with the output options its request adds.
+    pub fn validate(&self, units: Units, sun_disc: bool) -> Result<Scene, ValidationError> {
+        let atmosphere = validate_atmosphere(&self.medium.atmosphere)?;
+        let h = validate_altitude(self.medium.observer.altitude_m, &atmosphere)?;
+        let sun = self.sun.direction("sun")?;
+        if let Some(n) = self.max_orders
+            && !(1..=256).contains(&n)
+        {
+            return Err(ValidationError::new(
+                "max_orders",
+                format!("must be in [1, 256], is {n}"),
+            ));
+        }
+        let tolerance = self.tolerance.unwrap_or(crate::lut::DEFAULT_TOLERANCE);
+        if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
+            return Err(ValidationError::new("tolerance", "must be in (0, 1)"));
+        }
+        if units == Units::Luminance && atmosphere.channels() < 3 {
+            return Err(ValidationError::new(
+                "units",
+                "luminance needs at least 3 wavelengths to estimate colour",
+            ));
+        }
+        Ok(Scene {
+            observer_radius: atmosphere.bottom_radius + h,
+            atmosphere: Arc::new(atmosphere),
+            sun,
+            options: LutOptions {
+                quality: self.medium.quality,
+                tolerance,
+                max_orders: self.max_orders,
+            },
+            units,
+            sun_disc,
+        })
+    }
+}
+
+/// Fields of a flattened struct, deserialised one by one so that an error still names its
+/// path (`sun.zenith_deg: invalid type ...`): serde's `flatten` hands them over buffered,
+/// where the path a [`serde_path_to_error`] caller sees stops at the enclosing object.
+mod traced {
+    use super::{Angles, AtmosphereSpec, Observer, Quality};
+    use serde::de::{DeserializeOwned, Error};
+    use serde::{Deserialize, Deserializer};
+
+    /// Reads `field` through a JSON value, prefixing an error with the path inside it.
+    fn field<'de, D: Deserializer<'de>, T: DeserializeOwned>(
+        name: &str,
+        d: D,
+    ) -> Result<T, D::Error> {
+        let value = serde_json::Value::deserialize(d)?;
+        serde_path_to_error::deserialize(value).map_err(|e| {
+            let inner = e.path().to_string();
+            let message = e.into_inner().to_string();
+            let path = match inner.as_str() {
+                "." | "" => name.to_string(),
+                p => format!("{name}.{p}"),
+            };
+            // The core's own deserialisers already start their messages with the field.
+            if message.starts_with(name) {
+                D::Error::custom(message)
+            } else {
+                D::Error::custom(format!("{path}: {message}"))
+            }
+        })
+    }
+
+    pub fn atmosphere<'de, D: Deserializer<'de>>(d: D) -> Result<AtmosphereSpec, D::Error> {
+        field("atmosphere", d)
+    }
+    pub fn observer<'de, D: Deserializer<'de>>(d: D) -> Result<Observer, D::Error> {
+        field("observer", d)
+    }
+    pub fn quality<'de, D: Deserializer<'de>>(d: D) -> Result<Quality, D::Error> {
+        field("quality", d)
+    }
+    pub fn sun<'de, D: Deserializer<'de>>(d: D) -> Result<Angles, D::Error> {
+        field("sun", d)
+    }
+    pub fn max_orders<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+        field("max_orders", d)
+    }
+    pub fn tolerance<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        field("tolerance", d)
+    }
+}
+
+/// The fields a request knows, for [`NoUnknownFields`] to list.
+pub trait KnownFields {
+    const FIELDS: &'static [&'static str];
+}
+
+/// Stands in for `#[serde(deny_unknown_fields)]`, which serde does not support together with
+/// `flatten`: the last flattened field of a request receives the keys left over, and refuses
+/// the first one that `T` does not know (`unknown field `colour`; known: ...`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoUnknownFields<T>(std::marker::PhantomData<T>);
+
+impl<T> Default for NoUnknownFields<T> {
+    fn default() -> Self {
+        NoUnknownFields(std::marker::PhantomData)
+    }
+}
+
+impl<T> Serialize for NoUnknownFields<T> {
+    /// Nothing: it holds no field.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        s.serialize_map(Some(0))?.end()
+    }
+}
+
+impl<'de, T: KnownFields> Deserialize<'de> for NoUnknownFields<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Refuse<T>(std::marker::PhantomData<T>);
+        impl<'de, T: KnownFields> serde::de::Visitor<'de> for Refuse<T> {
+            type Value = NoUnknownFields<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("no other field")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Self::Value, A::Error> {
+                // A flattened struct that itself flattens one leaves the keys it read here too,
+                // so a known key is let through; only the first unknown one is refused.
+                while let Some(key) = map.next_key::<String>()? {
+                    map.next_value::<serde::de::IgnoredAny>()?;
+                    if !T::FIELDS.contains(&key.as_str()) {
+                        return Err(serde::de::Error::custom(format!(
+                            "unknown field `{key}`; known: {}",
+                            T::FIELDS.join(", ")
+                        )));
+                    }
+                }
+                Ok(NoUnknownFields::default())
+            }
+        }
+        d.deserialize_map(Refuse(std::marker::PhantomData))
+    }
+}
+
 /// `POST /v1/radiance` and `skyserve radiance`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct RadianceRequest {
-    #[serde(default)]
-    pub atmosphere: AtmosphereSpec,
-    #[serde(default)]
-    pub observer: Observer,
-    pub sun: Angles,
+    #[serde(flatten)]
+    pub scene: SceneRequest,
     pub views: Vec<Angles>,
     #[serde(default)]
     pub units: Units,
     #[serde(default)]
-    pub quality: Quality,
-    /// Cap on scattering orders; 1 = single scattering. Absent: converge to the tolerance.
-    #[serde(default)]
-    pub max_orders: Option<u32>,
-    /// Relative tolerance of the order loop (default 1e-3).
-    #[serde(default)]
-    pub tolerance: Option<f64>,
-    #[serde(default)]
     pub include_sun_disc: bool,
+    #[serde(flatten, skip_serializing)]
+    pub unknown: NoUnknownFields<RadianceRequest>,
+}
+
+impl KnownFields for RadianceRequest {
+    const FIELDS: &'static [&'static str] = &[
+        "atmosphere",
+        "observer",
+        "sun",
+        "views",
+        "units",
+        "quality",
+        "max_orders",
+        "tolerance",
+        "include_sun_disc",
+    ];
 }
 
 /// The scene part of a request, validated: where the observer is, where the sun is, which
@@ -89,18 +280,6 @@ pub struct Scene {
     pub observer_radius: f64,
     pub sun: DVec3,
     pub options: LutOptions,
-    pub units: Units,
-    pub sun_disc: bool,
-}
-
-/// The fields every scene request shares, as the client sent them.
-pub struct SceneFields<'a> {
-    pub atmosphere: &'a AtmosphereSpec,
-    pub observer: &'a Observer,
-    pub sun: &'a Angles,
-    pub quality: Quality,
-    pub max_orders: Option<u32>,
-    pub tolerance: Option<f64>,
     pub units: Units,
     pub sun_disc: bool,
 }
@@ -169,53 +348,6 @@ pub fn validate_altitude(h: f64, atmosphere: &Atmosphere) -> Result<f64, Validat
     Ok(h)
 }
 
-/// Validates the fields every scene request shares.
-pub fn validate_scene(f: SceneFields) -> Result<Scene, ValidationError> {
-    let SceneFields {
-        atmosphere,
-        observer,
-        sun,
-        quality,
-        max_orders,
-        tolerance,
-        units,
-        sun_disc,
-    } = f;
-    let atmosphere = validate_atmosphere(atmosphere)?;
-    let h = validate_altitude(observer.altitude_m, &atmosphere)?;
-    let sun = sun.direction("sun")?;
-    if let Some(n) = max_orders
-        && !(1..=256).contains(&n)
-    {
-        return Err(ValidationError::new(
-            "max_orders",
-            format!("must be in [1, 256], is {n}"),
-        ));
-    }
-    let tolerance = tolerance.unwrap_or(crate::lut::DEFAULT_TOLERANCE);
-    if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
-        return Err(ValidationError::new("tolerance", "must be in (0, 1)"));
-    }
-    if units == Units::Luminance && atmosphere.channels() < 3 {
-        return Err(ValidationError::new(
-            "units",
-            "luminance needs at least 3 wavelengths to estimate colour",
-        ));
-    }
-    Ok(Scene {
-        observer_radius: atmosphere.bottom_radius + h,
-        atmosphere: Arc::new(atmosphere),
-        sun,
-        options: LutOptions {
-            quality,
-            tolerance,
-            max_orders,
-        },
-        units,
-        sun_disc,
-    })
-}
-
 /// A validated radiance request.
 #[derive(Clone, Debug)]
 pub struct ValidRadianceRequest {
@@ -239,16 +371,7 @@ impl ValidRadianceRequest {
 
 impl RadianceRequest {
     pub fn validate(&self) -> Result<ValidRadianceRequest, ValidationError> {
-        let scene = validate_scene(SceneFields {
-            atmosphere: &self.atmosphere,
-            observer: &self.observer,
-            sun: &self.sun,
-            quality: self.quality,
-            max_orders: self.max_orders,
-            tolerance: self.tolerance,
-            units: self.units,
-            sun_disc: self.include_sun_disc,
-        })?;
+        let scene = self.scene.validate(self.units, self.include_sun_disc)?;
         let views = validate_views(&self.views)?;
         Ok(ValidRadianceRequest { scene, views })
     }
@@ -277,8 +400,6 @@ pub struct RadianceAnswer {
     pub orders: OrderReport,
     pub plan: Plan,
     pub timing_ms: Timing,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cache: Option<String>,
 }
 
 /// The column names of an answer in `units`.
@@ -321,6 +442,5 @@ pub fn answer(req: &ValidRadianceRequest, lut: &LutSet, precompute_ms: f64) -> R
             query: t0.elapsed().as_secs_f64() * 1e3,
             stages: Some(lut.timing_ms.clone()),
         },
-        cache: None,
     }
 }

@@ -5,16 +5,17 @@
 //! (`lut::Domain::Transmittance`).
 
 use super::request::{
-    Angles, Observer, channel_names, validate_altitude, validate_atmosphere, validate_views,
+    Angles, KnownFields, MediumRequest, NoUnknownFields, channel_names, validate_altitude,
+    validate_atmosphere, validate_views,
 };
 use super::spread;
 use super::units::Units;
-use crate::atmosphere::{Atmosphere, AtmosphereSpec, ValidationError};
+use crate::atmosphere::{Atmosphere, ValidationError};
 use crate::geometry::{
     distance_to_inner_sphere, distance_to_outer_sphere, entry_into_sphere, ray_hits_sphere,
 };
 use crate::lut::medium::transmittance_of;
-use crate::lut::{LutOptions, LutSet, Plan, Quality};
+use crate::lut::{LutOptions, LutSet, Plan};
 use glam::{DVec3, Vec4};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -65,18 +66,20 @@ pub fn transmittance(lut: &LutSet, r: f64, view: DVec3, distance: Option<f64>) -
 
 /// `POST /v1/transmittance`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct TransmittanceRequest {
-    #[serde(default)]
-    pub atmosphere: AtmosphereSpec,
-    #[serde(default)]
-    pub observer: Observer,
+    #[serde(flatten)]
+    pub medium: MediumRequest,
     pub views: Vec<Angles>,
     /// Length of each view's segment, m; absent: to the ground or out of the atmosphere.
     #[serde(default)]
     pub distance_m: Option<f64>,
-    #[serde(default)]
-    pub quality: Quality,
+    #[serde(flatten, skip_serializing)]
+    pub unknown: NoUnknownFields<TransmittanceRequest>,
+}
+
+impl KnownFields for TransmittanceRequest {
+    const FIELDS: &'static [&'static str] =
+        &["atmosphere", "observer", "views", "distance_m", "quality"];
 }
 
 /// A validated transmittance request.
@@ -91,8 +94,8 @@ pub struct ValidTransmittanceRequest {
 
 impl TransmittanceRequest {
     pub fn validate(&self) -> Result<ValidTransmittanceRequest, ValidationError> {
-        let atmosphere = validate_atmosphere(&self.atmosphere)?;
-        let h = validate_altitude(self.observer.altitude_m, &atmosphere)?;
+        let atmosphere = validate_atmosphere(&self.medium.atmosphere)?;
+        let h = validate_altitude(self.medium.observer.altitude_m, &atmosphere)?;
         let views = validate_views(&self.views)?;
         if let Some(d) = self.distance_m
             && !(d.is_finite() && d > 0.0)
@@ -108,7 +111,7 @@ impl TransmittanceRequest {
             views,
             distance_m: self.distance_m,
             options: LutOptions {
-                quality: self.quality,
+                quality: self.medium.quality,
                 ..Default::default()
             },
         })
@@ -124,8 +127,6 @@ pub struct TransmittanceAnswer {
     pub channels: Vec<String>,
     pub plan: Plan,
     pub timing_ms: TransmittanceTiming,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cache: Option<String>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -156,6 +157,5 @@ pub fn answer(
             precompute: precompute_ms,
             query: t0.elapsed().as_secs_f64() * 1e3,
         },
-        cache: None,
     }
 }

@@ -18,7 +18,6 @@ use crate::atmosphere::Atmosphere;
 use crate::lut::{Domain, LutKey, LutOptions, LutSet};
 use lru::LruCache;
 use std::collections::HashMap;
-use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use tokio::sync::watch;
@@ -161,7 +160,7 @@ impl LutCache {
             .or_else(|| altitude.as_ref().and_then(|k| g.sets.get(k).cloned()))
             .or_else(|| is_scene.then(|| g.sets.get(&full).cloned()).flatten());
         if let Some(lut) = cached {
-            self.metrics.cache_hits.fetch_add(1, Ordering::Relaxed);
+            self.metrics.cache_hits.inc();
             return Ok(Step::Ready(lut));
         }
         let running = g
@@ -171,14 +170,14 @@ impl LutCache {
             .or_else(|| is_scene.then(|| g.pending.get(&full)).flatten())
             .cloned();
         if let Some(rx) = running {
-            self.metrics.cache_misses.fetch_add(1, Ordering::Relaxed);
-            self.metrics.cache_coalesced.fetch_add(1, Ordering::Relaxed);
+            self.metrics.cache_misses.inc();
+            self.metrics.cache_coalesced.inc();
             return Ok(Step::Wait(rx));
         }
         // A new build: take a place in the pool first, so a full queue refuses it (503)
         // before anything is registered.
         let ticket = self.pool.try_admit()?;
-        self.metrics.cache_misses.fetch_add(1, Ordering::Relaxed);
+        self.metrics.cache_misses.inc();
         let (tx, rx) = watch::channel(None);
         g.pending.insert(key.clone(), rx.clone());
         drop(g);
@@ -221,7 +220,7 @@ impl LutCache {
             "LUT set built"
         );
         if size > self.capacity {
-            self.metrics.cache_not_kept.fetch_add(1, Ordering::Relaxed);
+            self.metrics.cache_not_kept.inc();
             tracing::warn!(
                 bytes = size,
                 capacity = self.capacity,
@@ -233,7 +232,7 @@ impl LutCache {
             match g.sets.pop_lru() {
                 Some((_, old)) => {
                     g.bytes = g.bytes.saturating_sub(old.bytes());
-                    self.metrics.cache_evictions.fetch_add(1, Ordering::Relaxed);
+                    self.metrics.cache_evictions.inc();
                 }
                 None => break,
             }

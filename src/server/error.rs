@@ -9,11 +9,10 @@
 //! | 415 | a JSON body without `Content-Type: application/json` |
 //! | 422 | well-formed, but a field is missing, unknown, of the wrong type, or breaks a rule |
 //! | 404 / 405 | no such route / method |
-//! | 503 | the work queue is full (`Retry-After` says when to try again) |
+//! | 503 | the work queue is full (`Retry-After` says when to try again), or the request took longer than `--request-timeout` |
 //! | 500 | only a fault of the server itself (an encoder or a worker failing), never client input |
 
 use crate::atmosphere::ValidationError;
-use crate::bake::request::EnvmapRejection;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
@@ -53,6 +52,11 @@ pub enum ApiError {
     Busy {
         detail: String,
     },
+    /// The request took longer than `--request-timeout` (503 with `Retry-After`: a build it
+    /// started goes on, so a retry may find the set ready).
+    Timeout {
+        after: std::time::Duration,
+    },
     /// A fault of the server (500); never caused by what a client sent.
     Internal {
         detail: String,
@@ -82,7 +86,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
-            ApiError::Busy { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Busy { .. } | ApiError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal { .. } => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -103,6 +107,7 @@ impl ApiError {
                 "Method not allowed",
             ),
             ApiError::Busy { .. } => ("urn:skyserve:problem:busy", "Service busy"),
+            ApiError::Timeout { .. } => ("urn:skyserve:problem:timeout", "Request timed out"),
             ApiError::Internal { .. } => ("urn:skyserve:problem:internal", "Internal error"),
         }
     }
@@ -119,6 +124,10 @@ impl ApiError {
             ApiError::MethodNotAllowed { method, path } => {
                 format!("{path} does not answer {method}; see openapi.yaml")
             }
+            ApiError::Timeout { after } => format!(
+                "the request took longer than the limit of {} s (--request-timeout)",
+                after.as_secs_f64()
+            ),
         }
     }
 
@@ -139,18 +148,6 @@ impl std::fmt::Display for ApiError {
 impl From<ValidationError> for ApiError {
     fn from(e: ValidationError) -> ApiError {
         ApiError::invalid(e.field, e.rule)
-    }
-}
-
-impl From<EnvmapRejection> for ApiError {
-    fn from(e: EnvmapRejection) -> ApiError {
-        match e {
-            EnvmapRejection::Invalid(v) => v.into(),
-            EnvmapRejection::TooLarge { .. } => ApiError::TooLarge {
-                field: Some("width".into()),
-                detail: e.to_string(),
-            },
-        }
     }
 }
 
@@ -186,7 +183,7 @@ impl IntoResponse for ApiError {
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/problem+json"),
         );
-        if let ApiError::Busy { .. } = self {
+        if let ApiError::Busy { .. } | ApiError::Timeout { .. } = self {
             headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
         }
         response

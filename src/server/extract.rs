@@ -85,7 +85,10 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
 fn json_problem(path: &str, e: &serde_json::Error) -> ApiError {
     use serde_json::error::Category;
     let message = e.to_string();
-    let field = (path != "." && !path.is_empty()).then(|| path.to_string());
+    // A field inside a flattened struct has no path of its own; its message starts with it.
+    let field = (path != "." && !path.is_empty())
+        .then(|| path.to_string())
+        .or_else(|| leading_field(&message));
     // The core's own deserialisers already prefix their messages with the field.
     let detail = match &field {
         Some(f) if !message.starts_with(f.as_str()) => format!("{f}: {message}"),
@@ -107,6 +110,16 @@ fn json_problem(path: &str, e: &serde_json::Error) -> ApiError {
             detail,
         },
     }
+}
+
+/// The field a message starts with (`sun.zenith_deg: invalid type ...`), if it does.
+fn leading_field(message: &str) -> Option<String> {
+    let (head, _) = message.split_once(": ")?;
+    let is_path = !head.is_empty()
+        && head
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '[' | ']'));
+    is_path.then(|| head.to_string())
 }
 
 /// The first name in backticks of a serde message (`missing field `views``), if any.
@@ -271,35 +284,33 @@ pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiErro
         .map(|v| number("tolerance", v))
         .transpose()?;
     // Start from the JSON request's defaults so GET and POST cannot drift apart.
-    let mut req: EnvmapRequest = serde_json::from_value(serde_json::json!({
-        "sun": {"zenith_deg": 0.0}
-    }))
-    .map_err(|e| ApiError::internal(format!("envmap defaults: {e}")))?;
-    if let Some(name) = get("preset") {
-        req.atmosphere = AtmosphereSpec::Preset {
+    let atmosphere = match get("preset") {
+        Some(name) => AtmosphereSpec::Preset {
             preset: name.to_string(),
-        };
-    }
-    req.observer = Observer {
-        altitude_m: altitude,
+        },
+        None => AtmosphereSpec::default(),
     };
-    req.sun = Angles {
+    let sun = Angles {
         zenith_deg: zenith,
         azimuth_deg: azimuth,
     };
+    let mut req = EnvmapRequest::new(atmosphere, sun);
+    req.scene.medium.observer = Observer {
+        altitude_m: altitude,
+    };
+    req.scene.medium.quality = quality;
+    req.scene.max_orders = max_orders;
+    req.scene.tolerance = tolerance;
     if let Some(w) = width {
         req.width = w;
     }
     if let Some(f) = format {
         req.format = f;
     }
-    req.quality = quality;
     if let Some(u) = units {
         req.units = u;
     }
     req.exposure = exposure;
     req.sun_disc = sun_disc;
-    req.max_orders = max_orders;
-    req.tolerance = tolerance;
     Ok(req)
 }

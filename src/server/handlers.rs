@@ -1,17 +1,18 @@
 //! The routes: extract → one call into the core (through the cache and the pool) → respond.
 
 use super::AppState;
-use super::cache::Found;
+use super::cache::{CacheStatus, Found};
 use super::error::ApiError;
 use super::extract::{ApiJson, envmap_query, in_query_terms};
-use super::metrics::Gauges;
+use super::metrics::{self, Gauges};
+use super::tag::{envmap_etag, lut_id};
 use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, PRESET_NAMES, preset};
 use crate::bake::bake_equirect;
 use crate::bake::encode::encode;
 use crate::bake::request::{EnvmapRequest, ValidEnvmapRequest};
-use crate::lut::{Domain, LutKey, OrderReport, Plan, Quality, StageTimings};
+use crate::lut::{Domain, OrderReport, Plan, Quality, StageTimings};
 use crate::render::request::{
-    Angles, Observer, RadianceRequest, Scene, SceneFields, answer, validate_scene,
+    Angles, MediumRequest, Observer, RadianceRequest, Scene, SceneRequest, answer,
 };
 use crate::render::transmittance::{TransmittanceRequest, answer as transmittance_answer};
 use crate::render::units::Units;
@@ -34,8 +35,22 @@ pub const X_SKY_CACHE: HeaderName = HeaderName::from_static("x-sky-cache");
 const X_SKY_PLAN: HeaderName = HeaderName::from_static("x-sky-plan");
 const X_SKY_ORDERS: HeaderName = HeaderName::from_static("x-sky-orders");
 const X_SKY_BUILD_MS: HeaderName = HeaderName::from_static("x-sky-build-ms");
+const X_SKY_ORIGINAL_BUILD_MS: HeaderName = HeaderName::from_static("x-sky-original-build-ms");
 const X_SKY_BAKE_MS: HeaderName = HeaderName::from_static("x-sky-bake-ms");
 const X_SKY_ENCODE_MS: HeaderName = HeaderName::from_static("x-sky-encode-ms");
+
+/// The headers a browser's script may read from a cross-origin answer (CORS).
+pub const EXPOSED_HEADERS: [HeaderName; 9] = [
+    header::ETAG,
+    header::CONTENT_DISPOSITION,
+    X_SKY_CACHE,
+    X_SKY_PLAN,
+    X_SKY_ORDERS,
+    X_SKY_BUILD_MS,
+    X_SKY_ORIGINAL_BUILD_MS,
+    X_SKY_BAKE_MS,
+    X_SKY_ENCODE_MS,
+];
 
 type Shared = State<Arc<AppState>>;
 
@@ -56,6 +71,23 @@ fn header_text(s: &str) -> HeaderValue {
 
 fn cache_header(found: &Found) -> HeaderValue {
     HeaderValue::from_static(found.status.name())
+}
+
+/// A core answer with the service's `"cache": "hit" | "miss"` beside its fields.
+#[derive(Serialize)]
+pub struct Cached<T> {
+    #[serde(flatten)]
+    answer: T,
+    cache: &'static str,
+}
+
+impl<T> Cached<T> {
+    fn new(answer: T, found: &Found) -> Cached<T> {
+        Cached {
+            answer,
+            cache: found.status.name(),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -85,11 +117,16 @@ pub async fn metrics(State(s): Shared) -> Response {
     (
         [(
             header::CONTENT_TYPE,
-            HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+            HeaderValue::from_static(metrics::CONTENT_TYPE),
         )],
         s.metrics.render(&gauges),
     )
         .into_response()
+}
+
+/// `GET /v1/version`.
+pub async fn version() -> Json<super::version::Version> {
+    Json(super::version::Version::current())
 }
 
 #[derive(Serialize)]
@@ -179,17 +216,17 @@ impl LutRequest {
                 ));
             }
         };
-        let observer = self.observer.clone().unwrap_or_default();
-        let scene = validate_scene(SceneFields {
-            atmosphere: &self.atmosphere,
-            observer: &observer,
-            sun: &sun,
-            quality: self.quality,
+        let scene = SceneRequest {
+            medium: MediumRequest {
+                atmosphere: self.atmosphere.clone(),
+                observer: self.observer.clone().unwrap_or_default(),
+                quality: self.quality,
+            },
+            sun,
             max_orders: self.max_orders,
             tolerance: self.tolerance,
-            units: Units::Radiance,
-            sun_disc: false,
-        })?;
+        }
+        .validate(Units::Radiance, false)?;
         let domain = match self.domain {
             DomainName::Full => Domain::Full,
             DomainName::Scene => scene.domain(),
@@ -227,32 +264,8 @@ pub struct LutAnswer {
     /// Wall time of the build of this set, ms (whoever asked for it first).
     build_ms: f64,
     timing_ms: StageTimings,
-    cache: &'static str,
     /// Whether the set is in the cache now (false when it is larger than the whole cache).
     kept: bool,
-}
-
-/// FNV-1a, 64 bits, salted so two passes give 128 bits.
-fn fnv1a(s: &str, salt: u8) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in std::iter::once(salt).chain(s.bytes()) {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
-
-fn lut_id(key: &LutKey) -> String {
-    let canonical = format!(
-        "{}|{}|{:016x}|{:?}|{:?}|{:?}",
-        key.atmosphere.as_str(),
-        key.quality.name(),
-        key.tolerance_bits,
-        key.max_orders,
-        key.scene,
-        key.altitude
-    );
-    format!("{:016x}{:016x}", fnv1a(&canonical, 0), fnv1a(&canonical, 1))
 }
 
 /// `POST /v1/luts`.
@@ -302,9 +315,9 @@ pub async fn luts(
         bytes: lut.bytes(),
         build_ms: lut.timing_ms.total,
         timing_ms: lut.timing_ms.clone(),
-        cache: found.status.name(),
         kept: s.cache.contains(&key),
     };
+    let body = Cached::new(body, &found);
     Ok(([(X_SKY_CACHE, cache_header(&found))], Json(body)).into_response())
 }
 
@@ -324,13 +337,13 @@ pub async fn radiance(
         )
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
-    let mut ans = s
+    let ans = s
         .pool
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             answer(&valid, &lut, wait_ms)
         })
         .await?;
-    ans.cache = Some(found.status.name().to_string());
+    let ans = Cached::new(ans, &found);
     Ok(([(X_SKY_CACHE, cache_header(&found))], Json(ans)).into_response())
 }
 
@@ -349,13 +362,13 @@ pub async fn transmittance(
         )
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
-    let mut ans = s
+    let ans = s
         .pool
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             transmittance_answer(&valid, &lut, wait_ms)
         })
         .await?;
-    ans.cache = Some(found.status.name().to_string());
+    let ans = Cached::new(ans, &found);
     Ok((
         [
             (X_SKY_CACHE, cache_header(&found)),
@@ -376,9 +389,7 @@ pub async fn envmap_get(
         detail: format!("query string: {}", e.body_text()),
     })?;
     let req = envmap_query(&pairs)?;
-    let valid = req
-        .validate(s.config.max_width)
-        .map_err(|e| in_query_terms(e.into()))?;
+    let valid = validate_envmap(&req, s.config.max_width).map_err(in_query_terms)?;
     envmap(&s, &headers, valid).await
 }
 
@@ -388,8 +399,24 @@ pub async fn envmap_post(
     headers: HeaderMap,
     ApiJson(req): ApiJson<EnvmapRequest>,
 ) -> Result<Response, ApiError> {
-    let valid = req.validate(s.config.max_width)?;
+    let valid = validate_envmap(&req, s.config.max_width)?;
     envmap(&s, &headers, valid).await
+}
+
+/// The core's rules, then the service's own limit: a map wider than `--max-width` is 413.
+fn validate_envmap(req: &EnvmapRequest, max_width: usize) -> Result<ValidEnvmapRequest, ApiError> {
+    let valid = req.validate()?;
+    if valid.width > max_width {
+        return Err(ApiError::TooLarge {
+            field: Some("width".into()),
+            detail: format!(
+                "width: {} is larger than the limit of {max_width} ({max_width}×{})",
+                valid.width,
+                max_width / 2
+            ),
+        });
+    }
+    Ok(valid)
 }
 
 /// Whether `If-None-Match` holds `etag` (weak comparison, RFC 9110 §13.1.2) or `*`.
@@ -409,9 +436,10 @@ async fn envmap(
     headers: &HeaderMap,
     valid: ValidEnvmapRequest,
 ) -> Result<Response, ApiError> {
-    let etag = header_text(&valid.etag);
+    let tag = envmap_etag(&valid);
+    let etag = header_text(&tag);
     let cache_control = HeaderValue::from_static(IMAGE_CACHE_CONTROL);
-    if not_modified(headers, &valid.etag) {
+    if not_modified(headers, &tag) {
         return Ok((
             StatusCode::NOT_MODIFIED,
             [(header::ETAG, etag), (header::CACHE_CONTROL, cache_control)],
@@ -449,6 +477,11 @@ async fn envmap(
         .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
     let lut = &found.lut;
     let extension = format.name();
+    // This request's own wait for a build: none on a hit.
+    let build_ms = match found.status {
+        CacheStatus::Hit => 0.0,
+        CacheStatus::Miss => lut.timing_ms.total,
+    };
     let h = [
         (
             header::CONTENT_TYPE,
@@ -463,8 +496,9 @@ async fn envmap(
         (X_SKY_CACHE, cache_header(&found)),
         (X_SKY_PLAN, header_text(&lut.plan.summary())),
         (X_SKY_ORDERS, HeaderValue::from(lut.orders.orders_computed)),
+        (X_SKY_BUILD_MS, header_text(&format!("{build_ms:.1}"))),
         (
-            X_SKY_BUILD_MS,
+            X_SKY_ORIGINAL_BUILD_MS,
             header_text(&format!("{:.1}", lut.timing_ms.total)),
         ),
         (X_SKY_BAKE_MS, header_text(&format!("{bake_ms:.1}"))),

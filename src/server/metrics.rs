@@ -1,9 +1,16 @@
-//! Counters and histograms, written out by hand in the Prometheus text format (0.0.4).
+//! The service's metrics, kept and written out (OpenMetrics text) by `prometheus-client`.
+//!
+//! Every sample name and label set is the one the service has always exposed; a test in
+//! `tests/metrics.rs` holds the list.
 
-use std::collections::BTreeMap;
-use std::fmt::Write;
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 
 /// Upper bounds of the latency buckets, seconds.
 const LATENCY_BUCKETS: [f64; 14] = [
@@ -12,54 +19,20 @@ const LATENCY_BUCKETS: [f64; 14] = [
 /// Upper bounds of the LUT build-time buckets, seconds.
 const BUILD_BUCKETS: [f64; 10] = [0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0];
 
-#[derive(Clone, Debug)]
-struct Histogram {
-    bounds: &'static [f64],
-    counts: Vec<u64>,
-    sum: f64,
-    count: u64,
+/// The content type of [`Metrics::render`]'s text.
+pub const CONTENT_TYPE: &str = "application/openmetrics-text; version=1.0.0; charset=utf-8";
+
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct RequestLabels {
+    method: String,
+    route: String,
+    status: String,
 }
 
-impl Histogram {
-    fn new(bounds: &'static [f64]) -> Histogram {
-        Histogram {
-            bounds,
-            counts: vec![0; bounds.len()],
-            sum: 0.0,
-            count: 0,
-        }
-    }
-
-    fn observe(&mut self, v: f64) {
-        if let Some(i) = self.bounds.iter().position(|&b| v <= b) {
-            self.counts[i] += 1;
-        }
-        self.sum += v;
-        self.count += 1;
-    }
-
-    fn write(&self, out: &mut String, name: &str, labels: &str) {
-        let sep = if labels.is_empty() { "" } else { "," };
-        let mut cumulative = 0;
-        for (b, c) in self.bounds.iter().zip(&self.counts) {
-            cumulative += c;
-            let _ = writeln!(out, "{name}_bucket{{{labels}{sep}le=\"{b}\"}} {cumulative}");
-        }
-        let _ = writeln!(
-            out,
-            "{name}_bucket{{{labels}{sep}le=\"+Inf\"}} {}",
-            self.count
-        );
-        let braces = |l: &str| {
-            if l.is_empty() {
-                String::new()
-            } else {
-                format!("{{{l}}}")
-            }
-        };
-        let _ = writeln!(out, "{name}_sum{} {}", braces(labels), self.sum);
-        let _ = writeln!(out, "{name}_count{} {}", braces(labels), self.count);
-    }
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct RouteLabels {
+    method: String,
+    route: String,
 }
 
 /// Gauges read at scrape time from the cache and the pool.
@@ -75,191 +48,213 @@ pub struct Gauges {
     pub rejected: u64,
 }
 
+/// The scrape-time values, set just before each exposition.
+#[derive(Default)]
+struct Sampled {
+    rejected: Counter,
+    cache_bytes: Gauge,
+    cache_capacity_bytes: Gauge,
+    cache_entries: Gauge,
+    builds_in_flight: Gauge,
+    workers: Gauge,
+    queue_capacity: Gauge,
+    running: Gauge,
+    queued: Gauge,
+}
+
 pub struct Metrics {
+    /// Everything below, registered under its exposed name.
+    registry: Registry,
     /// (method, route, status) → count.
-    requests: Mutex<BTreeMap<(String, String, u16), u64>>,
+    requests: Family<RequestLabels, Counter>,
     /// (method, route) → latency.
-    latency: Mutex<BTreeMap<(String, String), Histogram>>,
-    pub cache_hits: AtomicU64,
-    pub cache_misses: AtomicU64,
+    latency: Family<RouteLabels, Histogram, fn() -> Histogram>,
+    pub cache_hits: Counter,
+    pub cache_misses: Counter,
     /// Misses that joined a build already running instead of starting one.
-    pub cache_coalesced: AtomicU64,
-    pub cache_evictions: AtomicU64,
+    pub cache_coalesced: Counter,
+    pub cache_evictions: Counter,
     /// Sets built but not kept, being larger than the whole cache.
-    pub cache_not_kept: AtomicU64,
-    pub builds: AtomicU64,
-    build_seconds: Mutex<Histogram>,
+    pub cache_not_kept: Counter,
+    pub builds: Counter,
+    build_seconds: Histogram,
+    /// Held while the scrape-time values are set and written, so two scrapes cannot
+    /// interleave.
+    sampled: Mutex<Sampled>,
+}
+
+fn latency_histogram() -> Histogram {
+    Histogram::new(LATENCY_BUCKETS)
 }
 
 impl Default for Metrics {
     fn default() -> Self {
+        let mut registry = Registry::default();
+        let requests = Family::<RequestLabels, Counter>::default();
+        let latency: Family<RouteLabels, Histogram, fn() -> Histogram> =
+            Family::new_with_constructor(latency_histogram);
+        let build_seconds = Histogram::new(BUILD_BUCKETS);
+        let [hits, misses, coalesced, evictions, not_kept, builds] =
+            std::array::from_fn(|_| Counter::default());
+        let sampled = Sampled::default();
+        // Counters are registered without `_total`: the encoder appends it.
+        registry.register(
+            "skyserve_http_requests",
+            "HTTP requests answered, by method, route and status",
+            requests.clone(),
+        );
+        registry.register(
+            "skyserve_http_request_duration_seconds",
+            "Time from request to response head, by method and route",
+            latency.clone(),
+        );
+        for (name, help, c) in [
+            (
+                "skyserve_lut_cache_hits",
+                "LUT lookups answered from the cache",
+                &hits,
+            ),
+            (
+                "skyserve_lut_cache_misses",
+                "LUT lookups that had to wait for a build (their own or one already running)",
+                &misses,
+            ),
+            (
+                "skyserve_lut_cache_coalesced",
+                "Misses that joined a build already running (single flight)",
+                &coalesced,
+            ),
+            (
+                "skyserve_lut_cache_evictions",
+                "LUT sets evicted, least recently used first, to stay within the byte bound",
+                &evictions,
+            ),
+            (
+                "skyserve_lut_cache_not_kept",
+                "LUT sets served but not kept, being larger than the whole cache",
+                &not_kept,
+            ),
+            ("skyserve_lut_builds", "LUT sets built", &builds),
+            (
+                "skyserve_work_rejected",
+                "Jobs refused with 503 because every worker was busy and the queue full",
+                &sampled.rejected,
+            ),
+        ] {
+            registry.register(name, help, c.clone());
+        }
+        registry.register(
+            "skyserve_lut_build_seconds",
+            "Wall time of LUT builds",
+            build_seconds.clone(),
+        );
+        for (name, help, g) in [
+            (
+                "skyserve_lut_cache_bytes",
+                "Bytes held by the LUT sets in the cache",
+                &sampled.cache_bytes,
+            ),
+            (
+                "skyserve_lut_cache_capacity_bytes",
+                "The cache's byte bound (--cache-bytes)",
+                &sampled.cache_capacity_bytes,
+            ),
+            (
+                "skyserve_lut_cache_entries",
+                "LUT sets in the cache",
+                &sampled.cache_entries,
+            ),
+            (
+                "skyserve_lut_builds_in_flight",
+                "LUT builds running or queued",
+                &sampled.builds_in_flight,
+            ),
+            (
+                "skyserve_workers",
+                "Heavy jobs that may run at once (--workers)",
+                &sampled.workers,
+            ),
+            (
+                "skyserve_work_queue_capacity",
+                "Heavy jobs that may wait for a worker (--queue)",
+                &sampled.queue_capacity,
+            ),
+            (
+                "skyserve_work_running",
+                "Heavy jobs (builds, bakes, encodes) running now",
+                &sampled.running,
+            ),
+            (
+                "skyserve_work_queued",
+                "Heavy jobs waiting for a worker",
+                &sampled.queued,
+            ),
+        ] {
+            registry.register(name, help, g.clone());
+        }
         Metrics {
-            requests: Mutex::default(),
-            latency: Mutex::default(),
-            cache_hits: AtomicU64::new(0),
-            cache_misses: AtomicU64::new(0),
-            cache_coalesced: AtomicU64::new(0),
-            cache_evictions: AtomicU64::new(0),
-            cache_not_kept: AtomicU64::new(0),
-            builds: AtomicU64::new(0),
-            build_seconds: Mutex::new(Histogram::new(&BUILD_BUCKETS)),
+            registry,
+            requests,
+            latency,
+            cache_hits: hits,
+            cache_misses: misses,
+            cache_coalesced: coalesced,
+            cache_evictions: evictions,
+            cache_not_kept: not_kept,
+            builds,
+            build_seconds,
+            sampled: Mutex::new(sampled),
         }
     }
 }
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    // A panic while holding a metrics lock cannot leave a count half-written; carry on.
-    m.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// Escapes a label value (backslash, quote, newline).
-fn label(v: &str) -> String {
-    v.replace('\\', "\\\\")
-        .replace('"', "\\\"")
-        .replace('\n', "\\n")
+/// A count as a gauge value (saturating: no count here comes near `i64::MAX`).
+fn gauge_value(n: usize) -> i64 {
+    i64::try_from(n).unwrap_or(i64::MAX)
 }
 
 impl Metrics {
     pub fn record_request(&self, method: &str, route: &str, status: u16, seconds: f64) {
-        *lock(&self.requests)
-            .entry((method.to_string(), route.to_string(), status))
-            .or_insert(0) += 1;
-        lock(&self.latency)
-            .entry((method.to_string(), route.to_string()))
-            .or_insert_with(|| Histogram::new(&LATENCY_BUCKETS))
+        self.requests
+            .get_or_create(&RequestLabels {
+                method: method.to_string(),
+                route: route.to_string(),
+                status: status.to_string(),
+            })
+            .inc();
+        self.latency
+            .get_or_create(&RouteLabels {
+                method: method.to_string(),
+                route: route.to_string(),
+            })
             .observe(seconds);
     }
 
     pub fn record_build(&self, seconds: f64) {
-        self.builds.fetch_add(1, Ordering::Relaxed);
-        lock(&self.build_seconds).observe(seconds);
+        self.builds.inc();
+        self.build_seconds.observe(seconds);
     }
 
-    /// The whole exposition.
+    /// The whole exposition, with the scrape-time values of `g`.
     pub fn render(&self, g: &Gauges) -> String {
+        // A panic while holding the lock cannot leave a value half-written; carry on.
+        let s = self.sampled.lock().unwrap_or_else(|e| e.into_inner());
+        s.rejected.inner().store(g.rejected, Ordering::Relaxed);
+        for (gauge, v) in [
+            (&s.cache_bytes, g.cache_bytes),
+            (&s.cache_capacity_bytes, g.cache_capacity_bytes),
+            (&s.cache_entries, g.cache_entries),
+            (&s.builds_in_flight, g.builds_in_flight),
+            (&s.workers, g.workers),
+            (&s.queue_capacity, g.queue_capacity),
+            (&s.running, g.running),
+            (&s.queued, g.queued),
+        ] {
+            gauge.set(gauge_value(v));
+        }
         let mut out = String::new();
-        let head = |out: &mut String, name: &str, kind: &str, help: &str| {
-            let _ = writeln!(out, "# HELP {name} {help}");
-            let _ = writeln!(out, "# TYPE {name} {kind}");
-        };
-        head(
-            &mut out,
-            "skyserve_http_requests_total",
-            "counter",
-            "HTTP requests answered, by method, route and status.",
-        );
-        for ((m, r, s), n) in lock(&self.requests).iter() {
-            let _ = writeln!(
-                out,
-                "skyserve_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{s}\"}} {n}",
-                label(m),
-                label(r)
-            );
-        }
-        head(
-            &mut out,
-            "skyserve_http_request_duration_seconds",
-            "histogram",
-            "Time from request to response head, by method and route.",
-        );
-        for ((m, r), h) in lock(&self.latency).iter() {
-            let labels = format!("method=\"{}\",route=\"{}\"", label(m), label(r));
-            h.write(&mut out, "skyserve_http_request_duration_seconds", &labels);
-        }
-        let counters: [(&str, &str, u64); 7] = [
-            (
-                "skyserve_lut_cache_hits_total",
-                "LUT lookups answered from the cache.",
-                self.cache_hits.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_lut_cache_misses_total",
-                "LUT lookups that had to wait for a build (their own or one already running).",
-                self.cache_misses.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_lut_cache_coalesced_total",
-                "Misses that joined a build already running (single flight).",
-                self.cache_coalesced.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_lut_cache_evictions_total",
-                "LUT sets evicted, least recently used first, to stay within the byte bound.",
-                self.cache_evictions.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_lut_cache_not_kept_total",
-                "LUT sets served but not kept, being larger than the whole cache.",
-                self.cache_not_kept.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_lut_builds_total",
-                "LUT sets built.",
-                self.builds.load(Ordering::Relaxed),
-            ),
-            (
-                "skyserve_work_rejected_total",
-                "Jobs refused with 503 because every worker was busy and the queue full.",
-                g.rejected,
-            ),
-        ];
-        for (name, help, v) in counters {
-            head(&mut out, name, "counter", help);
-            let _ = writeln!(out, "{name} {v}");
-        }
-        head(
-            &mut out,
-            "skyserve_lut_build_seconds",
-            "histogram",
-            "Wall time of LUT builds.",
-        );
-        lock(&self.build_seconds).write(&mut out, "skyserve_lut_build_seconds", "");
-        let gauges: [(&str, &str, usize); 8] = [
-            (
-                "skyserve_lut_cache_bytes",
-                "Bytes held by the LUT sets in the cache.",
-                g.cache_bytes,
-            ),
-            (
-                "skyserve_lut_cache_capacity_bytes",
-                "The cache's byte bound (--cache-bytes).",
-                g.cache_capacity_bytes,
-            ),
-            (
-                "skyserve_lut_cache_entries",
-                "LUT sets in the cache.",
-                g.cache_entries,
-            ),
-            (
-                "skyserve_lut_builds_in_flight",
-                "LUT builds running or queued.",
-                g.builds_in_flight,
-            ),
-            (
-                "skyserve_workers",
-                "Heavy jobs that may run at once (--workers).",
-                g.workers,
-            ),
-            (
-                "skyserve_work_queue_capacity",
-                "Heavy jobs that may wait for a worker (--queue).",
-                g.queue_capacity,
-            ),
-            (
-                "skyserve_work_running",
-                "Heavy jobs (builds, bakes, encodes) running now.",
-                g.running,
-            ),
-            (
-                "skyserve_work_queued",
-                "Heavy jobs waiting for a worker.",
-                g.queued,
-            ),
-        ];
-        for (name, help, v) in gauges {
-            head(&mut out, name, "gauge", help);
-            let _ = writeln!(out, "{name} {v}");
-        }
+        // Writing into a String cannot fail.
+        let _ = prometheus_client::encoding::text::encode(&mut out, &self.registry);
         out
     }
 }

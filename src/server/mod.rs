@@ -1,8 +1,10 @@
 //! The HTTP service: axum routes over the LUT cache, the worker pool and the core.
 //!
-//! `serve` parses nothing itself: [`ServeArgs`] becomes a [`Config`], [`run`] serves a bound
-//! listener until a shutdown future resolves. Handlers are thin (see `handlers`); every error
-//! is an [`ApiError`] answered as `application/problem+json`.
+//! The binary turns its flags into a [`Config`]; [`serve`] binds and serves it, [`run`] serves
+//! a bound listener until a shutdown future resolves. Handlers are thin (see `handlers`);
+//! every error is an [`ApiError`] answered as `application/problem+json`. What is HTTP stays
+//! here: status codes, `ETag`s, the `cache` field of answers, and the layers (request log,
+//! timeout, CORS, compression) that tower-http provides.
 
 mod cache;
 mod error;
@@ -10,16 +12,18 @@ mod extract;
 mod handlers;
 mod metrics;
 mod pool;
+mod tag;
+pub mod version;
 
 pub use cache::{CacheStatus, LutCache};
 pub use error::ApiError;
 pub use extract::parse_json;
 
 use crate::atmosphere::{Atmosphere, preset};
-use crate::bake::request::DEFAULT_MAX_WIDTH;
 use crate::lut::{Domain, LutOptions};
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request};
+use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, Version, header};
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use axum::routing::{MethodRouter, get, post};
@@ -29,6 +33,11 @@ use std::future::Future;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use tower_http::compression::CompressionLayer;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::set_header::SetResponseHeaderLayer;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
 
 /// Default byte bound of the LUT cache: 512 MiB.
 pub const DEFAULT_CACHE_BYTES: u64 = 512 << 20;
@@ -36,97 +45,50 @@ pub const DEFAULT_CACHE_BYTES: u64 = 512 << 20;
 pub const DEFAULT_QUEUE: usize = 64;
 /// Default largest request body: 8 MiB (about 180 000 radiance views).
 pub const DEFAULT_MAX_BODY_BYTES: usize = 8 << 20;
+/// Default widest map served (the map is width × width/2).
+pub const DEFAULT_MAX_WIDTH: usize = 4096;
+/// Default time a request may take before it is answered 503.
+pub const DEFAULT_REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
 /// The preset built at start, so the first request for it is answered at once.
 pub const PREWARM_PRESET: &str = "earth";
-
-/// Command-line options of `skyserve serve`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct ServeArgs {
-    /// Address to listen on (port 0 picks a free port; the address is printed).
-    #[arg(long, default_value = "127.0.0.1:8080")]
-    pub addr: String,
-    /// Byte bound of the LUT cache (a number, or with a KiB/MiB/GiB suffix).
-    #[arg(long, default_value = "512MiB", value_parser = parse_bytes)]
-    pub cache_bytes: u64,
-    /// Heavy jobs (LUT builds, bakes, encodes) that may run at once [default: CPU count].
-    #[arg(long)]
-    pub workers: Option<usize>,
-    /// Heavy jobs that may wait for a worker; beyond that requests get 503 with Retry-After.
-    #[arg(long, default_value_t = DEFAULT_QUEUE)]
-    pub queue: usize,
-    /// Widest environment map served (height is width / 2); wider gets 413.
-    #[arg(long, default_value_t = DEFAULT_MAX_WIDTH)]
-    pub max_width: usize,
-    /// Largest request body, bytes; larger gets 413.
-    #[arg(long, default_value_t = DEFAULT_MAX_BODY_BYTES)]
-    pub max_body_bytes: usize,
-    /// Do not build the `earth` preset (balanced quality) in the background at start.
-    #[arg(long)]
-    pub no_prewarm: bool,
-}
-
-/// `512`, `64KiB`, `512MiB`, `2GiB` (also K/M/G, KB/MB/GB as binary multiples).
-fn parse_bytes(s: &str) -> Result<u64, String> {
-    let t = s.trim();
-    let split = t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len());
-    let (digits, unit) = t.split_at(split);
-    let n: u64 = digits
-        .parse()
-        .map_err(|_| format!("\"{s}\": expected a number of bytes such as 536870912 or 512MiB"))?;
-    let shift = match unit.trim().to_ascii_lowercase().as_str() {
-        "" | "b" => 0,
-        "k" | "kb" | "kib" => 10,
-        "m" | "mb" | "mib" => 20,
-        "g" | "gb" | "gib" => 30,
-        other => {
-            return Err(format!(
-                "\"{s}\": unknown unit \"{other}\" (use KiB, MiB or GiB)"
-            ));
-        }
-    };
-    n.checked_mul(1u64 << shift)
-        .ok_or_else(|| format!("\"{s}\": too large"))
-}
 
 /// What the service needs to know, from the command line or a test.
 #[derive(Clone, Debug)]
 pub struct Config {
+    /// Where [`serve`] listens (port 0 picks a free port).
+    pub addr: String,
     pub cache_bytes: usize,
     pub workers: usize,
     pub queue: usize,
     pub max_width: usize,
     pub max_body_bytes: usize,
     pub prewarm: bool,
+    /// Longest a request may take; then it is answered 503 (a build it started goes on, and
+    /// is cached for the next request).
+    pub request_timeout: Duration,
+    /// The one origin browsers may call from; `None`: any origin.
+    pub cors_origin: Option<HeaderValue>,
 }
 
 impl Default for Config {
     fn default() -> Self {
         Config {
+            addr: "127.0.0.1:8080".into(),
             cache_bytes: DEFAULT_CACHE_BYTES as usize,
             workers: default_workers(),
             queue: DEFAULT_QUEUE,
             max_width: DEFAULT_MAX_WIDTH,
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
             prewarm: true,
+            request_timeout: DEFAULT_REQUEST_TIMEOUT,
+            cors_origin: None,
         }
     }
 }
 
-fn default_workers() -> usize {
+/// One heavy job per CPU.
+pub fn default_workers() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-impl From<&ServeArgs> for Config {
-    fn from(a: &ServeArgs) -> Config {
-        Config {
-            cache_bytes: usize::try_from(a.cache_bytes).unwrap_or(usize::MAX),
-            workers: a.workers.unwrap_or_else(default_workers).max(1),
-            queue: a.queue,
-            max_width: a.max_width,
-            max_body_bytes: a.max_body_bytes,
-            prewarm: !a.no_prewarm,
-        }
-    }
 }
 
 /// What every handler shares.
@@ -145,6 +107,7 @@ fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
     vec![
         ("GET", "/healthz", get(handlers::healthz)),
         ("GET", "/metrics", get(handlers::metrics)),
+        ("GET", "/v1/version", get(handlers::version)),
         ("GET", "/v1/presets", get(handlers::presets)),
         ("POST", "/v1/luts", post(handlers::luts)),
         ("POST", "/v1/radiance", post(handlers::radiance)),
@@ -159,17 +122,124 @@ pub fn route_table() -> Vec<(&'static str, &'static str)> {
     routes().into_iter().map(|(m, p, _)| (m, p)).collect()
 }
 
-/// The application: routes, 404/405 as problems, body limit, and the request log/metrics.
+/// The application: routes, 404/405 as problems, body limit, and the layers every route
+/// shares (listed from the innermost out):
+///
+/// - compression (gzip or br, as the client's `Accept-Encoding` asks) of JSON answers only:
+///   maps are already compressed (PNG, EXR) or meant to be read as they are (HDR);
+/// - CORS: any origin may `GET` and `POST` unless `--cors-origin` names the one that may;
+/// - the request timeout, answered 503 as a problem;
+/// - metrics per (method, route, status), then one log line per request;
+/// - `Server: skyserve/VERSION` on every answer.
 pub fn router(state: Shared) -> Router {
     let mut app = Router::new();
     for (_, path, handler) in routes() {
         app = app.route(path, handler);
     }
+    let cors = CorsLayer::new()
+        .allow_methods([Method::GET, Method::POST])
+        .allow_headers([header::CONTENT_TYPE, header::IF_NONE_MATCH])
+        .expose_headers(handlers::EXPOSED_HEADERS)
+        .allow_origin(match &state.config.cors_origin {
+            Some(origin) => AllowOrigin::exact(origin.clone()),
+            None => AllowOrigin::any(),
+        });
+    let timeout = state.config.request_timeout;
     app.fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
-        .layer(middleware::from_fn_with_state(Arc::clone(&state), observe))
+        .layer(CompressionLayer::new().compress_when(is_json))
+        .layer(cors)
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::SERVICE_UNAVAILABLE,
+            timeout,
+        ))
+        .layer(middleware::map_response(move |r| timed_out(r, timeout)))
+        .layer(middleware::from_fn_with_state(Arc::clone(&state), count))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(request_span)
+                .on_request(())
+                .on_response(log_response)
+                .on_failure(()),
+        )
+        .layer(SetResponseHeaderLayer::overriding(
+            header::SERVER,
+            HeaderValue::from_static(version::SERVER_HEADER),
+        ))
         .with_state(state)
+}
+
+/// Compresses JSON answers (`application/json`, `application/problem+json`) and nothing else.
+fn is_json(_: StatusCode, _: Version, headers: &HeaderMap, _: &axum::http::Extensions) -> bool {
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|ct| ct.split(';').next())
+        .is_some_and(|essence| {
+            let essence = essence.trim();
+            essence == "application/json" || essence.ends_with("+json")
+        })
+}
+
+/// The timeout layer answers an empty 503; the service answers problems.
+async fn timed_out(r: Response, after: Duration) -> Response {
+    let empty_503 = r.status() == StatusCode::SERVICE_UNAVAILABLE
+        && !r.headers().contains_key(header::CONTENT_TYPE);
+    if empty_503 {
+        use axum::response::IntoResponse;
+        ApiError::Timeout { after }.into_response()
+    } else {
+        r
+    }
+}
+
+/// The route pattern, never the raw path, so metrics and logs stay bounded whatever clients
+/// send.
+fn route_of(req: &Request) -> String {
+    req.extensions()
+        .get::<MatchedPath>()
+        .map_or("unmatched", |p| p.as_str())
+        .to_string()
+}
+
+/// The span of a request: its method and route, which its log line carries.
+fn request_span(req: &Request) -> tracing::Span {
+    tracing::info_span!("request", method = %req.method(), route = %route_of(req))
+}
+
+/// One log line per request: status, latency and cache (method and route are the span's).
+fn log_response(r: &Response, latency: Duration, _: &tracing::Span) {
+    let cache = r
+        .headers()
+        .get(handlers::X_SKY_CACHE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("-");
+    tracing::info!(
+        status = r.status().as_u16(),
+        latency_ms = format_args!("{:.2}", latency.as_secs_f64() * 1e3),
+        %cache,
+        "answered"
+    );
+}
+
+/// One metrics sample per request: method, route, status, latency.
+async fn count(
+    axum::extract::State(s): axum::extract::State<Shared>,
+    req: Request,
+    next: Next,
+) -> Response {
+    let t0 = Instant::now();
+    let method = req.method().to_string();
+    let route = route_of(&req);
+    let response = next.run(req).await;
+    s.metrics.record_request(
+        &method,
+        &route,
+        response.status().as_u16(),
+        t0.elapsed().as_secs_f64(),
+    );
+    response
 }
 
 async fn not_found(req: Request) -> ApiError {
@@ -183,40 +253,6 @@ async fn method_not_allowed(req: Request) -> ApiError {
         method: req.method().to_string(),
         path: req.uri().path().to_string(),
     }
-}
-
-/// One log line and one metrics sample per request: method, route, status, latency, cache.
-async fn observe(
-    axum::extract::State(s): axum::extract::State<Shared>,
-    req: Request,
-    next: Next,
-) -> Response {
-    let t0 = Instant::now();
-    let method = req.method().to_string();
-    // The route pattern, never the raw path, so metrics stay bounded whatever clients send.
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map_or("unmatched", |p| p.as_str())
-        .to_string();
-    let response = next.run(req).await;
-    let seconds = t0.elapsed().as_secs_f64();
-    let status = response.status().as_u16();
-    let cache = response
-        .headers()
-        .get(handlers::X_SKY_CACHE)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("-");
-    s.metrics.record_request(&method, &route, status, seconds);
-    tracing::info!(
-        %method,
-        %route,
-        status,
-        latency_ms = format_args!("{:.2}", seconds * 1e3),
-        %cache,
-        "request"
-    );
-    response
 }
 
 /// The shared state for a configuration (nothing started yet).
@@ -299,35 +335,17 @@ async fn shutdown_signal() {
     tracing::info!("shutting down: finishing in-flight requests");
 }
 
-/// `skyserve serve`: its own runtime, logs to stderr, the address and a sample `curl` on
-/// stdout, and a clean exit after SIGTERM or Ctrl-C.
-pub fn serve(a: ServeArgs) -> Result<(), String> {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
-    let config = Config::from(&a);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| format!("tokio runtime: {e}"))?;
-    let result = runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(&a.addr)
-            .await
-            .map_err(|e| format!("bind {}: {e}", a.addr))?;
-        let addr = listener
-            .local_addr()
-            .map_err(|e| format!("local address: {e}"))?;
-        announce(addr, &config);
-        run(config, listener, shutdown_signal()).await
-    });
-    // A background build still running (the prewarm, say) is abandoned, not waited for.
-    runtime.shutdown_timeout(Duration::from_millis(100));
-    result
+/// Binds `config.addr`, prints the address and a sample `curl` on stdout, and serves until
+/// SIGTERM or Ctrl-C, letting in-flight requests finish.
+pub async fn serve(config: Config) -> Result<(), String> {
+    let listener = tokio::net::TcpListener::bind(&config.addr)
+        .await
+        .map_err(|e| format!("bind {}: {e}", config.addr))?;
+    let addr = listener
+        .local_addr()
+        .map_err(|e| format!("local address: {e}"))?;
+    announce(addr, &config);
+    run(config, listener, shutdown_signal()).await
 }
 
 /// Prints where the service listens and a request to try.
