@@ -25,7 +25,16 @@ info:
     | 404 | `urn:skyserve:problem:not-found` | no such route |
     | 405 | `urn:skyserve:problem:method-not-allowed` | the route does not answer that method |
     | 503 | `urn:skyserve:problem:busy` | every worker is busy and the wait queue (`--queue`) is full; see `Retry-After` |
+    | 503 | `urn:skyserve:problem:timeout` | the request took longer than `--request-timeout` (default 30 s); a LUT build it started goes on and is cached, so a retry (`Retry-After`) may find it ready |
     | 500 | `urn:skyserve:problem:internal` | a fault of the server itself; never caused by what a client sent |
+
+    Every answer carries `Server: skyserve/VERSION`. JSON answers (`application/json`,
+    `application/problem+json`) are compressed with gzip or br when the request's
+    `Accept-Encoding` asks for it (`Content-Encoding` and `Vary: accept-encoding` say so);
+    maps (EXR, HDR, PNG) never are. CORS: any origin may `GET` and `POST` (preflight
+    `OPTIONS` is answered with `Access-Control-Allow-Origin: *`, `-Methods: GET,POST`,
+    `-Headers: content-type,if-none-match`), unless `--cors-origin ORIGIN` names the one
+    origin allowed; the `ETag` and `X-Sky-*` headers are exposed to scripts.
   license:
     name: MIT OR Apache-2.0
 servers:
@@ -57,7 +66,7 @@ paths:
     get:
       tags: [operations]
       operationId: metrics
-      summary: Prometheus metrics (text exposition format 0.0.4).
+      summary: Prometheus metrics (OpenMetrics text exposition 1.0.0).
       description: |
         `skyserve_http_requests_total{method,route,status}`,
         `skyserve_http_request_duration_seconds{method,route}` (histogram),
@@ -73,9 +82,27 @@ paths:
         "200":
           description: The metrics.
           content:
-            text/plain:
+            application/openmetrics-text:
               schema:
                 type: string
+  /v1/version:
+    get:
+      tags: [operations]
+      operationId: version
+      summary: What build is serving (the same as `skyserve --version`).
+      responses:
+        "200":
+          description: The crate version, the commit built and the table format version.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [name, version, git_commit, table_format_version]
+                properties:
+                  name: {type: string, const: skyserve}
+                  version: {type: string, description: "The crate version, as in the `Server` header (`skyserve/0.1.0`).", examples: ["0.1.0"]}
+                  git_commit: {type: string, description: "Short hash of the commit built, or `unknown` when built without git or `.git`.", examples: ["87fae4e"]}
+                  table_format_version: {type: integer, description: "Raised when the LUT tables or the answers computed from them change on purpose.", examples: [1]}
   /v1/presets:
     get:
       tags: [sky]
@@ -256,8 +283,8 @@ paths:
           schema: {type: number, minimum: 0, default: 0}
         - name: width
           in: query
-          description: Width in pixels (height is width / 2), at least 2; over `--max-width` is 413.
-          schema: {type: integer, minimum: 2, default: 1024}
+          description: Width in pixels (height is width / 2); even and at least 8 (an odd or smaller width is 422); over `--max-width` is 413.
+          schema: {type: integer, minimum: 8, multipleOf: 2, default: 1024}
         - name: format
           in: query
           schema: {$ref: "#/components/schemas/Format"}
@@ -366,7 +393,10 @@ components:
           description: Scattering orders computed.
           schema: {type: integer}
         X-Sky-Build-Ms:
-          description: Wall time of the LUT set's build, ms (of the original build on a hit).
+          description: Time this request spent building (or waiting for) the LUT set, ms; 0 on a hit.
+          schema: {type: number}
+        X-Sky-Original-Build-Ms:
+          description: Wall time of the LUT set's own build, ms, whichever request started it (the same on a hit).
           schema: {type: number}
         X-Sky-Bake-Ms:
           description: Wall time of baking this map, ms.
@@ -426,7 +456,7 @@ components:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
     Busy:
-      description: Every worker is busy and the wait queue is full.
+      description: Every worker is busy and the wait queue is full, or the request took longer than `--request-timeout` (`urn:skyserve:problem:timeout`).
       headers:
         Retry-After:
           description: Seconds to wait before trying again.
@@ -647,7 +677,7 @@ components:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
         sun: {$ref: "#/components/schemas/Angles"}
-        width: {type: integer, minimum: 2, default: 1024, description: "Height is width / 2; over `--max-width` is 413."}
+        width: {type: integer, minimum: 8, multipleOf: 2, default: 1024, description: "Height is width / 2; even and at least 8 (else 422); over `--max-width` is 413."}
         format: {$ref: "#/components/schemas/Format"}
         quality: {$ref: "#/components/schemas/Quality"}
         units: {$ref: "#/components/schemas/Units", default: luminance}

@@ -236,7 +236,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         bar.set_position(done as u64);
         bar.set_message(what.to_string());
     });
-    bar.set_message("cold maps (issue 6 targets)");
+    bar.set_message("cold maps (the cold-map targets)");
     let (runs, full_runs) = if a.quick { (5, 1) } else { (7, 3) };
     let mut cold = bench::targets::cold_maps("earth", &[0.0, 45.0, 80.0, 96.0], runs, full_runs);
     for preset in ["rayleigh-only", "earth-hazy"] {

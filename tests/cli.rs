@@ -158,3 +158,79 @@ fn radiance_reads_stdin_and_answers_json() {
     assert!(v["plan"]["built"].as_array().is_some());
     assert!(v["timing_ms"]["precompute"].as_f64().unwrap() > 0.0);
 }
+
+fn help(args: &[&str]) -> String {
+    let out = bin().args(args).output().expect("run");
+    assert!(out.status.success(), "{args:?}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn help_lists_the_allowed_values_and_an_example() {
+    let render = help(&["render", "--help"]);
+    for needle in [
+        "--sun-zenith-deg",
+        "[0, 180]",
+        "--sun-azimuth-deg",
+        "clockwise from north",
+        "[default: 0]",
+        "--altitude-m",
+        "[possible values: draft, balanced, high]",
+        "[possible values: radiance, luminance]",
+        "cd/m²",
+        "--max-orders",
+        "--tolerance",
+        "even, at least 8",
+    ] {
+        assert!(
+            render.contains(needle),
+            "render --help lacks {needle:?}:\n{render}"
+        );
+    }
+    // The sun zenith is required, as in GET /v1/envmap.
+    let out = bin()
+        .args(["render", "-o"])
+        .arg(out_dir().join("y.exr"))
+        .output()
+        .expect("run");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--sun-zenith-deg"));
+
+    let radiance = help(&["radiance", "--help"]);
+    for needle in [
+        "Example",
+        "\"sun\": {\"zenith_deg\"",
+        "\"views\"",
+        "| skyserve radiance",
+    ] {
+        assert!(
+            radiance.contains(needle),
+            "radiance --help lacks {needle:?}:\n{radiance}"
+        );
+    }
+    let serve = help(&["serve", "--help"]);
+    for needle in ["--request-timeout", "50ms", "--cors-origin"] {
+        assert!(
+            serve.contains(needle),
+            "serve --help lacks {needle:?}:\n{serve}"
+        );
+    }
+}
+
+#[test]
+fn render_takes_the_order_options_of_the_http_api() {
+    let single = render("single.hdr", &["--units", "radiance", "--max-orders", "1"]);
+    let all = render("all.hdr", &["--units", "radiance"]);
+    let a = image::open(&single).expect("decode").to_rgb32f();
+    let b = image::open(&all).expect("decode").to_rgb32f();
+    // Single scattering alone is darker than every order summed.
+    let sum = |img: &image::Rgb32FImage| img.pixels().map(|p| p.0[2] as f64).sum::<f64>();
+    assert!(sum(&a) < sum(&b), "{} vs {}", sum(&a), sum(&b));
+    let out = bin()
+        .args(["render", "--sun-zenith-deg", "45", "--tolerance", "2", "-o"])
+        .arg(out_dir().join("z.exr"))
+        .output()
+        .expect("run");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("tolerance"));
+}

@@ -141,7 +141,8 @@ pub fn router(state: Shared) -> Router {
         .allow_headers([header::CONTENT_TYPE, header::IF_NONE_MATCH])
         .expose_headers(handlers::EXPOSED_HEADERS)
         .allow_origin(match &state.config.cors_origin {
-            Some(origin) => AllowOrigin::exact(origin.clone()),
+            // A list, not `exact`: another origin gets no allow header at all.
+            Some(origin) => AllowOrigin::list([origin.clone()]),
             None => AllowOrigin::any(),
         });
     let timeout = state.config.request_timeout;
