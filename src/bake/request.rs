@@ -94,7 +94,7 @@ impl EnvmapRequest {
                 format!("must be at least {MIN_WIDTH}, is {}", self.width),
             ));
         }
-        if self.width % 2 != 0 {
+        if !self.width.is_multiple_of(2) {
             return Err(ValidationError::new(
                 "width",
                 format!(
