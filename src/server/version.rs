@@ -6,8 +6,12 @@ use serde::Serialize;
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// The short hash of the commit built, or `unknown` where git or `.git` was absent at build
-/// time (a source archive, say); set by `build.rs`.
-pub const GIT_COMMIT: &str = env!("SKYSERVE_GIT_COMMIT");
+/// time (a source archive, say); set by `build.rs`. `unknown` too where `build.rs` itself is
+/// not there (the Dockerfile copies only `Cargo.toml` and `src/`).
+pub const GIT_COMMIT: &str = match option_env!("SKYSERVE_GIT_COMMIT") {
+    Some(commit) => commit,
+    None => "unknown",
+};
 
 /// The version of the LUT tables' layout and of the answers computed from them: raised when
 /// a change moves answers on purpose (and the golden answers of `tests/golden` are
