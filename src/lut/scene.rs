@@ -154,7 +154,7 @@ impl<'a> SceneGroup<'a> {
 }
 
 /// What a scene's views share: the media and tables they integrate through.
-pub struct SceneMedium<'a> {
+pub struct SceneTables<'a> {
     pub shell: &'a Shell,
     pub media: &'a Media,
     pub columns: &'a ColumnTable,
@@ -163,7 +163,7 @@ pub struct SceneMedium<'a> {
     pub direct_sun: bool,
 }
 
-impl SceneMedium<'_> {
+impl SceneTables<'_> {
     /// The components of the view `v` from radius r along the ray `row` (made for v's zenith
     /// cosine), sun along `sun` at zenith cosine `mu_s` at the observer: single scattering
     /// with the exact sun, orders ≥ 2 (the coarse table, the lobe or the transfer series, as
@@ -222,7 +222,7 @@ impl SceneMedium<'_> {
 /// `mu_s`: `(half, azimuth)` texels, `steps` segments per ray, the ground half only with
 /// `ground_views`.
 pub fn skyview(
-    medium: &SceneMedium,
+    medium: &SceneTables,
     (r, mu_s): (f64, f64),
     (half, azimuth): (usize, usize),
     steps: usize,
@@ -256,9 +256,9 @@ fn altitude_steps(lut: &super::LutSet) -> usize {
 }
 
 /// A set as the scene integrals read it, handed to `f`.
-fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneMedium) -> T) -> T {
+fn with_medium<T>(lut: &super::LutSet, f: impl FnOnce(&SceneTables) -> T) -> T {
     let groups: Vec<SceneGroup> = lut.groups.iter().map(SceneGroup::of).collect();
-    f(&SceneMedium {
+    f(&SceneTables {
         shell: &lut.shell,
         media: &lut.media,
         columns: &lut.columns,

@@ -149,9 +149,11 @@ pub async fn presets() -> Json<Presets> {
     Json(Presets { presets })
 }
 
+/// The `domain` of a `POST /v1/luts` request as the API spells it ([`Domain`] is the core's,
+/// with its observer and sun).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
-pub enum DomainName {
+pub enum ApiDomain {
     #[default]
     Full,
     Scene,
@@ -174,7 +176,7 @@ pub struct LutRequest {
     /// `full` (every altitude and sun angle), `scene` (one observer and sun: needs `sun`) or
     /// `altitude` (one observer, every sun: no `sun`).
     #[serde(default)]
-    pub domain: DomainName,
+    pub domain: ApiDomain,
     #[serde(default)]
     pub observer: Option<Observer>,
     #[serde(default)]
@@ -184,7 +186,7 @@ pub struct LutRequest {
 impl LutRequest {
     /// Validates with the core's scene rules; a full-domain request has no observer or sun.
     fn validate(&self) -> Result<(Scene, Domain), ApiError> {
-        if self.domain == DomainName::Full {
+        if self.domain == ApiDomain::Full {
             for (given, field) in [
                 (self.observer.is_some(), "observer"),
                 (self.sun.is_some(), "sun"),
@@ -197,7 +199,7 @@ impl LutRequest {
                 }
             }
         }
-        if self.domain == DomainName::Altitude && self.sun.is_some() {
+        if self.domain == ApiDomain::Altitude && self.sun.is_some() {
             return Err(ApiError::invalid(
                 "sun",
                 "is not allowed with \"domain\": \"altitude\" (the set serves every sun)",
@@ -205,11 +207,11 @@ impl LutRequest {
         }
         let sun = match (&self.sun, self.domain) {
             (Some(s), _) => *s,
-            (None, DomainName::Full | DomainName::Altitude) => Angles {
+            (None, ApiDomain::Full | ApiDomain::Altitude) => Angles {
                 zenith_deg: 0.0,
                 azimuth_deg: 0.0,
             },
-            (None, DomainName::Scene) => {
+            (None, ApiDomain::Scene) => {
                 return Err(ApiError::invalid(
                     "sun",
                     "is required with \"domain\": \"scene\"",
@@ -228,9 +230,9 @@ impl LutRequest {
         }
         .validate(Units::Radiance, false)?;
         let domain = match self.domain {
-            DomainName::Full => Domain::Full,
-            DomainName::Scene => scene.domain(),
-            DomainName::Altitude => Domain::Altitude {
+            ApiDomain::Full => Domain::Full,
+            ApiDomain::Scene => scene.domain(),
+            ApiDomain::Altitude => Domain::Altitude {
                 observer_radius: scene.observer_radius,
             },
         };
@@ -253,7 +255,7 @@ pub struct LutAnswer {
     id: String,
     quality: Quality,
     /// The domain of the set served (a scene request may be served by the full set).
-    domain: DomainName,
+    domain: ApiDomain,
     #[serde(skip_serializing_if = "Option::is_none")]
     scene: Option<SceneDomain>,
     orders_computed: u32,
@@ -283,20 +285,20 @@ pub async fn luts(
     let (domain, scene) = match lut.domain {
         // A luts request names the full domain or a scene; a transmittance-only set is
         // never its answer, but if one were, it is reported as what it is not: a scene.
-        Domain::Full | Domain::Transmittance => (DomainName::Full, None),
+        Domain::Full | Domain::Transmittance => (ApiDomain::Full, None),
         Domain::Scene {
             observer_radius,
             mu_s,
             ..
         } => (
-            DomainName::Scene,
+            ApiDomain::Scene,
             Some(SceneDomain {
                 observer_radius_m: observer_radius,
                 mu_s: Some(mu_s),
             }),
         ),
         Domain::Altitude { observer_radius } => (
-            DomainName::Altitude,
+            ApiDomain::Altitude,
             Some(SceneDomain {
                 observer_radius_m: observer_radius,
                 mu_s: None,

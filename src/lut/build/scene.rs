@@ -120,7 +120,7 @@ pub(super) fn scene(
     let t2 = Instant::now();
     let skyview_size = options.quality.skyview();
     let scene_groups: Vec<scene::SceneGroup> = groups.iter().map(scene::SceneGroup::of).collect();
-    let medium = scene::SceneMedium {
+    let medium = scene::SceneTables {
         shell: &shell,
         media: &a.media,
         columns: &a.columns,
