@@ -365,6 +365,143 @@ paths:
           $ref: "#/components/responses/Invalid"
         "503":
           $ref: "#/components/responses/Busy"
+  /v1/medium:
+    post:
+      tags: [medium]
+      operationId: medium
+      summary: The atmosphere's coefficients at altitudes, and its analytic form, for a path tracer.
+      description: |
+        Per altitude and wavelength: Rayleigh and Mie scattering, Mie and ozone absorption,
+        total absorption and extinction, m⁻¹ (`σ(h) = β · d(h)` for each medium; 0 above the
+        top of the atmosphere); the phase functions (Rayleigh; Cornette–Shanks with `mie_g`);
+        the atmosphere object itself (base coefficients and profiles) and the planet's radii,
+        so that a renderer can place the sphere and evaluate the medium anywhere. Nothing is
+        built.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/MediumRequest"
+            example:
+              atmosphere: {preset: earth}
+              altitudes_m: [0, 1000, 10000]
+      responses:
+        "200":
+          description: The coefficients at each altitude.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/MediumAnswer"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+  /v1/segments:
+    post:
+      tags: [medium]
+      operationId: segments
+      summary: Aerial perspective between the observer and points along views.
+      description: |
+        For each segment (a view direction and a length from the observer, at most 100 000
+        per request): the transmittance along it, the light scattered into the view between
+        the observer and the end point (every order, phase functions applied; no light of a
+        surface at the end), and the sun's transmittance and visibility at the end point —
+        the light that reaches an object there is `sun_transmittance × solar irradiance`.
+        A segment that starts in space begins where its view enters the atmosphere; one longer
+        than its view's path stops at the ground (`end_on_ground`) or, past the top, collects
+        nothing more, so a segment out of the atmosphere holds the sky's radiance along its
+        view. Single scattering, a haze's forward lobe and the transfer series are summed over
+        the segment's own pieces (no cancellation for short segments); the full set's orders
+        ≥ 2 take `L(x) − T(x→y) L(y)`. Answered from the full set of the atmosphere (built
+        once, then cached; the prewarmed `earth` is ready at start). Errors:
+        docs/accuracy.md, "Aerial perspective".
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/SegmentsRequest"
+            example:
+              atmosphere: {preset: earth-hazy}
+              observer: {altitude_m: 2}
+              sun: {zenith_deg: 60, azimuth_deg: 90}
+              segments:
+                - {zenith_deg: 90, azimuth_deg: 0, distance_m: 5000}
+                - {zenith_deg: 85, azimuth_deg: 90, distance_m: 30000}
+      responses:
+        "200":
+          description: One entry per segment.
+          headers:
+            X-Sky-Cache:
+              $ref: "#/components/headers/X-Sky-Cache"
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SegmentsAnswer"
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+  /v1/aerial-volume:
+    post:
+      tags: [medium]
+      operationId: aerialVolume
+      summary: A froxel volume of aerial perspective for one camera (W × H × D, default 32³).
+      description: |
+        Each froxel (i, j, k) holds the segment from the camera along the view through pixel
+        (i, j) (row 0 at the top of the image) to the far end of slice k, at depth
+        `near + (far − near) ((k + 1)/D)²`: the in-scattered light (per wavelength, or r, g, b
+        in luminance units) then the transmittance per wavelength. The body is a little-endian
+        u32 (the header's length in bytes), the header (JSON: size, layout, channels, slice
+        depths, camera), then `W·H·D·C` little-endian f32 at
+        `index = ((k·H + j)·W + i)·C + c`. The camera's right is `forward × up` with up the
+        zenith (east when looking straight up or down), then turned by `roll_deg`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/AerialVolumeRequest"
+            example:
+              atmosphere: {preset: earth}
+              observer: {altitude_m: 2}
+              sun: {zenith_deg: 80, azimuth_deg: 90}
+              camera: {forward: {zenith_deg: 88, azimuth_deg: 90}, fov_y_deg: 60}
+              size: [32, 32, 32]
+              near_m: 10
+              far_m: 100000
+      responses:
+        "200":
+          description: The header and the samples.
+          headers:
+            X-Sky-Cache:
+              $ref: "#/components/headers/X-Sky-Cache"
+            X-Sky-Plan:
+              $ref: "#/components/headers/X-Sky-Plan"
+          content:
+            application/octet-stream:
+              schema: {type: string, format: binary}
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "413":
+          $ref: "#/components/responses/TooLarge"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
 components:
   headers:
     X-Sky-Cache:
@@ -669,6 +806,119 @@ components:
             precompute: {type: number}
             query: {type: number}
         cache: {type: string, enum: [hit, miss]}
+    MediumRequest:
+      type: object
+      additionalProperties: false
+      required: [altitudes_m]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        altitudes_m:
+          type: array
+          minItems: 1
+          maxItems: 10000
+          items: {type: number, minimum: 0}
+    MediumAnswer:
+      type: object
+      required: [wavelengths_nm, bottom_radius_m, top_radius_m, phase, atmosphere, altitudes]
+      properties:
+        wavelengths_nm: {type: array, items: {type: number}}
+        bottom_radius_m: {type: number}
+        top_radius_m: {type: number}
+        phase:
+          type: object
+          properties:
+            rayleigh: {type: string}
+            mie: {type: string}
+            mie_g: {type: number}
+        atmosphere: {$ref: "#/components/schemas/AtmosphereParams"}
+        altitudes:
+          type: array
+          items:
+            type: object
+            properties:
+              altitude_m: {type: number}
+              rayleigh_scattering: {type: array, items: {type: number}}
+              mie_scattering: {type: array, items: {type: number}}
+              mie_absorption: {type: array, items: {type: number}}
+              ozone_absorption: {type: array, items: {type: number}}
+              absorption: {type: array, items: {type: number}}
+              extinction: {type: array, items: {type: number}}
+    SegmentsRequest:
+      type: object
+      additionalProperties: false
+      required: [sun, segments]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Angles"}
+        segments:
+          type: array
+          minItems: 1
+          maxItems: 100000
+          items:
+            type: object
+            additionalProperties: false
+            required: [zenith_deg, distance_m]
+            properties:
+              zenith_deg: {type: number, minimum: 0, maximum: 180}
+              azimuth_deg: {type: number, default: 0}
+              distance_m: {type: number, minimum: 0}
+        units: {$ref: "#/components/schemas/Units", default: radiance}
+        quality: {$ref: "#/components/schemas/Quality"}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+    SegmentsAnswer:
+      type: object
+      required: [segments, units, wavelengths_nm, channels, orders, plan, timing_ms, cache]
+      properties:
+        segments:
+          type: array
+          items:
+            type: object
+            properties:
+              transmittance: {type: array, items: {type: number}, description: "Per wavelength."}
+              inscatter: {type: array, items: {type: number}, description: "Per entry of `channels`."}
+              sun_transmittance: {type: array, items: {type: number}, description: "Per wavelength: T(end→sun) times the visible fraction of the disc."}
+              sun_visible: {type: number, minimum: 0, maximum: 1}
+              distance_m: {type: number}
+              end_altitude_m: {type: number}
+              end_on_ground: {type: boolean}
+        units: {$ref: "#/components/schemas/Units"}
+        wavelengths_nm: {type: array, items: {type: number}}
+        channels: {type: array, items: {type: string}}
+        orders: {$ref: "#/components/schemas/OrderReport"}
+        plan: {$ref: "#/components/schemas/Plan"}
+        timing_ms: {type: object}
+        cache: {type: string, enum: [hit, miss]}
+    AerialVolumeRequest:
+      type: object
+      additionalProperties: false
+      required: [sun, camera]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Angles"}
+        camera:
+          type: object
+          additionalProperties: false
+          required: [forward]
+          properties:
+            forward: {$ref: "#/components/schemas/Angles"}
+            roll_deg: {type: number, default: 0}
+            fov_y_deg: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 180, default: 60}
+        size:
+          type: array
+          items: {type: integer, minimum: 1}
+          minItems: 3
+          maxItems: 3
+          default: [32, 32, 32]
+          description: "W, H, D; W·H·D ≤ 2097152."
+        near_m: {type: number, exclusiveMinimum: 0, default: 10}
+        far_m: {type: number, default: 100000}
+        units: {$ref: "#/components/schemas/Units", default: radiance}
+        quality: {$ref: "#/components/schemas/Quality"}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
     EnvmapRequest:
       type: object
       additionalProperties: false

@@ -32,6 +32,19 @@ pub struct Medium {
     pub profile: DensityProfile,
 }
 
+/// The medium's coefficients at one altitude, per channel, m⁻¹ ([`Atmosphere::coefficients_at`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct CoefficientsAt {
+    pub rayleigh_scattering: Vec<f64>,
+    pub mie_scattering: Vec<f64>,
+    pub mie_absorption: Vec<f64>,
+    pub ozone_absorption: Vec<f64>,
+    /// Every absorbing term: Mie's and ozone's.
+    pub absorption: Vec<f64>,
+    /// `σt = σs,R + σs,M + σa`.
+    pub extinction: Vec<f64>,
+}
+
 /// A validated atmosphere. Lengths in metres, coefficients in m⁻¹.
 #[derive(Clone, Debug)]
 pub struct Atmosphere {
@@ -156,6 +169,38 @@ impl Atmosphere {
         self.media()
             .map(|m| m.extinction[c] * m.profile.density(h))
             .sum()
+    }
+
+    /// Every coefficient of the medium at altitude `h` (m above the ground sphere), per
+    /// channel, m⁻¹: what a path tracer samples (`σ(h) = β · d(h)` for each medium).
+    pub fn coefficients_at(&self, h: f64) -> CoefficientsAt {
+        let n = self.channels();
+        let at = |m: &Option<Medium>, f: fn(&Medium, usize) -> f64| -> Vec<f64> {
+            (0..n)
+                .map(|c| m.as_ref().map_or(0.0, |m| f(m, c) * m.profile.density(h)))
+                .collect()
+        };
+        let scattering = |m: &Medium, c: usize| m.scattering[c];
+        let absorption = |m: &Medium, c: usize| m.extinction[c] - m.scattering[c];
+        let rayleigh_scattering = at(&self.rayleigh, scattering);
+        let mie_scattering = at(&self.mie, scattering);
+        let mie_absorption = at(&self.mie, absorption);
+        let ozone_absorption = at(&self.ozone, absorption);
+        let rayleigh_absorption = at(&self.rayleigh, absorption);
+        let absorption: Vec<f64> = (0..n)
+            .map(|c| rayleigh_absorption[c] + mie_absorption[c] + ozone_absorption[c])
+            .collect();
+        let extinction = (0..n)
+            .map(|c| rayleigh_scattering[c] + mie_scattering[c] + absorption[c])
+            .collect();
+        CoefficientsAt {
+            rayleigh_scattering,
+            mie_scattering,
+            mie_absorption,
+            ozone_absorption,
+            absorption,
+            extinction,
+        }
     }
 
     /// Height of the atmosphere, m.

@@ -1,6 +1,7 @@
 //! Look-up tables: transmittance, single scattering, scattering orders until they stop
 //! mattering, ground irradiance. Pure computation: no I/O, no async; parallel with rayon.
 
+pub mod aerial;
 pub mod build;
 pub mod coords;
 pub mod lobe;

@@ -58,6 +58,9 @@ pub struct ReferenceOptions {
     pub max_orders: Option<u32>,
     /// Relative tolerance of every quadrature (clamped to [1e-12, 0.1]).
     pub quadrature_tolerance: f64,
+    /// `Some(d)`: the light scattered into the first `d` metres of the view only (aerial
+    /// perspective: a segment from the observer to a point), nothing from beyond it.
+    pub segment_m: Option<f64>,
 }
 
 impl Default for ReferenceOptions {
@@ -67,6 +70,7 @@ impl Default for ReferenceOptions {
             seed: 1,
             max_orders: None,
             quadrature_tolerance: 1e-5,
+            segment_m: None,
         }
     }
 }
@@ -180,7 +184,12 @@ pub fn radiance_monte_carlo(
         .flat_map_iter(|i| {
             let mut rng = Rng::new(opts.seed, stream, i as u64);
             let mut out = vec![0.0; n];
-            montecarlo::view_path(&m, eye, view, sun, first_order..=last, &mut rng, &mut out);
+            let ray = montecarlo::ViewRay {
+                eye,
+                dir: view,
+                limit: opts.segment_m.unwrap_or(f64::INFINITY),
+            };
+            montecarlo::view_path(&m, ray, sun, first_order..=last, &mut rng, &mut out);
             out
         })
         .collect();
@@ -202,7 +211,7 @@ pub fn single_scattering(
     else {
         return vec![0.0; n];
     };
-    single::single_scattering(&Media::new(atm, tolerance), eye, view, sun)
+    single::single_scattering(&Media::new(atm, tolerance), eye, view, sun, f64::INFINITY)
 }
 
 fn radiance_stream(
@@ -222,7 +231,16 @@ fn radiance_stream(
             std_error: vec![0.0; n],
         };
     }
-    let single = single_scattering(atm, observer_radius, view, sun, opts.quadrature_tolerance);
+    let single = match (observer(atm, observer_radius), unit(view), unit(sun)) {
+        (Some(eye), Some(v), Some(s)) => single::single_scattering(
+            &Media::new(atm, opts.quadrature_tolerance),
+            eye,
+            v,
+            s,
+            opts.segment_m.unwrap_or(f64::INFINITY),
+        ),
+        _ => vec![0.0; n],
+    };
     if last == 1 {
         return ReferenceRadiance {
             radiance: single.clone(),

@@ -166,10 +166,16 @@ fn flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Event {
 /// `1 − P_v`. `P_v = 1` for a ray into the sky or onto a black ground, `0` with no
 /// scattering, else the natural `Σ_k q_k (1 − T_k(L))` clamped to [0.2, 0.8]. Weights
 /// `u_c = w_c T_c(s) / (P_v pdf)` resp. `w_c T_c(L) / (1 − P_v)`. `None`: the path ends.
-fn camera_flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Option<Event> {
+/// `limit`: the flight ends there if it gets that far (a view segment), escaping.
+fn camera_flight(
+    m: &Media,
+    (x, dir, limit): (DVec3, DVec3, f64),
+    w: &[f64],
+    rng: &mut Rng,
+) -> Option<Event> {
     let n = m.channels;
     let line = Line::from_point(x, dir);
-    let seg = segment(&line, m.bottom, m.top)?;
+    let seg = segment(&line, m.bottom, m.top)?.clipped(limit)?;
     let track = Track::new(m, line, seg);
     let total = track.total();
     let tau_l: Vec<f64> = (0..n).map(|c| m.optical_depth(c, &total)).collect();
@@ -331,13 +337,24 @@ fn roulette(mut w: Vec<f64>, reference: f64, rng: &mut Rng) -> Option<Vec<f64>> 
     Some(w)
 }
 
-/// One camera path from `eye` along `view`: adds to `out` (zeroed first) the NEE estimates of
+/// A camera path's first ray: from `eye` along `dir`, at most `limit` metres long.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ViewRay {
+    pub eye: DVec3,
+    pub dir: DVec3,
+    pub limit: f64,
+}
+
+/// One camera path along `ray` (from its eye, at most its limit long): adds to `out` (zeroed first) the NEE estimates of
 /// the scattering `orders` `first ..= last` (vertex n gives order n: vertex 1 is the first
 /// scattering or ground reflection).
 pub(crate) fn view_path(
     m: &Media,
-    eye: DVec3,
-    view: DVec3,
+    ViewRay {
+        eye,
+        dir: view,
+        limit,
+    }: ViewRay,
     sun: DVec3,
     orders: std::ops::RangeInclusive<u32>,
     rng: &mut Rng,
@@ -349,7 +366,7 @@ pub(crate) fn view_path(
         return;
     }
     let ones = vec![1.0; m.channels];
-    let Some(mut ev) = camera_flight(m, eye, view, &ones, rng) else {
+    let Some(mut ev) = camera_flight(m, (eye, view, limit), &ones, rng) else {
         return;
     };
     let mut dir = view;
@@ -388,7 +405,7 @@ pub(crate) fn view_path(
         let Some(w) = roulette(w, scale, rng) else {
             break;
         };
-        let Some(next) = camera_flight(m, ev.x, dir, &w, rng) else {
+        let Some(next) = camera_flight(m, (ev.x, dir, f64::INFINITY), &w, rng) else {
             break;
         };
         ev = next;

@@ -62,6 +62,28 @@ pub(crate) struct Segment {
     pub ground: bool,
 }
 
+impl Segment {
+    /// The segment cut at distance `d` from the line's origin: what lies beyond it is left
+    /// out, and for a finite `d` the ground's own light too (a segment to a point on the ground
+    /// holds what is scattered into the view before it); `None` when nothing is left.
+    pub fn clipped(self, d: f64) -> Option<Segment> {
+        if d.is_infinite() {
+            return Some(self);
+        }
+        if d >= self.s1 {
+            return Some(Segment {
+                ground: false,
+                ..self
+            });
+        }
+        (d > self.s0).then_some(Segment {
+            s0: self.s0,
+            s1: d,
+            ground: false,
+        })
+    }
+}
+
 /// The two roots of `s² + 2bs + c = 0` in the stable form `q = −(b + sign(b)√(b² − c))`,
 /// roots `q` and `c/q` (Press et al., Numerical Recipes §5.6), with the discriminant given
 /// separately as `D = b² − c ≥ 0` computed without cancellation by the caller.

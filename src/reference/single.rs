@@ -119,11 +119,18 @@ pub(crate) fn local_angles(x: DVec3, dir: DVec3) -> (f64, f64) {
 /// (module doc for the equation). Deterministic: adaptive Gauss–Kronrod along the view ray,
 /// panels starting at the view track's panels and at the crossings of the planet's shadow
 /// cylinder, refined until the relative error of every channel is below the tolerance.
-pub(crate) fn single_scattering(m: &Media, eye: DVec3, view: DVec3, sun: DVec3) -> Vec<f64> {
+/// `limit`: only the first `limit` metres of the view (a segment), nothing from beyond.
+pub(crate) fn single_scattering(
+    m: &Media,
+    eye: DVec3,
+    view: DVec3,
+    sun: DVec3,
+    limit: f64,
+) -> Vec<f64> {
     let n = m.channels;
     let mut result = vec![0.0; n];
     let line = Line::from_point(eye, view);
-    let Some(seg) = segment(&line, m.bottom, m.top) else {
+    let Some(seg) = segment(&line, m.bottom, m.top).and_then(|s| s.clipped(limit)) else {
         return result;
     };
     let track = Track::new(m, line, seg);

@@ -79,7 +79,12 @@ fn camera_paths_and_light_paths_agree_on_the_escaping_flux() {
             let mut rng = Rng::new(o.seed, 7, i as u64);
             let view = rng::sample_cosine(-glam::DVec3::Y, &mut rng);
             let mut out = vec![0.0; 3];
-            montecarlo::view_path(&m, eye, view, sun, 1..=u32::MAX, &mut rng, &mut out);
+            let ray = montecarlo::ViewRay {
+                eye,
+                dir: view,
+                limit: f64::INFINITY,
+            };
+            montecarlo::view_path(&m, ray, sun, 1..=u32::MAX, &mut rng, &mut out);
             let e = &atm.solar_irradiance;
             (0..3).map(move |c| PI * out[c] / (e[c] * mu_s))
         })

@@ -4,6 +4,8 @@
 //! `T(x→g) · (a/π) · (E_direct(g) + E_indirect(g))`, plus inside the sun's disc the transmitted
 //! solar radiance `T(x→top) · E_sun / Ω_sun` (Bruneton 2017, "Rendering").
 
+pub mod aerial;
+pub mod froxel;
 pub mod request;
 pub mod transmittance;
 pub mod units;

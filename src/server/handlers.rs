@@ -32,7 +32,7 @@ pub const INLINE_VIEWS: usize = 1024;
 const IMAGE_CACHE_CONTROL: &str = "public, max-age=86400";
 
 pub const X_SKY_CACHE: HeaderName = HeaderName::from_static("x-sky-cache");
-const X_SKY_PLAN: HeaderName = HeaderName::from_static("x-sky-plan");
+pub(super) const X_SKY_PLAN: HeaderName = HeaderName::from_static("x-sky-plan");
 const X_SKY_ORDERS: HeaderName = HeaderName::from_static("x-sky-orders");
 const X_SKY_BUILD_MS: HeaderName = HeaderName::from_static("x-sky-build-ms");
 const X_SKY_ORIGINAL_BUILD_MS: HeaderName = HeaderName::from_static("x-sky-original-build-ms");
@@ -55,7 +55,7 @@ pub const EXPOSED_HEADERS: [HeaderName; 9] = [
 type Shared = State<Arc<AppState>>;
 
 /// A header value from any text: characters a header cannot hold become `?`.
-fn header_text(s: &str) -> HeaderValue {
+pub(super) fn header_text(s: &str) -> HeaderValue {
     let clean: String = s
         .chars()
         .map(|c| {
@@ -69,7 +69,7 @@ fn header_text(s: &str) -> HeaderValue {
     HeaderValue::from_str(&clean).unwrap_or_else(|_| HeaderValue::from_static("?"))
 }
 
-fn cache_header(found: &Found) -> HeaderValue {
+pub(super) fn cache_header(found: &Found) -> HeaderValue {
     HeaderValue::from_static(found.status.name())
 }
 
@@ -82,7 +82,7 @@ pub struct Cached<T> {
 }
 
 impl<T> Cached<T> {
-    fn new(answer: T, found: &Found) -> Cached<T> {
+    pub(super) fn new(answer: T, found: &Found) -> Cached<T> {
         Cached {
             answer,
             cache: found.status.name(),

@@ -6,6 +6,7 @@
 //! here: status codes, `ETag`s, the `cache` field of answers, and the layers (request log,
 //! timeout, CORS, compression) that tower-http provides.
 
+mod aerial;
 mod cache;
 mod error;
 mod extract;
@@ -114,6 +115,13 @@ fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
         ("POST", "/v1/transmittance", post(handlers::transmittance)),
         ("GET", "/v1/envmap", get(handlers::envmap_get)),
         ("POST", "/v1/envmap", post(handlers::envmap_post)),
+        ("POST", "/v1/medium", post(aerial::medium)),
+        ("POST", "/v1/segments", post(aerial::segments)),
+        (
+            "POST",
+            "/v1/aerial-volume",
+            post(aerial::aerial_volume_post),
+        ),
     ]
 }
 
