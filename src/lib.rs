@@ -12,3 +12,4 @@ pub mod lut;
 pub mod reference;
 pub mod render;
 pub mod server;
+pub mod sun;

@@ -1,7 +1,13 @@
 //! Baked environment maps: equirectangular images of the sky and their encoders.
 
+pub mod cubemap;
 pub mod encode;
+pub mod irradiance;
+pub mod layout;
+pub mod prefilter;
 pub mod request;
+pub mod sh;
+pub mod sky;
 
 use crate::geometry::direction_from_angles;
 use crate::geometry::ray_hits_sphere;

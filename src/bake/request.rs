@@ -1,6 +1,7 @@
 //! The environment-map request: the radiance request's scene fields plus image options.
 
 use super::encode::{Format, default_exposure};
+use super::layout::{Layout, Prefilter, ValidLayout, validate_layout};
 use crate::atmosphere::{AtmosphereSpec, ValidationError};
 use crate::render::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
 use crate::render::units::Units;
@@ -25,6 +26,17 @@ pub struct EnvmapRequest {
     pub exposure: Option<f64>,
     #[serde(default)]
     pub sun_disc: bool,
+    /// `equirect` (default), `cubemap` or `cross`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<Layout>,
+    /// Texels along a cube face's edge (cube layouts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub face_size: Option<u64>,
+    /// `ggx`: the cube map's prefiltered specular mip chain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prefilter: Option<Prefilter>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mips: Option<u64>,
     #[serde(flatten, skip_serializing)]
     pub unknown: NoUnknownFields<EnvmapRequest>,
 }
@@ -42,6 +54,10 @@ impl KnownFields for EnvmapRequest {
         "sun_disc",
         "max_orders",
         "tolerance",
+        "layout",
+        "face_size",
+        "prefilter",
+        "mips",
     ];
 }
 
@@ -67,6 +83,9 @@ pub struct ValidEnvmapRequest {
     pub width: usize,
     pub format: Format,
     pub exposure: f64,
+    pub layout: ValidLayout,
+    /// What the sky is, for a file name: `earth_sun60_az90_0m` (+ the layout's label).
+    pub file_stem: String,
 }
 
 impl EnvmapRequest {
@@ -79,6 +98,10 @@ impl EnvmapRequest {
             units: default_units(),
             exposure: None,
             sun_disc: false,
+            layout: None,
+            face_size: None,
+            prefilter: None,
+            mips: None,
             unknown: NoUnknownFields::default(),
         }
     }
@@ -119,11 +142,21 @@ impl EnvmapRequest {
         let width = usize::try_from(self.width).map_err(|_| {
             ValidationError::new("width", format!("is too large, is {}", self.width))
         })?;
+        let layout = validate_layout(
+            self.layout,
+            self.face_size,
+            self.prefilter,
+            self.mips,
+            self.format,
+        )?;
+        let file_stem = format!("{}{}", self.scene.file_stem(&scene), layout.label());
         Ok(ValidEnvmapRequest {
             scene,
             width,
             format: self.format,
             exposure,
+            layout,
+            file_stem,
         })
     }
 }

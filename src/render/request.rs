@@ -56,6 +56,44 @@ impl Angles {
     }
 }
 
+/// Where the sun is: angles, or a place and a time (the geometric position of NREL's SPA,
+/// `crate::sun`). A sun below the horizon is a twilight or night sky, not an error.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum SunSpec {
+    Angles(Angles),
+    Place(crate::sun::SunPlace),
+}
+
+impl From<Angles> for SunSpec {
+    fn from(a: Angles) -> SunSpec {
+        SunSpec::Angles(a)
+    }
+}
+
+impl SunSpec {
+    /// The sun's direction in the observer frame; errors name `field.…`.
+    pub fn direction(&self, field: &str) -> Result<DVec3, ValidationError> {
+        self.angles(field)?.direction(field)
+    }
+
+    /// The sun's (geometric) angles.
+    pub fn angles(&self, field: &str) -> Result<Angles, ValidationError> {
+        match self {
+            SunSpec::Angles(a) => Ok(*a),
+            SunSpec::Place(p) => {
+                let g = p
+                    .position(field, crate::sun::SolarConditions::default())?
+                    .geometric;
+                Ok(Angles {
+                    zenith_deg: g.zenith_deg,
+                    azimuth_deg: g.azimuth_deg,
+                })
+            }
+        }
+    }
+}
+
 /// The medium part every request shares: which atmosphere, where the observer is, and the
 /// quality of the tables. Flattened into [`SceneRequest`] and the transmittance request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -76,7 +114,7 @@ pub struct SceneRequest {
     #[serde(flatten)]
     pub medium: MediumRequest,
     #[serde(deserialize_with = "traced::sun")]
-    pub sun: Angles,
+    pub sun: SunSpec,
     /// Cap on scattering orders; 1 = single scattering. Absent: converge to the tolerance.
     #[serde(default, deserialize_with = "traced::max_orders")]
     pub max_orders: Option<u32>,
@@ -94,10 +132,36 @@ impl SceneRequest {
                 atmosphere,
                 ..Default::default()
             },
-            sun,
+            sun: sun.into(),
             max_orders: None,
             tolerance: None,
         }
+    }
+
+    /// What the sky is, for a file name: the preset (or `custom`), the sun's zenith and
+    /// azimuth in degrees (to 0.1°) and the observer's altitude: `earth_sun60_az90_0m`.
+    pub fn file_stem(&self, scene: &Scene) -> String {
+        let name = match &self.medium.atmosphere {
+            AtmosphereSpec::Preset { preset } => preset
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+                .collect(),
+            _ => "custom".to_string(),
+        };
+        let s = scene.sun;
+        let zenith = s.y.clamp(-1.0, 1.0).acos().to_degrees();
+        let azimuth = s.x.atan2(-s.z).to_degrees().rem_euclid(360.0);
+        let tenth = |v: f64| {
+            let v = (v * 10.0).round() / 10.0;
+            if v == 0.0 { 0.0 } else { v }
+        };
+        let altitude = (scene.observer_radius - scene.atmosphere.bottom_radius).round() + 0.0;
+        format!(
+            "{name}_sun{}_az{}_{}m",
+            tenth(zenith),
+            tenth(azimuth) % 360.0,
+            altitude
+        )
     }
 
     /// Validates the scene with the output options its request adds.
@@ -142,7 +206,7 @@ impl SceneRequest {
 /// path (`sun.zenith_deg: invalid type ...`): serde's `flatten` hands them over buffered,
 /// where the path a [`serde_path_to_error`] caller sees stops at the enclosing object.
 mod traced {
-    use super::{Angles, AtmosphereSpec, Observer, Quality};
+    use super::{AtmosphereSpec, Observer, Quality, SunSpec};
     use serde::de::{DeserializeOwned, Error};
     use serde::{Deserialize, Deserializer};
 
@@ -177,8 +241,20 @@ mod traced {
     pub fn quality<'de, D: Deserializer<'de>>(d: D) -> Result<Quality, D::Error> {
         field("quality", d)
     }
-    pub fn sun<'de, D: Deserializer<'de>>(d: D) -> Result<Angles, D::Error> {
-        field("sun", d)
+    /// Angles, or a place and time when the object names one of the place's fields.
+    pub fn sun<'de, D: Deserializer<'de>>(d: D) -> Result<SunSpec, D::Error> {
+        let value = serde_json::Value::deserialize(d)?;
+        let place = value.as_object().is_some_and(|o| {
+            ["latitude_deg", "longitude_deg", "time", "elevation_m"]
+                .iter()
+                .any(|k| o.contains_key(*k))
+        });
+        let parsed = if place {
+            field("sun", value).map(SunSpec::Place)
+        } else {
+            field("sun", value).map(SunSpec::Angles)
+        };
+        parsed.map_err(D::Error::custom)
     }
     pub fn max_orders<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
         field("max_orders", d)

@@ -130,7 +130,7 @@ fn backticked(message: &str) -> Option<String> {
 }
 
 /// The query parameters of `GET /v1/envmap`, in the order the documentation lists them.
-pub const ENVMAP_QUERY: [&str; 12] = [
+pub const ENVMAP_QUERY: [&str; 20] = [
     "preset",
     "sun_zenith_deg",
     "sun_azimuth_deg",
@@ -143,6 +143,14 @@ pub const ENVMAP_QUERY: [&str; 12] = [
     "sun_disc",
     "max_orders",
     "tolerance",
+    "layout",
+    "face_size",
+    "prefilter",
+    "mips",
+    "latitude_deg",
+    "longitude_deg",
+    "time",
+    "elevation_m",
 ];
 
 /// Maps a field of the core's request onto the query parameter a client wrote.
@@ -152,6 +160,10 @@ pub fn query_field(core_field: &str) -> String {
         ("sun.zenith_deg", "sun_zenith_deg"),
         ("sun.azimuth_deg", "sun_azimuth_deg"),
         ("observer.altitude_m", "altitude_m"),
+        ("sun.latitude_deg", "latitude_deg"),
+        ("sun.longitude_deg", "longitude_deg"),
+        ("sun.time", "time"),
+        ("sun.elevation_m", "elevation_m"),
     ];
     for (core, query) in renamed {
         if core_field == core {
@@ -230,9 +242,23 @@ pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiErro
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
-    let zenith = get("sun_zenith_deg")
-        .ok_or_else(|| ApiError::invalid("sun_zenith_deg", "is required"))
-        .and_then(|v| number("sun_zenith_deg", v))?;
+    let place = super::lighting::sun_place_query(&get)?;
+    let zenith = match (get("sun_zenith_deg"), &place) {
+        (Some(v), None) => number("sun_zenith_deg", v)?,
+        (None, Some(_)) => 0.0,
+        (Some(_), Some(_)) => {
+            return Err(ApiError::invalid(
+                "sun_zenith_deg",
+                "give the sun's angles or latitude_deg, longitude_deg and time, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(ApiError::invalid(
+                "sun_zenith_deg",
+                "is required (or latitude_deg, longitude_deg and time)",
+            ));
+        }
+    };
     let azimuth = get("sun_azimuth_deg")
         .map(|v| number("sun_azimuth_deg", v))
         .transpose()?
@@ -312,5 +338,9 @@ pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiErro
     }
     req.exposure = exposure;
     req.sun_disc = sun_disc;
+    if let Some(p) = place {
+        req.scene.sun = crate::render::request::SunSpec::Place(p);
+    }
+    super::lighting::layout_query(&get, &mut req)?;
     Ok(req)
 }

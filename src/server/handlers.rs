@@ -7,8 +7,7 @@ use super::extract::{ApiJson, envmap_query, in_query_terms};
 use super::metrics::{self, Gauges};
 use super::tag::{envmap_etag, lut_id};
 use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, PRESET_NAMES, preset};
-use crate::bake::bake_equirect;
-use crate::bake::encode::encode;
+use crate::bake::layout::{bake_layout, encode_baked};
 use crate::bake::request::{EnvmapRequest, ValidEnvmapRequest};
 use crate::lut::{Domain, OrderReport, Plan, Quality, StageTimings};
 use crate::render::request::{
@@ -29,7 +28,7 @@ use std::time::Instant;
 pub const INLINE_VIEWS: usize = 1024;
 
 /// `Cache-Control` of images: the same query always gives the same bytes.
-const IMAGE_CACHE_CONTROL: &str = "public, max-age=86400";
+pub(super) const IMAGE_CACHE_CONTROL: &str = "public, max-age=86400";
 
 pub const X_SKY_CACHE: HeaderName = HeaderName::from_static("x-sky-cache");
 const X_SKY_PLAN: HeaderName = HeaderName::from_static("x-sky-plan");
@@ -55,7 +54,7 @@ pub const EXPOSED_HEADERS: [HeaderName; 9] = [
 type Shared = State<Arc<AppState>>;
 
 /// A header value from any text: characters a header cannot hold become `?`.
-fn header_text(s: &str) -> HeaderValue {
+pub(super) fn header_text(s: &str) -> HeaderValue {
     let clean: String = s
         .chars()
         .map(|c| {
@@ -224,7 +223,7 @@ impl LutRequest {
                 observer: self.observer.clone().unwrap_or_default(),
                 quality: self.quality,
             },
-            sun,
+            sun: sun.into(),
             max_orders: self.max_orders,
             tolerance: self.tolerance,
         }
@@ -384,6 +383,7 @@ pub async fn transmittance(
 /// `GET /v1/envmap`: the query names the same scene as the JSON body of `POST /v1/envmap`.
 pub async fn envmap_get(
     State(s): Shared,
+    method: axum::http::Method,
     headers: HeaderMap,
     query: Result<Query<Vec<(String, String)>>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, ApiError> {
@@ -392,6 +392,9 @@ pub async fn envmap_get(
     })?;
     let req = envmap_query(&pairs)?;
     let valid = validate_envmap(&req, s.config.max_width).map_err(in_query_terms)?;
+    if method == axum::http::Method::HEAD {
+        return Ok(super::lighting::head_of_map(&headers, &valid));
+    }
     envmap(&s, &headers, valid).await
 }
 
@@ -408,6 +411,7 @@ pub async fn envmap_post(
 /// The core's rules, then the service's own limit: a map wider than `--max-width` is 413.
 fn validate_envmap(req: &EnvmapRequest, max_width: usize) -> Result<ValidEnvmapRequest, ApiError> {
     let valid = req.validate()?;
+    super::lighting::check_face_size(&valid, max_width)?;
     if valid.width > max_width {
         return Err(ApiError::TooLarge {
             field: Some("width".into()),
@@ -462,6 +466,8 @@ async fn envmap(
         width,
         format,
         exposure,
+        layout,
+        file_stem,
         ..
     } = valid;
     let (bytes, bake_ms, encode_ms) = s
@@ -469,9 +475,9 @@ async fn envmap(
         .try_admit()?
         .run(move || {
             let t0 = Instant::now();
-            let map = bake_equirect(&lut, &scene, width);
+            let map = bake_layout(&lut, &scene, layout, width);
             let t1 = Instant::now();
-            let bytes = encode(&map, format, exposure);
+            let bytes = encode_baked(&map, format, exposure);
             let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
             bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
         })
@@ -493,7 +499,7 @@ async fn envmap(
         (header::CACHE_CONTROL, cache_control),
         (
             header::CONTENT_DISPOSITION,
-            header_text(&format!("inline; filename=\"sky.{extension}\"")),
+            header_text(&format!("inline; filename=\"{file_stem}.{extension}\"")),
         ),
         (X_SKY_CACHE, cache_header(&found)),
         (X_SKY_PLAN, header_text(&lut.plan.summary())),

@@ -10,6 +10,7 @@ mod cache;
 mod error;
 mod extract;
 mod handlers;
+mod lighting;
 mod metrics;
 mod pool;
 mod tag;
@@ -114,6 +115,11 @@ fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
         ("POST", "/v1/transmittance", post(handlers::transmittance)),
         ("GET", "/v1/envmap", get(handlers::envmap_get)),
         ("POST", "/v1/envmap", post(handlers::envmap_post)),
+        ("GET", "/v1/irradiance", get(lighting::irradiance_get)),
+        ("POST", "/v1/irradiance", post(lighting::irradiance_post)),
+        ("GET", "/v1/sun", get(lighting::sun)),
+        ("GET", "/", get(lighting::preview)),
+        ("GET", "/examples/threejs/", get(lighting::example_threejs)),
     ]
 }
 

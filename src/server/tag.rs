@@ -3,6 +3,7 @@
 //! request, since clients keep them (a changed tag only costs a re-download, but is a bug).
 
 use crate::bake::encode::Format;
+use crate::bake::layout::ValidLayout;
 use crate::bake::request::ValidEnvmapRequest;
 use crate::lut::LutKey;
 
@@ -46,6 +47,11 @@ pub fn envmap_etag(v: &ValidEnvmapRequest) -> String {
         scene.options.max_orders,
         scene.options.tolerance.to_bits(),
     );
+    // The equirect map's tag is what it was before other layouts existed.
+    let canonical = match v.layout {
+        ValidLayout::Equirect => canonical,
+        other => format!("{canonical}|{other:?}"),
+    };
     format!("\"{}\"", hash128(&canonical))
 }
 
