@@ -22,7 +22,7 @@
 //! The projection is `L_lm = ∫ L(ω) Y_lm(ω) dω`; the irradiance of a surface of normal n is
 //! `E(n) ≈ Σ Â_l L_lm Y_lm(n)` with the clamped cosine's constants Â₀ = π, Â₁ = 2π/3,
 //! Â₂ = π/4 (`convolve` applies them). The bands l ≥ 3 that this leaves out bound the error:
-//! `|E(n) − E₂(n)| ≤ C ‖L_{l≥3}‖₂`, `C = (Σ_{l≥4 even} Â_l² (2l + 1)/4π)^{1/2} ≈ 0.1297`.
+//! `|E(n) − E₂(n)| ≤ C ‖L_{l≥3}‖₂`, `C = (Σ_{l≥4 even} Â_l² (2l + 1)/4π)^{1/2} ≈ 0.1279`.
 //!
 //! **Quadrature.** The sky itself, not a baked image: Gauss–Legendre in μ = cos θ on each
 //! interval between the nadir, the horizon of the observer's sphere, the horizontal plane and
@@ -84,16 +84,23 @@ pub fn cosine_lobe_band(l: usize) -> f64 {
 #[inline]
 pub fn sh_basis(d: DVec3) -> [f64; 9] {
     let (x, y, z) = (d.x, d.y, d.z);
+    // √(1/4π), √(3/4π), √(15/4π), √(5/16π), √(15/16π) to f64 precision (the table's six
+    // digits are the same numbers rounded).
+    const K0: f64 = 0.282_094_791_773_878_14;
+    const K1: f64 = 0.488_602_511_902_919_9;
+    const K2: f64 = 1.092_548_430_592_079_2;
+    const K20: f64 = 0.315_391_565_252_520_05;
+    const K22: f64 = 0.546_274_215_296_039_6;
     [
-        0.282_095,
-        0.488_603 * y,
-        0.488_603 * z,
-        0.488_603 * x,
-        1.092_548 * x * y,
-        1.092_548 * y * z,
-        0.315_392 * (3.0 * z * z - 1.0),
-        1.092_548 * x * z,
-        0.546_274 * (x * x - y * y),
+        K0,
+        K1 * y,
+        K1 * z,
+        K1 * x,
+        K2 * x * y,
+        K2 * y * z,
+        K20 * (3.0 * z * z - 1.0),
+        K2 * x * z,
+        K22 * (x * x - y * y),
     ]
 }
 
