@@ -258,11 +258,44 @@ paths:
     get:
       tags: [sky]
       operationId: envmapGet
-      summary: An equirectangular environment map (width × width/2) for a preset atmosphere.
+      summary: An environment map (equirect, cube map, cross or GGX chain) for a preset atmosphere.
       description: |
         The query names the same scene as the body of `POST /v1/envmap`, with a preset
         atmosphere. Unknown or repeated parameters are refused (422). Errors name the query
         parameter (`sun_zenith_deg`, not `sun.zenith_deg`).
+
+        `HEAD` answers the map's `Content-Type`, `ETag`, `Cache-Control` and
+        `Content-Disposition` from the request alone — no LUT set is found or built and nothing
+        is baked, so there is no `Content-Length` and no `X-Sky-*` header; an `If-None-Match`
+        that matches is 304 as for GET. Every other GET route answers HEAD with its GET's
+        headers and no body.
+
+        Layouts (`layout`, the same in the POST body): `equirect` (default; width × width/2);
+        `cubemap`: six faces of `face_size`² texels baked per texel direction from the sky
+        (not resampled), as one multi-part OpenEXR with parts `px nx py ny pz nz` in that
+        order, OpenGL / glTF orientation (row 0 at the top; in the design frame +X east, +Y
+        up, −Z north):
+
+        | part | looks | right | up |
+        |---|---|---|---|
+        | px | +X (east) | −Z (north) | +Y |
+        | nx | −X (west) | +Z (south) | +Y |
+        | py | +Y (up) | +X (east) | −Z (north) |
+        | ny | −Y (down) | +X (east) | +Z (south) |
+        | pz | +Z (south) | +X (east) | +Y |
+        | nz | −Z (north) | −X (west) | +Y |
+
+        `cross`: the same faces as a horizontal cross, 4·face_size × 3·face_size (+Y above
+        +Z; −X, +Z, +X, −Z across; −Y below +Z; the rest black), in any format.
+        `prefilter=ggx` (implies `cubemap`): the split-sum specular chain, `mips` levels, level
+        k `face_size >> k` wide holding the sky convolved with the GGX lobe of roughness
+        k/(mips − 1) (α = roughness², importance sampled with N = V = R, 128 samples per texel,
+        filtered importance sampling); level 0 is the plain cube map. Parts `px_m0 … nz_m0,
+        px_m1 …`.
+
+        The `Content-Disposition` file name says what the sky is:
+        `earth_sun60_az90_0m.exr` (preset or `custom`, sun zenith and azimuth to 0.1°,
+        altitude), plus `_cubemap256`, `_cross256` or `_ggx256x6`.
       parameters:
         - name: preset
           in: query
@@ -270,8 +303,7 @@ paths:
           schema: {type: string, default: earth}
         - name: sun_zenith_deg
           in: query
-          required: true
-          description: Sun zenith angle, degrees, in [0, 180] (beyond 90 the sun is below the horizon).
+          description: Sun zenith angle, degrees, in [0, 180] (beyond 90 the sun is below the horizon). Required unless the sun is given by `latitude_deg`, `longitude_deg` and `time` (not both).
           schema: {type: number, minimum: 0, maximum: 180}
         - name: sun_azimuth_deg
           in: query
@@ -311,6 +343,14 @@ paths:
           in: query
           description: Relative tolerance of the order loop, in (0, 1).
           schema: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        - $ref: "#/components/parameters/Layout"
+        - $ref: "#/components/parameters/FaceSize"
+        - $ref: "#/components/parameters/Prefilter"
+        - $ref: "#/components/parameters/Mips"
+        - $ref: "#/components/parameters/LatitudeDeg"
+        - $ref: "#/components/parameters/LongitudeDeg"
+        - $ref: "#/components/parameters/Time"
+        - $ref: "#/components/parameters/ElevationM"
         - name: If-None-Match
           in: header
           description: An ETag from an earlier answer; a match answers 304 without any work.
@@ -365,7 +405,165 @@ paths:
           $ref: "#/components/responses/Invalid"
         "503":
           $ref: "#/components/responses/Busy"
+  /v1/irradiance:
+    get:
+      tags: [sky]
+      operationId: irradianceGet
+      summary: The sky's irradiance SH, the sun as a directional light, and the horizontal irradiance (query).
+      description: The scene of `GET /v1/envmap`'s query parameters (its image parameters are accepted and change nothing), plus `convolve`.
+      parameters:
+        - {name: preset, in: query, schema: {type: string, default: earth}}
+        - {name: sun_zenith_deg, in: query, schema: {type: number, minimum: 0, maximum: 180}, description: "Required unless latitude_deg, longitude_deg and time are given."}
+        - {name: sun_azimuth_deg, in: query, schema: {type: number, default: 0}}
+        - {name: altitude_m, in: query, schema: {type: number, minimum: 0, default: 0}}
+        - {name: quality, in: query, schema: {$ref: "#/components/schemas/Quality"}}
+        - {name: units, in: query, schema: {$ref: "#/components/schemas/Units", default: luminance}}
+        - {name: max_orders, in: query, schema: {type: integer, minimum: 1, maximum: 256}}
+        - {name: tolerance, in: query, schema: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
+        - {name: convolve, in: query, schema: {type: boolean, default: false}}
+        - $ref: "#/components/parameters/LatitudeDeg"
+        - $ref: "#/components/parameters/LongitudeDeg"
+        - $ref: "#/components/parameters/Time"
+        - $ref: "#/components/parameters/ElevationM"
+      responses:
+        "200":
+          description: The integrals.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/IrradianceAnswer"}
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+    post:
+      tags: [sky]
+      operationId: irradiancePost
+      summary: The same for any atmosphere (JSON body).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: "#/components/schemas/IrradianceRequest"}
+            example:
+              atmosphere: {preset: earth}
+              sun: {latitude_deg: 48.21, longitude_deg: 16.37, time: "2025-06-21T18:30:00+02:00"}
+              convolve: true
+      responses:
+        "200":
+          description: The integrals.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/IrradianceAnswer"}
+        "400":
+          $ref: "#/components/responses/Malformed"
+        "415":
+          $ref: "#/components/responses/UnsupportedMediaType"
+        "422":
+          $ref: "#/components/responses/Invalid"
+        "503":
+          $ref: "#/components/responses/Busy"
+  /v1/sun:
+    get:
+      tags: [sky]
+      operationId: sunPosition
+      summary: The sun's position at a place and time (NREL SPA, ±0.0003°).
+      description: |
+        Both the geometric topocentric position (no refraction: the one scene requests with a
+        place and time use, since the sky model bends no ray) and the apparent one (SPA's
+        standard refraction for the given pressure and temperature), in the design frame:
+        zenith from +Y, azimuth clockwise from north.
+      parameters:
+        - {name: latitude_deg, in: query, required: true, schema: {type: number, minimum: -90, maximum: 90}}
+        - {name: longitude_deg, in: query, required: true, schema: {type: number, minimum: -180, maximum: 180}}
+        - $ref: "#/components/parameters/Time"
+        - $ref: "#/components/parameters/ElevationM"
+        - {name: pressure_mbar, in: query, schema: {type: number, minimum: 1, maximum: 2000, default: 1013.25}, description: "For the apparent position's refraction."}
+        - {name: temperature_c, in: query, schema: {type: number, minimum: -100, maximum: 100, default: 15}}
+        - {name: delta_t_s, in: query, schema: {type: number}, description: "TT − UT1, s; absent: estimated from the date."}
+      responses:
+        "200":
+          description: The position.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [geometric, apparent, delta_t_s, direction, above_horizon, algorithm]
+                properties:
+                  geometric: {$ref: "#/components/schemas/SunAngles"}
+                  apparent: {$ref: "#/components/schemas/SunAngles"}
+                  delta_t_s: {type: number}
+                  direction: {type: array, items: {type: number}, description: "Unit vector toward the geometric sun, design frame."}
+                  above_horizon: {type: boolean}
+                  algorithm: {type: string}
+        "422":
+          $ref: "#/components/responses/Invalid"
+  /:
+    get:
+      tags: [operations]
+      operationId: preview
+      summary: "The preview page (HTML, compiled in): sliders for the sun (or a place and time), altitude, preset, exposure and layout; the PNG preview and download links."
+      description: "The controls are mirrored in the URL hash (`#elevation=5&azimuth=90&preset=earth&layout=cross&...`)."
+      responses:
+        "200":
+          description: The page.
+          content:
+            text/html:
+              schema: {type: string}
+  /examples/threejs/:
+    get:
+      tags: [operations]
+      operationId: exampleThreejs
+      summary: A three.js page lighting a glossy sphere with the service's maps (three.js from a CDN).
+      responses:
+        "200":
+          description: The page.
+          content:
+            text/html:
+              schema: {type: string}
 components:
+  parameters:
+    Layout:
+      name: layout
+      in: query
+      description: "`equirect` (default), `cubemap` (multi-part EXR, exr only) or `cross` (any format). See the description."
+      schema: {type: string, enum: [equirect, cubemap, cross], default: equirect}
+    FaceSize:
+      name: face_size
+      in: query
+      description: Texels along a cube face's edge (cube layouts only), at least 4; over `--max-width`/4 is 413.
+      schema: {type: integer, minimum: 4, default: 256}
+    Prefilter:
+      name: prefilter
+      in: query
+      description: "`ggx`: the cube map's split-sum specular mip chain (implies `layout=cubemap`)."
+      schema: {type: string, enum: [ggx]}
+    Mips:
+      name: mips
+      in: query
+      description: Levels of the GGX chain (with `prefilter` only), 1 to log2(face_size) + 1.
+      schema: {type: integer, minimum: 1, default: 6}
+    LatitudeDeg:
+      name: latitude_deg
+      in: query
+      description: "The sun from a place and time (with `longitude_deg` and `time`, instead of `sun_zenith_deg`/`sun_azimuth_deg`): latitude, degrees north."
+      schema: {type: number, minimum: -90, maximum: 90}
+    LongitudeDeg:
+      name: longitude_deg
+      in: query
+      description: Longitude, degrees east.
+      schema: {type: number, minimum: -180, maximum: 180}
+    Time:
+      name: time
+      in: query
+      description: "RFC 3339 with its offset (`2003-10-17T12:30:30-07:00`; write `+` as `%2B`)."
+      schema: {type: string, format: date-time}
+    ElevationM:
+      name: elevation_m
+      in: query
+      description: Height of the place above sea level, m (SPA's parallax), default 0.
+      schema: {type: number, minimum: -500, maximum: 10000, default: 0}
   headers:
     X-Sky-Cache:
       description: Whether the LUT set was in the cache (`hit`) or had to be built (`miss`, also when joining a build already running).
@@ -605,7 +803,7 @@ components:
       properties:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
-        sun: {$ref: "#/components/schemas/Angles"}
+        sun: {$ref: "#/components/schemas/Sun"}
         views:
           type: array
           minItems: 1
@@ -676,7 +874,7 @@ components:
       properties:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
-        sun: {$ref: "#/components/schemas/Angles"}
+        sun: {$ref: "#/components/schemas/Sun"}
         width: {type: integer, minimum: 8, multipleOf: 2, default: 1024, description: "Height is width / 2; even and at least 8 (else 422); over `--max-width` is 413."}
         format: {$ref: "#/components/schemas/Format"}
         quality: {$ref: "#/components/schemas/Quality"}
@@ -685,6 +883,80 @@ components:
         sun_disc: {type: boolean, default: false}
         max_orders: {type: integer, minimum: 1, maximum: 256}
         tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        layout: {type: string, enum: [equirect, cubemap, cross], default: equirect, description: "See `GET /v1/envmap`. `width` applies to `equirect` only."}
+        face_size: {type: integer, minimum: 4, default: 256, description: "Cube layouts only; over `--max-width`/4 is 413."}
+        prefilter: {type: string, enum: [ggx], description: "The GGX mip chain of the cube map (implies `layout: cubemap`; format exr)."}
+        mips: {type: integer, minimum: 1, default: 6, description: "With `prefilter` only; at most log2(face_size) + 1."}
+    SunPlace:
+      type: object
+      additionalProperties: false
+      required: [latitude_deg, longitude_deg, time]
+      description: "The sun from a place and a time: its geometric (unrefracted) topocentric position by NREL's SPA (Reda & Andreas 2004, ±0.0003°), ΔT estimated from the date. A sun below the horizon is a twilight or night sky."
+      properties:
+        latitude_deg: {type: number, minimum: -90, maximum: 90}
+        longitude_deg: {type: number, minimum: -180, maximum: 180, description: "Degrees east."}
+        time: {type: string, format: date-time, description: "RFC 3339 with its offset: `2003-10-17T12:30:30-07:00`, `2024-03-20T03:06:00Z`."}
+        elevation_m: {type: number, minimum: -500, maximum: 10000, default: 0, description: "Height of the place above sea level (parallax)."}
+    Sun:
+      description: The sun as angles, or as a place and time.
+      oneOf:
+        - $ref: "#/components/schemas/Angles"
+        - $ref: "#/components/schemas/SunPlace"
+    SunAngles:
+      type: object
+      properties:
+        zenith_deg: {type: number}
+        azimuth_deg: {type: number, description: "Clockwise from north."}
+        elevation_deg: {type: number, description: "90 − zenith; negative below the horizon."}
+    IrradianceRequest:
+      type: object
+      additionalProperties: false
+      required: [sun]
+      properties:
+        atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
+        observer: {$ref: "#/components/schemas/Observer"}
+        sun: {$ref: "#/components/schemas/Sun"}
+        quality: {$ref: "#/components/schemas/Quality"}
+        units: {$ref: "#/components/schemas/Units", default: luminance}
+        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        convolve: {type: boolean, default: false, description: "Multiply band l by π, 2π/3, π/4 (the clamped cosine): the coefficients then give irradiance."}
+    IrradianceAnswer:
+      type: object
+      required: [units, wavelengths_nm, channels, sh_order, convolved, sh, sky_horizontal_irradiance, sh_truncation_bound, sun, orders_computed, converged, orders, plan, timing_ms, cache]
+      properties:
+        units: {$ref: "#/components/schemas/Units"}
+        wavelengths_nm: {type: array, items: {type: number}}
+        channels: {type: array, items: {type: string}, description: "The columns of every vector: wavelengths (`radiance`) or `r`, `g`, `b` (`luminance`)."}
+        sh_order: {type: array, items: {type: string}, description: "L00, L1-1, L10, L11, L2-2, L2-1, L20, L21, L22."}
+        convolved: {type: boolean}
+        sh:
+          type: array
+          minItems: 9
+          maxItems: 9
+          items: {type: array, items: {type: number}}
+          description: "The sky without the sun's disc projected on the real, orthonormal (∫ Y_i Y_j dω = δ_ij) SH of bands l ≤ 2, with Ramamoorthi & Hanrahan's constants on the direction's design-frame components (x east, y up, z south), as three.js's SphericalHarmonics3: Y00 = 0.282095, Y1−1 = 0.488603 y, Y10 = 0.488603 z, Y11 = 0.488603 x, Y2−2 = 1.092548 xy, Y2−1 = 1.092548 yz, Y20 = 0.315392 (3z² − 1), Y21 = 1.092548 xz, Y22 = 0.546274 (x² − y²). `L_i = ∫ L Y_i dω` (radiance × sr: W·m⁻²·nm⁻¹, or linear sRGB with Y in lm·m⁻²); with `convolve` times π, 2π/3, π/4 by band, so that `Σ L_i Y_i(n)` is the irradiance of a surface facing n. Integrated over the sky itself (Gauss–Legendre in cos θ split at the horizon × 256 azimuths), not a baked image."
+        sky_horizontal_irradiance: {type: array, items: {type: number}, description: "∫ L cos θ dω over the upper hemisphere, sun's disc excluded: W·m⁻²·nm⁻¹, or lux (linear sRGB with Y in lx)."}
+        sh_truncation_bound: {type: array, items: {type: number}, description: "A bound on |sky_horizontal_irradiance − convolved SH at the zenith|: 0.1279 · ‖L_{l≥3}‖₂ (what the bands the answer leaves out can add)."}
+        sun:
+          type: object
+          properties:
+            direction: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: "Unit vector toward the sun, design frame."}
+            zenith_deg: {type: number}
+            azimuth_deg: {type: number}
+            above_horizon: {type: boolean}
+            direct_irradiance: {type: array, items: {type: number}, description: "On a surface facing the sun after the atmosphere: T(observer → top of atmosphere) · E_sun; 0 below the horizon. W·m⁻²·nm⁻¹ or lux."}
+            direct_horizontal_irradiance: {type: array, items: {type: number}, description: "The same times max(cos θ_sun, 0)."}
+        orders_computed: {type: integer}
+        converged: {type: boolean}
+        orders: {$ref: "#/components/schemas/OrderReport"}
+        plan: {$ref: "#/components/schemas/Plan"}
+        timing_ms:
+          type: object
+          properties:
+            precompute: {type: number}
+            integrate: {type: number}
+        cache: {type: string, enum: [hit, miss]}
     OrderReport:
       type: object
       properties:
