@@ -45,7 +45,7 @@ addr=$(sed -n 's/.*listening on http:\/\/\([^ ]*\).*/\1/p' "$work/banner" | head
 if [[ -z "$addr" ]]; then echo "preview-test: the server did not start" >&2; exit 1; fi
 
 shoot() { # NAME HASH
-  "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1360,760 \
+  "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1100,560 \
     --virtual-time-budget=60000 --screenshot="$work/$1.png" "http://$addr/#$2" >/dev/null 2>&1
   "$browser" --headless --no-sandbox --disable-gpu --virtual-time-budget=60000 \
     --dump-dom "http://$addr/#$2" 2>/dev/null >"$work/$1.html"

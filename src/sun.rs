@@ -170,9 +170,7 @@ impl SunPlace {
         let internal = |e: solar_positioning::Error| {
             ValidationError::new(field(prefix, "time"), format!("no solar position: {e}"))
         };
-        let geometric = prepared
-            .at(location, elevation, None)
-            .map_err(internal)?;
+        let geometric = prepared.at(location, elevation, None).map_err(internal)?;
         let apparent = prepared
             .at(location, elevation, Some(refraction))
             .map_err(internal)?;

@@ -1,6 +1,8 @@
 //! Lighting a scene with the sky: cube maps, GGX chains, irradiance SH, the sun from a place and
 //! a time, and the HTTP details tools expect (HEAD, file names, Vary). The core tests assert
 //! closed forms and invariants; the server tests what the routes answer.
+// Coefficient and channel indices are the formulas' own (L_k per channel c).
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 
@@ -9,8 +11,8 @@ use glam::DVec3;
 use serde_json::{Value, json};
 use skyserve::atmosphere::AtmosphereSpec;
 use skyserve::bake::cubemap::{
-    CubeMap, FACE_NAMES, bake_cubemap, cube_parts, encode_exr_parts, face_coords,
-    texel_direction, texel_solid_angle,
+    CubeMap, FACE_NAMES, bake_cubemap, cube_parts, encode_exr_parts, face_coords, texel_direction,
+    texel_solid_angle,
 };
 use skyserve::bake::prefilter::prefilter_ggx;
 use skyserve::bake::request::EnvmapRequest;
@@ -52,7 +54,14 @@ fn rel(a: f64, b: f64) -> f64 {
 fn faces_follow_the_opengl_table_and_tile_the_sphere() {
     let n = 16;
     // Each face's centre looks along its axis, in the order px nx py ny pz nz.
-    let axes = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z];
+    let axes = [
+        DVec3::X,
+        -DVec3::X,
+        DVec3::Y,
+        -DVec3::Y,
+        DVec3::Z,
+        -DVec3::Z,
+    ];
     for (face, axis) in axes.iter().enumerate() {
         let c = (texel_direction(face, n / 2 - 1, n / 2 - 1, n)
             + texel_direction(face, n / 2, n / 2, n))
@@ -113,7 +122,13 @@ fn a_cube_texel_is_the_sky_the_equirect_map_sees_in_that_direction() {
     assert!(worst < 1e-4, "per-direction vs equirect: {worst}");
     // And the cube's texels are that path, finite and ≥ 0.
     let cube = bake_cubemap(&lut, &s, 16);
-    assert!(cube.faces.iter().flatten().flatten().all(|v| v.is_finite() && *v >= 0.0));
+    assert!(
+        cube.faces
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|v| v.is_finite() && *v >= 0.0)
+    );
     let d = texel_direction(0, 3, 5, 16);
     let want = sky.pixel(d, &mut scratch);
     assert_eq!(cube.faces[0][5 * 16 + 3], want);
@@ -154,7 +169,11 @@ fn the_basis_is_orthonormal_under_the_quadrature() {
     }
     assert_eq!(COSINE_LOBE, [PI, 2.0 * PI / 3.0, PI / 4.0]);
     assert_eq!(SH_BAND, [0, 1, 1, 1, 2, 2, 2, 2, 2]);
-    assert!((truncation_constant() - 0.1279).abs() < 5e-4, "{}", truncation_constant());
+    assert!(
+        (truncation_constant() - 0.1279).abs() < 5e-4,
+        "{}",
+        truncation_constant()
+    );
 }
 
 #[test]
@@ -210,7 +229,11 @@ fn horizontal_irradiance_is_the_convolved_sh_at_the_zenith_within_the_truncation
                 e2[c],
                 bound[c]
             );
-            assert!(bound[c] < 0.25 * e, "the bound is useful: {} vs {e}", bound[c]);
+            assert!(
+                bound[c] < 0.25 * e,
+                "the bound is useful: {} vs {e}",
+                bound[c]
+            );
         }
     }
 }
@@ -403,7 +426,12 @@ fn head_answers_the_headers_of_a_map_without_baking_it() {
     assert!(t0.elapsed().as_secs_f64() < 1.0);
     let g = s.get(&format!("{q}&preset=earth-hazy"));
     assert_eq!(g.status, 200);
-    for k in ["etag", "content-type", "content-disposition", "cache-control"] {
+    for k in [
+        "etag",
+        "content-type",
+        "content-disposition",
+        "cache-control",
+    ] {
         assert_eq!(h.header(k), g.header(k), "{k}");
     }
     assert_eq!(
@@ -421,7 +449,11 @@ fn head_answers_the_headers_of_a_map_without_baking_it() {
         b"",
     );
     assert_eq!(n.status, 304);
-    for path in ["/", "/v1/presets", "/v1/sun?latitude_deg=0&longitude_deg=0&time=2024-03-20T12:00:00Z"] {
+    for path in [
+        "/",
+        "/v1/presets",
+        "/v1/sun?latitude_deg=0&longitude_deg=0&time=2024-03-20T12:00:00Z",
+    ] {
         let r = s.request("HEAD", path, &[], b"");
         assert_eq!(r.status, 200, "{path}");
         assert!(r.body.is_empty(), "{path}");
@@ -468,7 +500,12 @@ fn irradiance_answers_sh_sun_and_horizontal_irradiance() {
     assert_eq!(a["sun"]["above_horizon"], true);
     // Daylight: tens of klux of direct sun, ~10–20 klux of sky on a horizontal surface.
     let lux = |v: &Value| {
-        let c: Vec<f64> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let c: Vec<f64> = v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
         0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
     };
     let sun = lux(&a["sun"]["direct_irradiance"]);
@@ -476,7 +513,8 @@ fn irradiance_answers_sh_sun_and_horizontal_irradiance() {
     assert!((5e4..1.3e5).contains(&sun), "sun {sun} lx");
     assert!((3e3..4e4).contains(&sky), "sky {sky} lx");
     // GET with the envmap's parameters is the same scene; convolve=true scales band l by Â_l.
-    let g = s.get("/v1/irradiance?sun_zenith_deg=50&sun_azimuth_deg=135&quality=draft&convolve=true");
+    let g =
+        s.get("/v1/irradiance?sun_zenith_deg=50&sun_azimuth_deg=135&quality=draft&convolve=true");
     assert_eq!(g.status, 200, "{}", g.text());
     let b = g.json();
     assert_eq!(b["convolved"], true);
@@ -493,12 +531,25 @@ fn irradiance_answers_sh_sun_and_horizontal_irradiance() {
     assert_eq!(t.status, 200, "{}", t.text());
     let t = t.json();
     assert_eq!(t["sun"]["above_horizon"], false);
-    assert!(t["sun"]["direct_irradiance"].as_array().unwrap().iter().all(|v| v == 0.0));
+    assert!(
+        t["sun"]["direct_irradiance"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|v| v == 0.0)
+    );
     assert!(sh_row(&t, 0).iter().all(|&v| v > 0.0));
     // Rules.
-    assert_problem(&s.get("/v1/irradiance?sun_zenith_deg=50&convolve=maybe"), 422, "convolve");
     assert_problem(
-        &s.post("/v1/irradiance", &json!({"sun": {"zenith_deg": 50}, "colour": 1})),
+        &s.get("/v1/irradiance?sun_zenith_deg=50&convolve=maybe"),
+        422,
+        "convolve",
+    );
+    assert_problem(
+        &s.post(
+            "/v1/irradiance",
+            &json!({"sun": {"zenith_deg": 50}, "colour": 1}),
+        ),
         422,
         "colour",
     );
@@ -512,22 +563,42 @@ fn the_sun_from_place_and_time_matches_spa_and_the_almanac() {
     assert_eq!(r.status, 200, "{}", r.text());
     let a = r.json();
     let ap = &a["apparent"];
-    assert!((ap["zenith_deg"].as_f64().unwrap() - 50.11162).abs() < 1e-4, "{a}");
-    assert!((ap["azimuth_deg"].as_f64().unwrap() - 194.34024).abs() < 1e-4, "{a}");
+    assert!(
+        (ap["zenith_deg"].as_f64().unwrap() - 50.11162).abs() < 1e-4,
+        "{a}"
+    );
+    assert!(
+        (ap["azimuth_deg"].as_f64().unwrap() - 194.34024).abs() < 1e-4,
+        "{a}"
+    );
     assert!(a["geometric"]["zenith_deg"].as_f64().unwrap() > ap["zenith_deg"].as_f64().unwrap());
     // USNO seasons 2024: the March equinox at 03:06 UTC (declination 0: the sun on the pole's
     // horizon) and the June solstice at 20:51 UTC (declination +23.44°).
-    for (time, zenith) in [("2024-03-20T03:06:00Z", 90.0), ("2024-06-20T20:51:00Z", 90.0 - 23.44)] {
-        let r = s.get(&format!("/v1/sun?latitude_deg=90&longitude_deg=0&time={time}"));
+    for (time, zenith) in [
+        ("2024-03-20T03:06:00Z", 90.0),
+        ("2024-06-20T20:51:00Z", 90.0 - 23.44),
+    ] {
+        let r = s.get(&format!(
+            "/v1/sun?latitude_deg=90&longitude_deg=0&time={time}"
+        ));
         let z = r.json()["geometric"]["zenith_deg"].as_f64().unwrap();
         assert!((z - zenith).abs() < 0.01, "{time}: {z}");
     }
     // Rules.
     for (q, field) in [
-        ("latitude_deg=91&longitude_deg=0&time=2024-03-20T03:06:00Z", "latitude_deg"),
-        ("latitude_deg=0&longitude_deg=0&time=2024-03-20T03:06:00", "time"),
+        (
+            "latitude_deg=91&longitude_deg=0&time=2024-03-20T03:06:00Z",
+            "latitude_deg",
+        ),
+        (
+            "latitude_deg=0&longitude_deg=0&time=2024-03-20T03:06:00",
+            "time",
+        ),
         ("latitude_deg=0&longitude_deg=0", "time"),
-        ("latitude_deg=0&longitude_deg=0&time=2024-03-20T03:06:00Z&colour=1", "colour"),
+        (
+            "latitude_deg=0&longitude_deg=0&time=2024-03-20T03:06:00Z&colour=1",
+            "colour",
+        ),
     ] {
         assert_problem(&s.get(&format!("/v1/sun?{q}")), 422, field);
     }
@@ -536,14 +607,22 @@ fn the_sun_from_place_and_time_matches_spa_and_the_almanac() {
 #[test]
 fn every_scene_endpoint_takes_a_place_and_time_for_the_sun() {
     let s = Server::start(&[]);
-    let place = json!({"latitude_deg": 48.21, "longitude_deg": 16.37, "time": "2025-06-21T12:00:00+02:00"});
+    let place =
+        json!({"latitude_deg": 48.21, "longitude_deg": 16.37, "time": "2025-06-21T12:00:00+02:00"});
     let time = "2025-06-21T12:00:00%2B02:00";
-    let pos = s.get(&format!("/v1/sun?latitude_deg=48.21&longitude_deg=16.37&time={time}")).json();
+    let pos = s
+        .get(&format!(
+            "/v1/sun?latitude_deg=48.21&longitude_deg=16.37&time={time}"
+        ))
+        .json();
     let z = pos["geometric"]["zenith_deg"].as_f64().unwrap();
     let az = pos["geometric"]["azimuth_deg"].as_f64().unwrap();
     assert!((25.0..35.0).contains(&z), "{z}");
     let views = json!([{"zenith_deg": 0}, {"zenith_deg": 80, "azimuth_deg": 90}]);
-    let by_place = s.post("/v1/radiance", &json!({"sun": place, "views": views, "quality": "draft"}));
+    let by_place = s.post(
+        "/v1/radiance",
+        &json!({"sun": place, "views": views, "quality": "draft"}),
+    );
     assert_eq!(by_place.status, 200, "{}", by_place.text());
     let by_angles = s.post(
         "/v1/radiance",
@@ -568,7 +647,9 @@ fn every_scene_endpoint_takes_a_place_and_time_for_the_sun() {
         "latitude_deg",
     );
     assert_problem(
-        &s.get(&format!("/v1/envmap?sun_zenith_deg=30&latitude_deg=48&longitude_deg=16&time={time}")),
+        &s.get(&format!(
+            "/v1/envmap?sun_zenith_deg=30&latitude_deg=48&longitude_deg=16&time={time}"
+        )),
         422,
         "sun_zenith_deg",
     );

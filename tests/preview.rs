@@ -17,7 +17,9 @@ fn the_preview_page_shows_a_different_sky_for_a_different_slider() {
     match out.status.code() {
         Some(0) => {}
         Some(77) => {
-            eprintln!("SKIPPED: the preview test needs Chromium, which could not be installed:\n{log}");
+            eprintln!(
+                "SKIPPED: the preview test needs Chromium, which could not be installed:\n{log}"
+            );
         }
         code => panic!("preview test failed ({code:?}):\n{log}"),
     }

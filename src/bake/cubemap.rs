@@ -146,7 +146,14 @@ impl CubeMap {
         let (width, height) = (4 * n, 3 * n);
         let mut pixels = vec![[0.0f32; 3]; width * height];
         // (face, column, row) of each square.
-        let places = [(0, 2, 1), (1, 0, 1), (2, 1, 0), (3, 1, 2), (4, 1, 1), (5, 3, 1)];
+        let places = [
+            (0, 2, 1),
+            (1, 0, 1),
+            (2, 1, 0),
+            (3, 1, 2),
+            (4, 1, 1),
+            (5, 3, 1),
+        ];
         for (face, col, row) in places {
             for j in 0..n {
                 let start = (row * n + j) * width + col * n;
@@ -169,13 +176,14 @@ pub fn bake_cubemap(lut: &LutSet, scene: &Scene, size: usize) -> CubeMap {
     let faces = (0..6)
         .map(|face| {
             let mut px = vec![[0.0f32; 3]; n * n];
-            px.par_chunks_mut(n)
-                .enumerate()
-                .for_each_init(|| sky.scratch(), |s, (j, row)| {
+            px.par_chunks_mut(n).enumerate().for_each_init(
+                || sky.scratch(),
+                |s, (j, row)| {
                     for (i, p) in row.iter_mut().enumerate() {
                         *p = sky.pixel(texel_direction(face, i, j, n), s);
                     }
-                });
+                },
+            );
             px
         })
         .collect();
@@ -194,12 +202,10 @@ pub struct Part<'a> {
 /// channels, uncompressed like the single-part maps).
 pub fn encode_exr_parts(parts: &[Part]) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
+    type Rgb = (ChannelDescription, ChannelDescription, ChannelDescription);
     fn channels<'p>(
         p: &'p Part<'p>,
-    ) -> SpecificChannels<
-        impl Fn(Vec2<usize>) -> (f32, f32, f32) + Sync + 'p,
-        (ChannelDescription, ChannelDescription, ChannelDescription),
-    > {
+    ) -> SpecificChannels<impl Fn(Vec2<usize>) -> (f32, f32, f32) + Sync + 'p, Rgb> {
         let w = p.width;
         SpecificChannels::rgb(move |Vec2(x, y): Vec2<usize>| {
             let q = p.pixels[y * w + x];

@@ -53,10 +53,17 @@ pub const DEFAULT_MIPS: u64 = 6;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ValidLayout {
     Equirect,
-    Cubemap { face_size: usize },
-    Cross { face_size: usize },
+    Cubemap {
+        face_size: usize,
+    },
+    Cross {
+        face_size: usize,
+    },
     /// A cube map's GGX chain: `mips` levels from `face_size` down.
-    Ggx { face_size: usize, mips: usize },
+    Ggx {
+        face_size: usize,
+        mips: usize,
+    },
 }
 
 impl ValidLayout {
@@ -143,7 +150,9 @@ pub fn validate_layout(
             if !(1..=most).contains(&m) {
                 return Err(ValidationError::new(
                     "mips",
-                    format!("must be in [1, {most}] for face_size {face_size} (down to 1 × 1), is {m}"),
+                    format!(
+                        "must be in [1, {most}] for face_size {face_size} (down to 1 × 1), is {m}"
+                    ),
                 ));
             }
             Ok(ValidLayout::Ggx {
@@ -166,9 +175,7 @@ pub fn bake_layout(lut: &LutSet, scene: &Scene, layout: ValidLayout, width: usiz
     match layout {
         ValidLayout::Equirect => Baked::Map(bake_equirect(lut, scene, width)),
         ValidLayout::Cubemap { face_size } => Baked::Cube(bake_cubemap(lut, scene, face_size)),
-        ValidLayout::Cross { face_size } => {
-            Baked::Map(bake_cubemap(lut, scene, face_size).cross())
-        }
+        ValidLayout::Cross { face_size } => Baked::Map(bake_cubemap(lut, scene, face_size).cross()),
         ValidLayout::Ggx { face_size, mips } => {
             Baked::Chain(prefilter_ggx(&bake_cubemap(lut, scene, face_size), mips))
         }

@@ -111,7 +111,11 @@ pub fn sh_eval(coefficients: &[Vec<f64>; 9], n: DVec3, convolve: bool) -> Vec<f6
     let channels = coefficients[0].len();
     let mut out = vec![0.0; channels];
     for i in 0..9 {
-        let k = if convolve { COSINE_LOBE[SH_BAND[i]] } else { 1.0 };
+        let k = if convolve {
+            COSINE_LOBE[SH_BAND[i]]
+        } else {
+            1.0
+        };
         for (o, c) in out.iter_mut().zip(&coefficients[i]) {
             *o += k * c * y[i];
         }

@@ -144,7 +144,13 @@ impl SceneRequest {
         let name = match &self.medium.atmosphere {
             AtmosphereSpec::Preset { preset } => preset
                 .chars()
-                .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
                 .collect(),
             _ => "custom".to_string(),
         };

@@ -21,8 +21,7 @@ use serde::Serialize;
 use std::sync::Arc;
 
 type Shared = State<Arc<AppState>>;
-type QueryPairs =
-    Result<Query<Vec<(String, String)>>, axum::extract::rejection::QueryRejection>;
+type QueryPairs = Result<Query<Vec<(String, String)>>, axum::extract::rejection::QueryRejection>;
 
 fn pairs_of(query: QueryPairs) -> Result<Vec<(String, String)>, ApiError> {
     let Query(pairs) = query.map_err(|e| ApiError::Malformed {
@@ -60,7 +59,10 @@ pub fn sun_place_query<'q>(
     }
     let required = |n: &str| {
         get(n).ok_or_else(|| {
-            ApiError::invalid(n, "is required with a place and time (latitude_deg, longitude_deg, time)")
+            ApiError::invalid(
+                n,
+                "is required with a place and time (latitude_deg, longitude_deg, time)",
+            )
         })
     };
     Ok(Some(SunPlace {
@@ -87,9 +89,10 @@ pub fn layout_query<'q>(
         })?);
     }
     if let Some(v) = get("prefilter") {
-        req.prefilter = Some(Prefilter::parse(v.trim()).ok_or_else(|| {
-            ApiError::invalid("prefilter", format!("must be ggx, is \"{v}\""))
-        })?);
+        req.prefilter =
+            Some(Prefilter::parse(v.trim()).ok_or_else(|| {
+                ApiError::invalid("prefilter", format!("must be ggx, is \"{v}\""))
+            })?);
     }
     req.face_size = get("face_size")
         .map(|v| whole("face_size", v))
@@ -167,7 +170,11 @@ struct Cached<T> {
     cache: &'static str,
 }
 
-async fn irradiance(s: &AppState, req: IrradianceRequest, query: bool) -> Result<Response, ApiError> {
+async fn irradiance(
+    s: &AppState,
+    req: IrradianceRequest,
+    query: bool,
+) -> Result<Response, ApiError> {
     let valid = req.validate().map_err(|e| {
         let e = ApiError::from(e);
         if query { in_query_terms(e) } else { e }
@@ -268,10 +275,15 @@ pub async fn sun(query: QueryPairs) -> Result<Response, ApiError> {
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
-    let place = sun_place_query(&get)?
-        .ok_or_else(|| ApiError::invalid("latitude_deg", "is required"))?;
+    let place =
+        sun_place_query(&get)?.ok_or_else(|| ApiError::invalid("latitude_deg", "is required"))?;
     let defaults = SolarConditions::default();
-    let opt = |n: &str, d: f64| get(n).map(|v| number(n, v)).transpose().map(|v| v.unwrap_or(d));
+    let opt = |n: &str, d: f64| {
+        get(n)
+            .map(|v| number(n, v))
+            .transpose()
+            .map(|v| v.unwrap_or(d))
+    };
     let conditions = SolarConditions {
         pressure_mbar: opt("pressure_mbar", defaults.pressure_mbar)?,
         temperature_c: opt("temperature_c", defaults.temperature_c)?,
