@@ -11,6 +11,7 @@ mod cache;
 mod error;
 mod extract;
 mod handlers;
+mod lighting;
 mod metrics;
 mod pool;
 mod tag;
@@ -122,6 +123,11 @@ fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
             "/v1/aerial-volume",
             post(aerial::aerial_volume_post),
         ),
+        ("GET", "/v1/irradiance", get(lighting::irradiance_get)),
+        ("POST", "/v1/irradiance", post(lighting::irradiance_post)),
+        ("GET", "/v1/sun", get(lighting::sun)),
+        ("GET", "/", get(lighting::preview)),
+        ("GET", "/examples/threejs/", get(lighting::example_threejs)),
     ]
 }
 
