@@ -211,6 +211,10 @@ pub struct BenchArgs {
     /// reference: about half a minute.
     #[arg(long)]
     pub cold_maps_only: bool,
+    /// Only the medium for ray tracers: segments per second, the froxel volume's time, and
+    /// the segments' in-scatter against the reference (a few minutes).
+    #[arg(long)]
+    pub aerial_only: bool,
 }
 
 pub fn bench(a: BenchArgs) -> Result<(), String> {
@@ -228,6 +232,19 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
             .map_err(|e| e.to_string())?,
     );
+    if a.aerial_only {
+        let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
+        let paths = a.reference_paths.unwrap_or(paths);
+        let rows: Vec<_> = ["earth", "earth-hazy"]
+            .into_iter()
+            .filter_map(|p| bench::aerial::measure(p, runs, paths))
+            .collect();
+        println!("{}", bench::aerial::markdown(&rows));
+        println!(
+            "reference: {paths} Monte Carlo paths per segment (orders ≥ 2) + quadrature (order 1)"
+        );
+        return Ok(());
+    }
     if a.cold_maps_only {
         opts.qualities.clear();
     }
@@ -247,6 +264,15 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     let table = bench::markdown_table(&rows);
     let targets = bench::targets::markdown(&cold);
     println!("{summary}\n{table}\n{targets}");
+    if !a.cold_maps_only {
+        bar.set_message("the medium for ray tracers");
+        let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
+        let aerial: Vec<_> = ["earth", "earth-hazy"]
+            .into_iter()
+            .filter_map(|p| bench::aerial::measure(p, runs, paths))
+            .collect();
+        println!("{}", bench::aerial::markdown(&aerial));
+    }
     println!(
         "reference: {} Monte Carlo paths per view (orders ≥ 2) + adaptive quadrature (order 1); \
          its noise is the last column",

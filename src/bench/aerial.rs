@@ -1,0 +1,175 @@
+//! The medium for ray tracers, measured in process: segments per second in one request of
+//! 10 000, a 32³ froxel volume (tables warm, and cold with the full set's build), and the
+//! in-scatter of segments against the reference extended to finite segments.
+
+use crate::atmosphere::{Atmosphere, preset};
+use crate::geometry::direction_from_angles;
+use crate::lut::aerial::{SegmentLight, SegmentScratch};
+use crate::lut::{Domain, LutOptions, LutSet};
+use crate::reference::{self, ReferenceOptions};
+use crate::render::aerial::{SegmentsRequest, segments_answer};
+use crate::render::froxel::{AerialVolumeRequest, aerial_volume};
+use crate::render::units::{UnitConverter, Units};
+use glam::DVec3;
+use serde::Serialize;
+use serde_json::json;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// One preset's figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct AerialRow {
+    pub preset: String,
+    /// Median over the runs of one request of 10 000 segments (tables warm).
+    pub segments_per_s: f64,
+    /// A 32³ volume from warm tables, ms (median).
+    pub volume_warm_ms: f64,
+    /// The same with the full set built first, ms.
+    pub volume_cold_ms: f64,
+    /// Luminance error of the in-scatter against the reference: RMS by day (sun 50°, views
+    /// into the sky) and worst at sunset (sun 88°) or on the ground, with the reference's
+    /// relative noise at those views.
+    pub day_rms: f64,
+    pub other_worst: f64,
+    pub reference_noise: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn dir(zenith_deg: f64, azimuth_deg: f64) -> DVec3 {
+    DVec3::from_array(direction_from_angles(
+        zenith_deg.to_radians(),
+        azimuth_deg.to_radians(),
+    ))
+}
+
+/// Ten thousand segments spread over the sphere and over lengths from 100 m to 200 km (a
+/// fixed low-discrepancy sequence, so every run measures the same work).
+fn segment_list() -> Vec<serde_json::Value> {
+    (0..10_000)
+        .map(|i| {
+            let u = (i as f64 * 0.618_033_988_75).fract();
+            let v = (i as f64 * 0.754_877_666_25).fract();
+            let w = (i as f64 * 0.569_840_290_99).fract();
+            json!({"zenith_deg": 180.0 * u, "azimuth_deg": 360.0 * v,
+                   "distance_m": 100.0 * 2000f64.powf(w)})
+        })
+        .collect()
+}
+
+/// The segments of the error check: (zenith°, azimuth°, length m), sun at azimuth 90°.
+pub const CHECKED: [(f64, f64, f64); 6] = [
+    (90.0, 90.0, 5_000.0),
+    (90.0, 270.0, 30_000.0),
+    (88.0, 200.0, 100_000.0),
+    (80.0, 90.0, 20_000.0),
+    (45.0, 0.0, 10_000.0),
+    (92.0, 120.0, 2_000.0),
+];
+
+/// Measures `preset_name` with `runs` timing runs and `paths` reference paths per segment.
+pub fn measure(preset_name: &str, runs: usize, paths: usize) -> Option<AerialRow> {
+    let a = Arc::new(Atmosphere::new(&preset(preset_name)?).ok()?);
+    let t0 = Instant::now();
+    let lut = LutSet::build_domain(Arc::clone(&a), LutOptions::default(), Domain::Full);
+    let full_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let sun = json!({"zenith_deg": 60, "azimuth_deg": 90});
+    let body = json!({"atmosphere": {"preset": preset_name}, "observer": {"altitude_m": 2},
+                      "sun": sun, "segments": segment_list()});
+    let req: SegmentsRequest = serde_json::from_value(body).ok()?;
+    let valid = req.validate().ok()?;
+    let per_s = median(
+        (0..runs)
+            .map(|_| {
+                let t = Instant::now();
+                let ans = segments_answer(&valid, &lut, 0.0);
+                std::hint::black_box(ans);
+                valid.segments.len() as f64 / t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    let body = json!({"atmosphere": {"preset": preset_name}, "observer": {"altitude_m": 2},
+                      "sun": sun, "camera": {"forward": {"zenith_deg": 85, "azimuth_deg": 90}}});
+    let vol: AerialVolumeRequest = serde_json::from_value(body).ok()?;
+    let vol = vol.validate().ok()?;
+    let warm = median(
+        (0..runs)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(aerial_volume(&vol, &lut));
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect(),
+    );
+    let (day_rms, other_worst, reference_noise) = errors(&a, &lut, paths);
+    Some(AerialRow {
+        preset: preset_name.to_string(),
+        segments_per_s: per_s,
+        volume_warm_ms: warm,
+        volume_cold_ms: warm + full_ms,
+        day_rms,
+        other_worst,
+        reference_noise,
+    })
+}
+
+/// (RMS by day, worst at sunset or on the ground, largest reference noise), relative.
+fn errors(a: &Arc<Atmosphere>, lut: &LutSet, paths: usize) -> (f64, f64, f64) {
+    let conv = UnitConverter::new(a, Units::Luminance);
+    let y = |v: &[f64]| conv.to_srgb(v)[1];
+    let (mut sq, mut n, mut worst, mut noise) = (0.0, 0usize, 0f64, 0f64);
+    let r = a.bottom_radius + 10.0;
+    for sun_zenith in [50.0, 88.0] {
+        let sun = dir(sun_zenith, 90.0);
+        for (z, az, d) in CHECKED {
+            let view = dir(z, az);
+            let mut out = vec![SegmentLight::default(); lut.groups.len()];
+            lut.segment(r, (view, sun), d, &mut SegmentScratch::default(), &mut out);
+            let got: Vec<f64> = out
+                .iter()
+                .flat_map(|s| s.inscatter.to_array())
+                .take(a.channels())
+                .map(f64::from)
+                .collect();
+            let opts = ReferenceOptions {
+                paths,
+                segment_m: Some(d),
+                ..Default::default()
+            };
+            let truth = reference::radiance(a, r, view.to_array(), sun.to_array(), &opts);
+            let want = y(&truth.radiance);
+            let err = y(&got) / want - 1.0;
+            noise = noise.max(y(&truth.std_error).abs() / want);
+            if sun_zenith < 80.0 && z <= 90.0 {
+                sq += err * err;
+                n += 1;
+            } else {
+                worst = worst.max(err.abs());
+            }
+        }
+    }
+    ((sq / n.max(1) as f64).sqrt(), worst, noise)
+}
+
+/// The rows as a Markdown table.
+pub fn markdown(rows: &[AerialRow]) -> String {
+    let mut s = String::from(
+        "| preset | segments/s (10 000 per request, warm) | 32³ volume warm | 32³ volume with the full set's build | in-scatter RMS by day | worst at sunset / on the ground | largest reference noise |\n|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {:.0} | {:.1} ms | {:.0} ms | {:.2} % | {:.1} % | {:.1} % |\n",
+            r.preset,
+            r.segments_per_s,
+            r.volume_warm_ms,
+            r.volume_cold_ms,
+            100.0 * r.day_rms,
+            100.0 * r.other_worst,
+            100.0 * r.reference_noise
+        ));
+    }
+    s
+}
