@@ -285,9 +285,9 @@ pub struct ServeArgs {
     /// Widest environment map served (height is width / 2); wider gets 413.
     #[arg(long, default_value_t = server::DEFAULT_MAX_WIDTH)]
     pub max_width: usize,
-    /// Largest request body, bytes; larger gets 413.
-    #[arg(long, default_value_t = server::DEFAULT_MAX_BODY_BYTES)]
-    pub max_body_bytes: usize,
+    /// Largest request body (a number of bytes, or with a KiB/MiB/GiB suffix); larger gets 413.
+    #[arg(long, default_value = "8MiB", value_parser = parse_bytes)]
+    pub max_body_bytes: u64,
     /// Longest a request may take before it is answered 503: a number of seconds (`30`,
     /// `0.5`) or with a unit (`50ms`, `30s`, `2m`).
     #[arg(long, default_value = "30s", value_parser = parse_duration)]
@@ -299,6 +299,26 @@ pub struct ServeArgs {
     /// Do not build the `earth` preset (balanced quality) in the background at start.
     #[arg(long)]
     pub no_prewarm: bool,
+    /// Longest time to receive a request's head (line and headers); then the connection is
+    /// closed (slow clients, slowloris).
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    pub header_read_timeout: Duration,
+    /// Longest a connection may move no byte (idle keep-alive); then it is closed. While the
+    /// connections near the cap, idle ones get the header-read timeout instead.
+    #[arg(long, default_value = "60s", value_parser = parse_duration)]
+    pub idle_timeout: Duration,
+    /// Most connections open at once (never more than the open-file limit allows, less 64);
+    /// one more is answered 503 and closed.
+    #[arg(long, default_value_t = server::DEFAULT_MAX_CONNECTIONS)]
+    pub max_connections: usize,
+    /// After SIGTERM, how long in-flight requests get to finish; then what is left is dropped
+    /// (logged) and the process exits 0.
+    #[arg(long, default_value = "25s", value_parser = parse_duration)]
+    pub shutdown_grace: Duration,
+    /// Byte budget of the encoded maps kept for repeated requests (a number, or with a
+    /// KiB/MiB/GiB suffix; 0 keeps none).
+    #[arg(long, default_value = "256MiB", value_parser = parse_bytes)]
+    pub image_cache_bytes: u64,
 }
 
 /// `512`, `64KiB`, `512MiB`, `2GiB` (also K/M/G, KB/MB/GB as binary multiples).
@@ -366,10 +386,15 @@ impl ServeArgs {
             workers: self.workers.unwrap_or_else(server::default_workers).max(1),
             queue: self.queue,
             max_width: self.max_width,
-            max_body_bytes: self.max_body_bytes,
+            max_body_bytes: usize::try_from(self.max_body_bytes).unwrap_or(usize::MAX),
             prewarm: !self.no_prewarm,
             request_timeout: self.request_timeout,
             cors_origin,
+            header_read_timeout: self.header_read_timeout,
+            idle_timeout: self.idle_timeout,
+            max_connections: self.max_connections.max(1),
+            shutdown_grace: self.shutdown_grace,
+            image_cache_bytes: usize::try_from(self.image_cache_bytes).unwrap_or(usize::MAX),
         })
     }
 }

@@ -37,6 +37,20 @@ const METRICS: [&str; 22] = [
     "skyserve_workers",
 ];
 
+/// Samples added since, for what the reliability work measures apart (queue wait, connections,
+/// abandoned builds, the image cache). `skyserve_http_disconnected_total{method,route}`
+/// appears only once a client has left early (tests/faults.rs checks it).
+const ADDED_METRICS: [&str; 8] = [
+    "skyserve_connections_refused_total",
+    "skyserve_connections_total",
+    "skyserve_image_cache_hits_total",
+    "skyserve_image_cache_misses_total",
+    "skyserve_lut_builds_abandoned_total",
+    "skyserve_lut_queue_wait_seconds_bucket{le}",
+    "skyserve_lut_queue_wait_seconds_count",
+    "skyserve_lut_queue_wait_seconds_sum",
+];
+
 /// `name{label,label}` of a sample line (label names sorted), or the bare name.
 fn sample_shape(line: &str) -> String {
     let head = line.rsplit_once(' ').map_or(line, |(h, _)| h);
@@ -71,7 +85,11 @@ fn metrics_keep_every_name_and_label_set() {
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(sample_shape)
         .collect();
-    let want: BTreeSet<String> = METRICS.iter().map(|s| s.to_string()).collect();
+    let want: BTreeSet<String> = METRICS
+        .iter()
+        .chain(&ADDED_METRICS)
+        .map(|s| s.to_string())
+        .collect();
     assert_eq!(shapes, want, "{text}");
     // Labels as before: the route pattern (or `unmatched`), never the raw path.
     assert!(

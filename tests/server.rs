@@ -137,13 +137,15 @@ fn luts_are_built_once_then_found() {
     assert_eq!(b["cache"], "hit");
     assert_eq!(b["id"], a["id"]);
 
-    // A scene request is answered by the full set already cached.
+    // A scene request is answered by its own scene set, never by the full set cached: what
+    // answers a request may not depend on what else the cache holds.
     let scene = json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft",
         "domain": "scene", "sun": {"zenith_deg": 30}});
     let c = s.post("/v1/luts", &scene).json();
-    assert_eq!(c["cache"], "hit", "{c}");
-    assert_eq!(c["id"], a["id"]);
-    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+    assert_eq!(c["cache"], "miss", "{c}");
+    assert_eq!(c["domain"], "scene", "{c}");
+    assert_ne!(c["id"], a["id"]);
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 2.0);
 
     let no_sun = json!({"quality": "draft", "domain": "scene"});
     assert_problem(
@@ -179,14 +181,13 @@ fn an_altitude_set_serves_every_sun_at_its_altitude() {
     assert_eq!(a["domain"], "altitude", "{a}");
     assert!(a["scene"]["mu_s"].is_null(), "{a}");
     assert_eq!(a["orders"]["method"], "moments and transfer series", "{a}");
-    // Maps for three suns at that altitude: no build of their own.
-    for z in [20, 70, 95] {
-        let r = s.get(&format!(
-            "/v1/envmap?preset=earth&altitude_m=250&sun_zenith_deg={z}&width=64&format=hdr"
-        ));
-        assert_eq!(r.status, 200, "{}", r.text());
-    }
-    assert_eq!(s.metric("skyserve_lut_builds_total"), 1.0);
+    // A second request for the altitude set finds it; a map at that altitude is answered
+    // by its own scene set, not by the altitude set (the bytes would depend on the cache).
+    assert_eq!(s.post("/v1/luts", &req).json()["cache"], "hit");
+    let r = s.get("/v1/envmap?preset=earth&altitude_m=250&sun_zenith_deg=20&width=64&format=hdr");
+    assert_eq!(r.status, 200, "{}", r.text());
+    assert_eq!(r.header("x-sky-cache"), Some("miss"));
+    assert_eq!(s.metric("skyserve_lut_builds_total"), 2.0);
     let with_sun = json!({"domain": "altitude", "sun": {"zenith_deg": 10}});
     assert_problem(
         &s.post("/v1/luts", &with_sun),
@@ -733,7 +734,12 @@ fn a_full_queue_answers_503_with_retry_after() {
             &json!({"atmosphere": {"preset": "rayleigh-only"}, "quality": "draft"}),
         );
         assert_problem(&refused, 503, "busy", "queue full");
-        assert_eq!(refused.header("retry-after"), Some("1"));
+        // The backlog's expected time, whole seconds, at least 1.
+        let retry: u64 = refused
+            .header("retry-after")
+            .and_then(|v| v.parse().ok())
+            .expect("Retry-After in seconds");
+        assert!(retry >= 1, "{retry}");
         let slow = slow.join().expect("slow");
         assert_eq!(slow.status, 200, "{}", slow.text());
         let joined = joined.join().expect("joined");

@@ -8,8 +8,9 @@
 //!
 //! Single flight: a miss registers a pending build (a `watch` channel) under the lock, so
 //! every later request for the same key joins it instead of starting another. The build runs
-//! in its own task, so it completes (and is cached) even if every client that asked for it
-//! goes away.
+//! in its own task, so once running it completes (and is cached) even if every client that
+//! asked for it goes away; a build whose every client left while it still waited for a worker
+//! gives up its place in the queue instead.
 
 use super::error::ApiError;
 use super::metrics::Metrics;
@@ -53,7 +54,9 @@ type Outcome = Result<Arc<LutSet>, ApiError>;
 struct Inner {
     sets: LruCache<LutKey, Arc<LutSet>>,
     bytes: usize,
-    pending: HashMap<LutKey, watch::Receiver<Option<Outcome>>>,
+    /// Builds queued or running; a lookup subscribes to one. The sender counts its
+    /// receivers, so a build knows when every client waiting for it has left.
+    pending: HashMap<LutKey, Arc<watch::Sender<Option<Outcome>>>>,
 }
 
 pub struct LutCache {
@@ -105,8 +108,8 @@ impl LutCache {
     }
 
     /// The set for the atmosphere, options and domain: from the cache, from a build already
-    /// running, or from a new build. A scene lookup is answered by the full-domain set when
-    /// that one is cached or being built (it covers every scene).
+    /// running, or from a new build — always the set of exactly that key, so the answer does
+    /// not depend on what else the cache holds.
     pub async fn get(
         self: &Arc<Self>,
         atmosphere: Arc<Atmosphere>,
@@ -145,31 +148,16 @@ impl LutCache {
         options: LutOptions,
         domain: Domain,
     ) -> Result<Step, ApiError> {
-        let full = key.full();
-        let is_scene = full != key;
-        // A scene without ground views is served by the same scene with them, any scene by
-        // the altitude set of its observer (every sun) or by the full set.
-        let grounded = key.with_ground_views();
-        let altitude = key.at_altitude();
+        // Only the set the request itself names answers it. A full, altitude or grounded set
+        // also covers a scene, but reads other tables and gives other bytes: answering with
+        // whichever set a replica happens to hold would put different bytes under one strong
+        // ETag, depending on that replica's history (docs/reliability.md §1).
         let mut g = self.lock();
-        let cached = g
-            .sets
-            .get(&key)
-            .cloned()
-            .or_else(|| grounded.as_ref().and_then(|k| g.sets.get(k).cloned()))
-            .or_else(|| altitude.as_ref().and_then(|k| g.sets.get(k).cloned()))
-            .or_else(|| is_scene.then(|| g.sets.get(&full).cloned()).flatten());
-        if let Some(lut) = cached {
+        if let Some(lut) = g.sets.get(&key).cloned() {
             self.metrics.cache_hits.inc();
             return Ok(Step::Ready(lut));
         }
-        let running = g
-            .pending
-            .get(&key)
-            .or_else(|| altitude.as_ref().and_then(|k| g.pending.get(k)))
-            .or_else(|| is_scene.then(|| g.pending.get(&full)).flatten())
-            .cloned();
-        if let Some(rx) = running {
+        if let Some(rx) = g.pending.get(&key).map(|tx| tx.subscribe()) {
             self.metrics.cache_misses.inc();
             self.metrics.cache_coalesced.inc();
             return Ok(Step::Wait(rx));
@@ -179,24 +167,45 @@ impl LutCache {
         let ticket = self.pool.try_admit()?;
         self.metrics.cache_misses.inc();
         let (tx, rx) = watch::channel(None);
-        g.pending.insert(key.clone(), rx.clone());
+        let tx = Arc::new(tx);
+        g.pending.insert(key.clone(), Arc::clone(&tx));
         drop(g);
         let cache = Arc::clone(self);
         tokio::spawn(async move {
-            let t0 = Instant::now();
-            let built = ticket
-                .run(move || LutSet::build_domain(atmosphere, options, domain))
-                .await
-                .map(Arc::new);
-            let seconds = t0.elapsed().as_secs_f64();
+            let left = cache.every_client_left(&key, &tx);
+            let job = move || LutSet::build_domain(atmosphere, options, domain);
+            let Some(ran) = ticket.run_unless(job, left).await else {
+                cache.metrics.builds_abandoned.inc();
+                tracing::info!("LUT build abandoned before it started: every client left");
+                return;
+            };
+            let built = ran.map(|t| {
+                cache.metrics.record_queue_wait(t.queue_s);
+                (Arc::new(t.value), t.run_s)
+            });
+            let seconds = built.as_ref().map_or(0.0, |(_, s)| *s);
             if built.is_ok() {
                 cache.metrics.record_build(seconds);
             }
+            let built = built.map(|(lut, _)| lut);
             cache.finish(&key, &built, seconds);
             // Nobody listening (every client left) is fine: the set is cached all the same.
             let _ = tx.send(Some(built));
         });
         Ok(Step::Wait(rx))
+    }
+
+    /// Resolves once no client waits for the build of `key` any more, having taken it out of
+    /// `pending` under the lock (so no client can join it after that).
+    async fn every_client_left(&self, key: &LutKey, tx: &watch::Sender<Option<Outcome>>) {
+        loop {
+            tx.closed().await;
+            let mut g = self.lock();
+            if tx.receiver_count() == 0 {
+                g.pending.remove(key);
+                return;
+            }
+        }
     }
 
     /// Moves a finished build from pending into the cache, evicting least recently used

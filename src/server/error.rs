@@ -5,11 +5,13 @@
 //! | status | when |
 //! |---|---|
 //! | 400 | the body is not JSON at all (syntax error, truncated), or the query string cannot be read |
-//! | 413 | the body is larger than the limit, or the image asked for is wider than `--max-width` |
+//! | 400 | also: a request with both `Content-Length` and `Transfer-Encoding` (a request-smuggling form) |
+//! | 413 | the body is larger than the limit, the image asked for is wider than `--max-width`, or the work a request asks for is over the cost limit |
+//! | 414 / 431 | the request line / the headers are longer than the server reads |
 //! | 415 | a JSON body without `Content-Type: application/json` |
 //! | 422 | well-formed, but a field is missing, unknown, of the wrong type, or breaks a rule |
 //! | 404 / 405 | no such route / method |
-//! | 503 | the work queue is full (`Retry-After` says when to try again), or the request took longer than `--request-timeout` |
+//! | 503 | the work queue is full or the connection cap reached (`Retry-After` says when to try again, from the backlog), or the request took longer than `--request-timeout` |
 //! | 500 | only a fault of the server itself (an encoder or a worker failing), never client input |
 
 use crate::atmosphere::ValidationError;
@@ -17,7 +19,7 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
-/// Seconds a client is asked to wait after a 503.
+/// Seconds a client is asked to wait after a timeout.
 pub const RETRY_AFTER_S: u64 = 1;
 
 /// Everything a route can answer other than success.
@@ -48,10 +50,16 @@ pub enum ApiError {
         method: String,
         path: String,
     },
-    /// Every worker is busy and the wait queue is full (503 with `Retry-After`).
+    /// Every worker is busy and the wait queue is full, or the connection cap is reached (503
+    /// with `Retry-After`: the seconds the backlog is expected to take).
     Busy {
         detail: String,
+        retry_after_s: u64,
     },
+    /// The request line is longer than the server reads (414).
+    UriTooLong,
+    /// The request's headers are larger than the server reads (431).
+    HeadersTooLarge,
     /// The request took longer than `--request-timeout` (503 with `Retry-After`: a build it
     /// started goes on, so a retry may find the set ready).
     Timeout {
@@ -87,6 +95,8 @@ impl ApiError {
             ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Busy { .. } | ApiError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::UriTooLong => StatusCode::URI_TOO_LONG,
+            ApiError::HeadersTooLarge => StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
             ApiError::Internal { .. } => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -107,6 +117,11 @@ impl ApiError {
                 "Method not allowed",
             ),
             ApiError::Busy { .. } => ("urn:skyserve:problem:busy", "Service busy"),
+            ApiError::UriTooLong => ("urn:skyserve:problem:uri-too-long", "URI too long"),
+            ApiError::HeadersTooLarge => (
+                "urn:skyserve:problem:headers-too-large",
+                "Request headers too large",
+            ),
             ApiError::Timeout { .. } => ("urn:skyserve:problem:timeout", "Request timed out"),
             ApiError::Internal { .. } => ("urn:skyserve:problem:internal", "Internal error"),
         }
@@ -118,8 +133,15 @@ impl ApiError {
             | ApiError::Invalid { detail, .. }
             | ApiError::TooLarge { detail, .. }
             | ApiError::UnsupportedMediaType { detail }
-            | ApiError::Busy { detail }
+            | ApiError::Busy { detail, .. }
             | ApiError::Internal { detail } => detail.clone(),
+            ApiError::UriTooLong => {
+                "the request line is longer than the server reads; send the scene as a POST body"
+                    .into()
+            }
+            ApiError::HeadersTooLarge => {
+                "the request's headers are larger than the server reads".into()
+            }
             ApiError::NotFound { path } => format!("no route for {path}; see openapi.yaml"),
             ApiError::MethodNotAllowed { method, path } => {
                 format!("{path} does not answer {method}; see openapi.yaml")
@@ -164,27 +186,40 @@ struct Problem<'a> {
     field: Option<&'a str>,
 }
 
-impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
-        let status = self.status();
+impl ApiError {
+    /// The problem body, as JSON bytes.
+    pub fn problem_json(&self) -> Vec<u8> {
         let (kind, title) = self.kind();
         let problem = Problem {
             kind,
             title,
-            status: status.as_u16(),
+            status: self.status().as_u16(),
             detail: self.detail(),
             field: self.field(),
         };
         // A struct of strings always serialises; the fallback keeps this path panic-free.
-        let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{}".to_vec());
+        serde_json::to_vec(&problem).unwrap_or_else(|_| b"{}".to_vec())
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        let body = self.problem_json();
         let mut response = (status, body).into_response();
         let headers = response.headers_mut();
         headers.insert(
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/problem+json"),
         );
-        if let ApiError::Busy { .. } | ApiError::Timeout { .. } = self {
-            headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
+        match self {
+            ApiError::Busy { retry_after_s, .. } => {
+                headers.insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s.max(1)));
+            }
+            ApiError::Timeout { .. } => {
+                headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
+            }
+            _ => {}
         }
         response
     }

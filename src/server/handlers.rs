@@ -108,11 +108,15 @@ pub async fn metrics(State(s): Shared) -> Response {
         cache_capacity_bytes: s.cache.capacity(),
         cache_entries,
         builds_in_flight,
+        // Both lanes (builds, and work on built sets) together.
         workers: s.pool.workers(),
         queue_capacity: s.pool.queue_capacity(),
-        running: s.pool.running(),
-        queued: s.pool.queued(),
-        rejected: s.pool.rejected.load(std::sync::atomic::Ordering::Relaxed),
+        running: s.pool.running() + s.bakes.running(),
+        queued: s.pool.queued() + s.bakes.queued(),
+        rejected: [&s.pool, &s.bakes]
+            .iter()
+            .map(|p| p.rejected.load(std::sync::atomic::Ordering::Relaxed))
+            .sum(),
     };
     (
         [(
@@ -329,7 +333,7 @@ pub async fn radiance(
     ApiJson(req): ApiJson<RadianceRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    let domain = valid.domain();
+    let domain = s.domain_for(&valid.scene.atmosphere, &valid.scene.options, valid.domain());
     let found = s
         .cache
         .get(
@@ -340,7 +344,7 @@ pub async fn radiance(
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let ans = s
-        .pool
+        .bakes
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             answer(&valid, &lut, wait_ms)
         })
@@ -365,7 +369,7 @@ pub async fn transmittance(
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let ans = s
-        .pool
+        .bakes
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             transmittance_answer(&valid, &lut, wait_ms)
         })
@@ -448,13 +452,14 @@ async fn envmap(
         )
             .into_response());
     }
+    let domain = s.domain_for(
+        &valid.scene.atmosphere,
+        &valid.scene.options,
+        valid.scene.domain(),
+    );
     let found = s
         .cache
-        .get(
-            Arc::clone(&valid.scene.atmosphere),
-            valid.scene.options,
-            valid.scene.domain(),
-        )
+        .get(Arc::clone(&valid.scene.atmosphere), valid.scene.options, domain)
         .await?;
     let lut = Arc::clone(&found.lut);
     let ValidEnvmapRequest {
@@ -465,7 +470,7 @@ async fn envmap(
         ..
     } = valid;
     let (bytes, bake_ms, encode_ms) = s
-        .pool
+        .bakes
         .try_admit()?
         .run(move || {
             let t0 = Instant::now();

@@ -78,6 +78,18 @@ pub struct Metrics {
     pub cache_not_kept: Counter,
     pub builds: Counter,
     build_seconds: Histogram,
+    /// Time builds waited for a worker (not part of `build_seconds`).
+    queue_wait_seconds: Histogram,
+    /// Requests whose client left before the answer was made.
+    disconnected: Family<RouteLabels, Counter>,
+    /// Builds that gave up their place in the queue, every client having left.
+    pub builds_abandoned: Counter,
+    /// Connections accepted, and refused at the connection cap.
+    pub connections: Counter,
+    pub connections_refused: Counter,
+    /// Images answered from the image cache, and encoded.
+    pub image_hits: Counter,
+    pub image_misses: Counter,
     /// Held while the scrape-time values are set and written, so two scrapes cannot
     /// interleave.
     sampled: Mutex<Sampled>,
@@ -94,6 +106,10 @@ impl Default for Metrics {
         let latency: Family<RouteLabels, Histogram, fn() -> Histogram> =
             Family::new_with_constructor(latency_histogram);
         let build_seconds = Histogram::new(BUILD_BUCKETS);
+        let queue_wait_seconds = Histogram::new(LATENCY_BUCKETS);
+        let disconnected = Family::<RouteLabels, Counter>::default();
+        let [builds_abandoned, connections, connections_refused, image_hits, image_misses] =
+            std::array::from_fn(|_| Counter::default());
         let [hits, misses, coalesced, evictions, not_kept, builds] =
             std::array::from_fn(|_| Counter::default());
         let sampled = Sampled::default();
@@ -145,9 +161,48 @@ impl Default for Metrics {
         }
         registry.register(
             "skyserve_lut_build_seconds",
-            "Wall time of LUT builds",
+            "Wall time of LUT builds, from the moment a worker takes them (queue wait apart)",
             build_seconds.clone(),
         );
+        registry.register(
+            "skyserve_lut_queue_wait_seconds",
+            "Time LUT builds waited for a worker before they started",
+            queue_wait_seconds.clone(),
+        );
+        registry.register(
+            "skyserve_http_disconnected",
+            "Requests whose client left before the answer was made, by method and route",
+            disconnected.clone(),
+        );
+        for (name, help, c) in [
+            (
+                "skyserve_lut_builds_abandoned",
+                "LUT builds that gave up their place in the queue, every client having left",
+                &builds_abandoned,
+            ),
+            (
+                "skyserve_connections",
+                "TCP connections accepted",
+                &connections,
+            ),
+            (
+                "skyserve_connections_refused",
+                "TCP connections answered 503 and closed at the connection cap",
+                &connections_refused,
+            ),
+            (
+                "skyserve_image_cache_hits",
+                "Maps answered from the image cache (no bake, no encode)",
+                &image_hits,
+            ),
+            (
+                "skyserve_image_cache_misses",
+                "Maps baked and encoded",
+                &image_misses,
+            ),
+        ] {
+            registry.register(name, help, c.clone());
+        }
         for (name, help, g) in [
             (
                 "skyserve_lut_cache_bytes",
@@ -203,6 +258,13 @@ impl Default for Metrics {
             cache_not_kept: not_kept,
             builds,
             build_seconds,
+            queue_wait_seconds,
+            disconnected,
+            builds_abandoned,
+            connections,
+            connections_refused,
+            image_hits,
+            image_misses,
             sampled: Mutex::new(sampled),
         }
     }
@@ -233,6 +295,19 @@ impl Metrics {
     pub fn record_build(&self, seconds: f64) {
         self.builds.inc();
         self.build_seconds.observe(seconds);
+    }
+
+    pub fn record_queue_wait(&self, seconds: f64) {
+        self.queue_wait_seconds.observe(seconds);
+    }
+
+    pub fn record_disconnect(&self, method: &str, route: &str) {
+        self.disconnected
+            .get_or_create(&RouteLabels {
+                method: method.to_string(),
+                route: route.to_string(),
+            })
+            .inc();
     }
 
     /// The whole exposition, with the scrape-time values of `g`.

@@ -7,6 +7,7 @@
 //! timeout, CORS, compression) that tower-http provides.
 
 mod cache;
+mod conn;
 mod error;
 mod extract;
 mod handlers;
@@ -20,7 +21,7 @@ pub use error::ApiError;
 pub use extract::parse_json;
 
 use crate::atmosphere::{Atmosphere, preset};
-use crate::lut::{Domain, LutOptions};
+use crate::lut::{Domain, LutKey, LutOptions};
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request};
 use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, Version, header};
@@ -39,6 +40,8 @@ use tower_http::set_header::SetResponseHeaderLayer;
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
+/// Default byte budget of the image cache: 256 MiB.
+pub const DEFAULT_IMAGE_CACHE_BYTES: u64 = 256 << 20;
 /// Default byte bound of the LUT cache: 512 MiB.
 pub const DEFAULT_CACHE_BYTES: u64 = 512 << 20;
 /// Default number of heavy jobs that may wait for a worker.
@@ -49,6 +52,18 @@ pub const DEFAULT_MAX_BODY_BYTES: usize = 8 << 20;
 pub const DEFAULT_MAX_WIDTH: usize = 4096;
 /// Default time a request may take before it is answered 503.
 pub const DEFAULT_REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
+/// Default longest time to receive a request's head (request line and headers).
+pub const DEFAULT_HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
+/// Default longest time a connection may stay silent (idle keep-alive).
+pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(60);
+/// Default most connections open at once (never more than the open-file limit allows).
+pub const DEFAULT_MAX_CONNECTIONS: usize = 4096;
+/// Default time in-flight requests get to finish after SIGTERM (Kubernetes waits 30 s).
+pub const DEFAULT_SHUTDOWN_GRACE: Duration = Duration::from_secs(25);
+/// Longest request line read; longer is 414.
+pub const MAX_URI_BYTES: usize = 8 << 10;
+/// Largest request head read (request line and headers); larger is 431.
+pub const MAX_HEAD_BYTES: usize = 32 << 10;
 /// The preset built at start, so the first request for it is answered at once.
 pub const PREWARM_PRESET: &str = "earth";
 
@@ -68,6 +83,16 @@ pub struct Config {
     pub request_timeout: Duration,
     /// The one origin browsers may call from; `None`: any origin.
     pub cors_origin: Option<HeaderValue>,
+    /// Longest time to receive a request's head; then the connection is closed.
+    pub header_read_timeout: Duration,
+    /// Longest a connection may stay silent; then it is closed (see `conn`).
+    pub idle_timeout: Duration,
+    /// Most connections open at once; one more is answered 503 and closed.
+    pub max_connections: usize,
+    /// After SIGTERM, how long in-flight requests get to finish; what is left is dropped.
+    pub shutdown_grace: Duration,
+    /// Byte budget of the encoded maps kept for repeated requests.
+    pub image_cache_bytes: usize,
 }
 
 impl Default for Config {
@@ -82,6 +107,11 @@ impl Default for Config {
             prewarm: true,
             request_timeout: DEFAULT_REQUEST_TIMEOUT,
             cors_origin: None,
+            header_read_timeout: DEFAULT_HEADER_READ_TIMEOUT,
+            idle_timeout: DEFAULT_IDLE_TIMEOUT,
+            max_connections: DEFAULT_MAX_CONNECTIONS,
+            shutdown_grace: DEFAULT_SHUTDOWN_GRACE,
+            image_cache_bytes: DEFAULT_IMAGE_CACHE_BYTES as usize,
         }
     }
 }
@@ -95,8 +125,36 @@ pub fn default_workers() -> usize {
 pub struct AppState {
     pub config: Config,
     pub cache: Arc<LutCache>,
+    /// The lane of LUT builds.
     pub pool: Arc<WorkPool>,
+    /// The lane of work on sets already built (bakes, encodes, large radiance requests), so
+    /// that it never waits behind a build.
+    pub bakes: Arc<WorkPool>,
     pub metrics: Arc<Metrics>,
+    /// The key of the full set that answers every scene of the prewarmed preset at the
+    /// default options ([`AppState::domain_for`]); `None` if the preset is missing.
+    full_key: Option<LutKey>,
+}
+
+impl AppState {
+    /// Which table set answers a scene: decided from the request alone, never from what the
+    /// cache holds, so every replica answers the same request with the same bytes (and the
+    /// same strong `ETag`). Scenes of the prewarmed preset at the default options are
+    /// answered by its full set (one set for every sun, built at start); every other scene
+    /// by its own scene set.
+    pub fn domain_for(&self, atmosphere: &Atmosphere, options: &LutOptions, scene: Domain) -> Domain {
+        let full = LutKey::new(atmosphere, options, &Domain::Full);
+        if self.full_key.as_ref() == Some(&full) {
+            Domain::Full
+        } else {
+            scene
+        }
+    }
+}
+
+/// The atmosphere built at start (and whose scenes the full set answers).
+fn prewarm_atmosphere() -> Option<Atmosphere> {
+    preset(PREWARM_PRESET).and_then(|p| Atmosphere::new(&p).ok())
 }
 
 type Shared = Arc<AppState>;
@@ -157,6 +215,7 @@ pub fn router(state: Shared) -> Router {
         ))
         .layer(middleware::map_response(move |r| timed_out(r, timeout)))
         .layer(middleware::from_fn_with_state(Arc::clone(&state), count))
+        .layer(middleware::from_fn(guard))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(request_span)
@@ -224,23 +283,82 @@ fn log_response(r: &Response, latency: Duration, _: &tracing::Span) {
     );
 }
 
-/// One metrics sample per request: method, route, status, latency.
+/// One metrics sample per request: method, route, status, latency. A request whose client
+/// left before the answer was made (its future dropped) is counted and logged as such
+/// (`skyserve_http_disconnected_total`, and status 499 in `skyserve_http_requests_total`, as
+/// nginx names it).
 async fn count(
     axum::extract::State(s): axum::extract::State<Shared>,
     req: Request,
     next: Next,
 ) -> Response {
-    let t0 = Instant::now();
-    let method = req.method().to_string();
-    let route = route_of(&req);
+    struct Pending {
+        state: Shared,
+        method: String,
+        route: String,
+        t0: Instant,
+        done: bool,
+    }
+    impl Drop for Pending {
+        fn drop(&mut self) {
+            if !self.done {
+                let seconds = self.t0.elapsed().as_secs_f64();
+                self.state.metrics.record_disconnect(&self.method, &self.route);
+                self.state
+                    .metrics
+                    .record_request(&self.method, &self.route, 499, seconds);
+                tracing::info!(
+                    method = %self.method,
+                    route = %self.route,
+                    latency_ms = format_args!("{:.2}", seconds * 1e3),
+                    "client left before the answer"
+                );
+            }
+        }
+    }
+    let mut pending = Pending {
+        state: Arc::clone(&s),
+        method: req.method().to_string(),
+        route: route_of(&req),
+        t0: Instant::now(),
+        done: false,
+    };
     let response = next.run(req).await;
+    pending.done = true;
     s.metrics.record_request(
-        &method,
-        &route,
+        &pending.method,
+        &pending.route,
         response.status().as_u16(),
-        t0.elapsed().as_secs_f64(),
+        pending.t0.elapsed().as_secs_f64(),
     );
     response
+}
+
+/// Refuses what must not reach a route: a request with both `Content-Length` and
+/// `Transfer-Encoding` (RFC 9112 §6.1: a request-smuggling form a proxy in front may frame
+/// otherwise; the connection is closed after the answer), a request line longer than
+/// [`MAX_URI_BYTES`] (414) and headers larger than [`MAX_HEAD_BYTES`] (431), each a problem.
+async fn guard(req: Request, next: Next) -> Response {
+    use axum::response::IntoResponse;
+    let h = req.headers();
+    if h.contains_key(header::CONTENT_LENGTH) && h.contains_key(header::TRANSFER_ENCODING) {
+        let mut r = ApiError::Malformed {
+            detail: "a request may not have both Content-Length and Transfer-Encoding".into(),
+        }
+        .into_response();
+        r.headers_mut()
+            .insert(header::CONNECTION, HeaderValue::from_static("close"));
+        return r;
+    }
+    let uri_len = req.uri().path_and_query().map_or(0, |p| p.as_str().len());
+    if uri_len > MAX_URI_BYTES {
+        return ApiError::UriTooLong.into_response();
+    }
+    let head: usize = h.iter().map(|(k, v)| k.as_str().len() + v.len() + 4).sum();
+    if head + uri_len > MAX_HEAD_BYTES {
+        return ApiError::HeadersTooLarge.into_response();
+    }
+    next.run(req).await
 }
 
 async fn not_found(req: Request) -> ApiError {
@@ -259,13 +377,19 @@ async fn method_not_allowed(req: Request) -> ApiError {
 /// The shared state for a configuration (nothing started yet).
 pub fn state(config: Config) -> Shared {
     let metrics = Arc::new(Metrics::default());
-    let pool = WorkPool::new(config.workers, config.queue);
+    // First guesses of a job's run time, until jobs have run: a build, a bake.
+    let pool = WorkPool::new("LUT builds", config.workers, config.queue, 2.0);
+    let bakes = WorkPool::new("bakes", config.workers, config.queue, 0.05);
     let cache = LutCache::new(config.cache_bytes, Arc::clone(&pool), Arc::clone(&metrics));
+    let full_key =
+        prewarm_atmosphere().map(|a| LutKey::new(&a, &LutOptions::default(), &Domain::Full));
     Arc::new(AppState {
         config,
         cache,
         pool,
+        bakes,
         metrics,
+        full_key,
     })
 }
 
@@ -273,9 +397,9 @@ pub fn state(config: Config) -> Shared {
 fn prewarm(state: &Shared) {
     let cache = Arc::clone(&state.cache);
     tokio::spawn(async move {
-        let atmosphere = match preset(PREWARM_PRESET).map(|p| Atmosphere::new(&p)) {
-            Some(Ok(a)) => Arc::new(a),
-            _ => {
+        let atmosphere = match prewarm_atmosphere() {
+            Some(a) => Arc::new(a),
+            None => {
                 tracing::error!("the {PREWARM_PRESET} preset is missing or invalid");
                 return;
             }
@@ -294,7 +418,8 @@ fn prewarm(state: &Shared) {
     });
 }
 
-/// Serves `listener` until `shutdown` resolves, then lets in-flight requests finish.
+/// Serves `listener` until `shutdown` resolves, then lets in-flight requests finish for at
+/// most `--shutdown-grace`; what is still open then is dropped, and logged.
 pub async fn run(
     config: Config,
     listener: tokio::net::TcpListener,
@@ -304,10 +429,42 @@ pub async fn run(
     if state.config.prewarm {
         prewarm(&state);
     }
-    axum::serve(listener, router(state))
-        .with_graceful_shutdown(shutdown)
-        .await
-        .map_err(|e| format!("serve: {e}"))
+    let c = &state.config;
+    let limits = conn::ConnLimits {
+        header_read_timeout: c.header_read_timeout,
+        idle_timeout: c.idle_timeout,
+        max_connections: c.max_connections,
+        shutdown_grace: c.shutdown_grace,
+        // hyper's own buffer: somewhat more than the service reads, so the service's limit
+        // (a problem naming it) is what a client meets first.
+        max_head_bytes: MAX_HEAD_BYTES * 2,
+    };
+    let metrics = Arc::clone(&state.metrics);
+    let left = conn::serve_connections(
+        listener,
+        router(Arc::clone(&state)),
+        limits,
+        shutdown,
+        move |accepted| {
+            if accepted {
+                metrics.connections.inc();
+            } else {
+                metrics.connections_refused.inc();
+            }
+        },
+    )
+    .await;
+    if left > 0 {
+        tracing::warn!(
+            connections = left,
+            builds_running = state.pool.running(),
+            builds_queued = state.pool.queued(),
+            "shutdown grace over: dropping what is still open"
+        );
+    } else {
+        tracing::info!("shutdown: every in-flight request finished");
+    }
+    Ok(())
 }
 
 /// Resolves on Ctrl-C or SIGTERM.
