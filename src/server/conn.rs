@@ -15,6 +15,11 @@
 //!   503 with a problem body and closed, never left waiting in the kernel's queue.
 //! - **Shutdown**: no new connections; every connection is asked to close after its current
 //!   answer; what is still open after the grace is dropped, and counted in the log.
+//! - **Both `Content-Length` and `Transfer-Encoding`** on the first request of a connection:
+//!   hyper drops the length (and closes after the answer) before the router sees it, so the
+//!   socket reads the first head itself and marks the request ([`BothLengths`]); the router
+//!   answers it 400. (On later requests of a keep-alive connection hyper's own handling
+//!   stands: chunked framing wins and the connection closes after the answer.)
 //! - **Errors hyper answers itself** (a head too large, a URI too long, a head that cannot be
 //!   parsed) come with an empty body; [`Tracked`] rewrites them into problems, like every
 //!   other error the service answers.
@@ -27,7 +32,7 @@ use std::future::Future;
 use std::io;
 use std::pin::Pin;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncRead, AsyncWrite, AsyncWriteExt, ReadBuf};
@@ -81,10 +86,27 @@ struct Tracked {
     last: Arc<AtomicU64>,
     /// A replacement answer still to be written (its unwritten rest).
     pending: Vec<u8>,
+    /// The first request head as read so far, until it is complete (then emptied).
+    head: Vec<u8>,
+    head_done: bool,
+    /// Set when that head has both `Content-Length` and `Transfer-Encoding`: hyper drops the
+    /// length before the router could see it, so the socket notices.
+    smuggled: Arc<AtomicBool>,
+}
+
+/// Marks a request whose head had both `Content-Length` and `Transfer-Encoding`.
+#[derive(Clone, Copy, Debug)]
+pub struct BothLengths;
+
+/// Whether a complete request head names both framings.
+fn names_both_lengths(head: &[u8]) -> bool {
+    let text = String::from_utf8_lossy(head).to_ascii_lowercase();
+    let has = |name: &str| text.split("\r\n").skip(1).any(|l| l.starts_with(name));
+    has("content-length:") && has("transfer-encoding:")
 }
 
 /// hyper's own error answer (status 400, 414 or 431, empty body), as it writes it: one
-/// buffer, the whole head. The service's own answers with these statuses always have a body.
+/// slice, the whole head. The service's own answers with these statuses always have a body.
 fn hyper_error_status(buf: &[u8]) -> Option<u16> {
     let rest = buf.strip_prefix(b"HTTP/1.1 ")?;
     let status = match rest.get(..4)? {
@@ -155,6 +177,21 @@ impl AsyncRead for Tracked {
         let r = Pin::new(&mut self.inner).poll_read(cx, buf);
         if matches!(r, Poll::Ready(Ok(()))) && buf.filled().len() > before {
             self.touch();
+            if !self.head_done {
+                let this = &mut *self;
+                this.head.extend_from_slice(&buf.filled()[before..]);
+                if let Some(end) = this.head.windows(4).position(|w| w == b"\r\n\r\n") {
+                    if names_both_lengths(&this.head[..end]) {
+                        this.smuggled.store(true, Ordering::Relaxed);
+                    }
+                    this.head_done = true;
+                    this.head = Vec::new();
+                } else if this.head.len() > 1 << 20 {
+                    // hyper refuses a head this long itself.
+                    this.head_done = true;
+                    this.head = Vec::new();
+                }
+            }
         }
         r
     }
@@ -191,6 +228,34 @@ impl AsyncWrite for Tracked {
         r
     }
 
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        let this = &mut *self;
+        let mut filled = bufs.iter().filter(|b| !b.is_empty());
+        // hyper's own error answer is its head alone: one slice.
+        if !this.pending.is_empty()
+            || matches!((filled.next(), filled.next()), (Some(b), None) if hyper_error_status(b).is_some())
+        {
+            let one = bufs
+                .iter()
+                .find(|b| !b.is_empty())
+                .map_or(&[][..], |b| &b[..]);
+            return Pin::new(this).poll_write(cx, one);
+        }
+        let r = Pin::new(&mut this.inner).poll_write_vectored(cx, bufs);
+        if matches!(r, Poll::Ready(Ok(n)) if n > 0) {
+            this.touch();
+        }
+        r
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        true
+    }
+
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
         let this = &mut *self;
         match this.poll_pending(cx) {
@@ -211,7 +276,9 @@ impl AsyncWrite for Tracked {
 /// Answers a connection over the cap with a 503 problem and closes it.
 async fn refuse(mut stream: TcpStream, cap: usize) {
     let e = ApiError::Busy {
-        detail: format!("the server holds its limit of {cap} connections (--max-connections); try again shortly"),
+        detail: format!(
+            "the server holds its limit of {cap} connections (--max-connections); try again shortly"
+        ),
         retry_after_s: 1,
     };
     let body = e.problem_json();
@@ -251,8 +318,9 @@ pub async fn serve_connections(
     http.timer(TokioTimer::new())
         .header_read_timeout(limits.header_read_timeout)
         .max_buf_size(limits.max_head_bytes.max(8192))
-        // One buffer per write, so hyper's own error answers can be recognised (`Tracked`).
-        .writev(false)
+        // Vectored writes: hyper queues a body's `Bytes` as they are instead of copying them
+        // into its own buffer, so clients of one cached image share its one buffer.
+        .writev(true)
         .keep_alive(true);
     let http = Arc::new(http);
     let on_connection = Arc::new(on_connection);
@@ -282,13 +350,25 @@ pub async fn serve_connections(
         on_connection(true);
         let _ = stream.set_nodelay(true);
         let last = Arc::new(AtomicU64::new(ms_since(epoch)));
+        let smuggled = Arc::new(AtomicBool::new(false));
         let io = TokioIo::new(Tracked {
             inner: stream,
             epoch,
             last: Arc::clone(&last),
             pending: Vec::new(),
+            head: Vec::new(),
+            head_done: false,
+            smuggled: Arc::clone(&smuggled),
         });
-        let service = TowerToHyperService::new(app.clone());
+        let inner = TowerToHyperService::new(app.clone());
+        let service = hyper::service::service_fn(
+            move |mut req: axum::http::Request<hyper::body::Incoming>| {
+                if smuggled.load(Ordering::Relaxed) {
+                    req.extensions_mut().insert(BothLengths);
+                }
+                hyper::service::Service::call(&inner, req)
+            },
+        );
         let http = Arc::clone(&http);
         let mut stop = stop_rx.clone();
         let slots_seen = Arc::clone(&slots);
@@ -331,7 +411,11 @@ pub async fn serve_connections(
     let _ = stop_tx.send(true);
     let open = cap - slots.available_permits();
     if open > 0 {
-        tracing::info!(connections = open, grace_s = limits.shutdown_grace.as_secs_f64(), "draining");
+        tracing::info!(
+            connections = open,
+            grace_s = limits.shutdown_grace.as_secs_f64(),
+            "draining"
+        );
     }
     let all = u32::try_from(cap).unwrap_or(u32::MAX);
     match tokio::time::timeout(limits.shutdown_grace, slots.acquire_many(all)).await {

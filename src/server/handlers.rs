@@ -2,8 +2,10 @@
 
 use super::AppState;
 use super::cache::{CacheStatus, Found};
+use super::cost;
 use super::error::ApiError;
 use super::extract::{ApiJson, envmap_query, in_query_terms};
+use super::images::Image;
 use super::metrics::{self, Gauges};
 use super::tag::{envmap_etag, lut_id};
 use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, PRESET_NAMES, preset};
@@ -280,6 +282,7 @@ pub async fn luts(
     ApiJson(req): ApiJson<LutRequest>,
 ) -> Result<Response, ApiError> {
     let (scene, domain) = req.validate()?;
+    cost::check(&scene.atmosphere, &scene.options)?;
     let found = s
         .cache
         .get(Arc::clone(&scene.atmosphere), scene.options, domain)
@@ -333,7 +336,12 @@ pub async fn radiance(
     ApiJson(req): ApiJson<RadianceRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    let domain = s.domain_for(&valid.scene.atmosphere, &valid.scene.options, valid.domain());
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
+    let domain = s.domain_for(
+        &valid.scene.atmosphere,
+        &valid.scene.options,
+        valid.domain(),
+    );
     let found = s
         .cache
         .get(
@@ -412,6 +420,7 @@ pub async fn envmap_post(
 /// The core's rules, then the service's own limit: a map wider than `--max-width` is 413.
 fn validate_envmap(req: &EnvmapRequest, max_width: usize) -> Result<ValidEnvmapRequest, ApiError> {
     let valid = req.validate()?;
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
     if valid.width > max_width {
         return Err(ApiError::TooLarge {
             field: Some("width".into()),
@@ -457,11 +466,8 @@ async fn envmap(
         &valid.scene.options,
         valid.scene.domain(),
     );
-    let found = s
-        .cache
-        .get(Arc::clone(&valid.scene.atmosphere), valid.scene.options, domain)
-        .await?;
-    let lut = Arc::clone(&found.lut);
+    let atmosphere = Arc::clone(&valid.scene.atmosphere);
+    let options = valid.scene.options;
     let ValidEnvmapRequest {
         scene,
         width,
@@ -469,26 +475,56 @@ async fn envmap(
         exposure,
         ..
     } = valid;
-    let (bytes, bake_ms, encode_ms) = s
-        .bakes
-        .try_admit()?
-        .run(move || {
-            let t0 = Instant::now();
-            let map = bake_equirect(&lut, &scene, width);
-            let t1 = Instant::now();
-            let bytes = encode(&map, format, exposure);
-            let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-            bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
+    let make = || async move {
+        let found = s.cache.get(atmosphere, options, domain).await?;
+        let lut = Arc::clone(&found.lut);
+        let (bytes, bake_ms, encode_ms) = s
+            .bakes
+            .try_admit()?
+            .run(move || {
+                let t0 = Instant::now();
+                let map = bake_equirect(&lut, &scene, width);
+                let t1 = Instant::now();
+                let bytes = encode(&map, format, exposure);
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
+            })
+            .await?
+            .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
+        let lut = &found.lut;
+        Ok(Image {
+            bytes: bytes.into(),
+            plan: lut.plan.summary(),
+            orders: lut.orders.orders_computed,
+            original_build_ms: lut.timing_ms.total,
+            lut_status: found.status,
+            // This request's own wait for a build: none on a hit.
+            lut_build_ms: match found.status {
+                CacheStatus::Hit => 0.0,
+                CacheStatus::Miss => lut.timing_ms.total,
+            },
+            bake_ms,
+            encode_ms,
         })
-        .await?
-        .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
-    let lut = &found.lut;
-    let extension = format.name();
-    // This request's own wait for a build: none on a hit.
-    let build_ms = match found.status {
-        CacheStatus::Hit => 0.0,
-        CacheStatus::Miss => lut.timing_ms.total,
     };
+    let (image, image_hit) = s.images.get_or_make(&tag, make).await?;
+    if image_hit {
+        s.metrics.image_hits.inc();
+    } else {
+        s.metrics.image_misses.inc();
+    }
+    // An image from the image cache: no set looked up, nothing built, baked or encoded.
+    let (status, build_ms, bake_ms, encode_ms) = if image_hit {
+        (CacheStatus::Hit, 0.0, 0.0, 0.0)
+    } else {
+        (
+            image.lut_status,
+            image.lut_build_ms,
+            image.bake_ms,
+            image.encode_ms,
+        )
+    };
+    let extension = format.name();
     let h = [
         (
             header::CONTENT_TYPE,
@@ -500,16 +536,18 @@ async fn envmap(
             header::CONTENT_DISPOSITION,
             header_text(&format!("inline; filename=\"sky.{extension}\"")),
         ),
-        (X_SKY_CACHE, cache_header(&found)),
-        (X_SKY_PLAN, header_text(&lut.plan.summary())),
-        (X_SKY_ORDERS, HeaderValue::from(lut.orders.orders_computed)),
+        (X_SKY_CACHE, HeaderValue::from_static(status.name())),
+        (X_SKY_PLAN, header_text(&image.plan)),
+        (X_SKY_ORDERS, HeaderValue::from(image.orders)),
         (X_SKY_BUILD_MS, header_text(&format!("{build_ms:.1}"))),
         (
             X_SKY_ORIGINAL_BUILD_MS,
-            header_text(&format!("{:.1}", lut.timing_ms.total)),
+            header_text(&format!("{:.1}", image.original_build_ms)),
         ),
         (X_SKY_BAKE_MS, header_text(&format!("{bake_ms:.1}"))),
         (X_SKY_ENCODE_MS, header_text(&format!("{encode_ms:.1}"))),
     ];
+    // The body shares the cached buffer (a reference count, not a copy).
+    let bytes = image.bytes.clone();
     Ok((h, bytes).into_response())
 }

@@ -108,8 +108,13 @@ impl Default for Metrics {
         let build_seconds = Histogram::new(BUILD_BUCKETS);
         let queue_wait_seconds = Histogram::new(LATENCY_BUCKETS);
         let disconnected = Family::<RouteLabels, Counter>::default();
-        let [builds_abandoned, connections, connections_refused, image_hits, image_misses] =
-            std::array::from_fn(|_| Counter::default());
+        let [
+            builds_abandoned,
+            connections,
+            connections_refused,
+            image_hits,
+            image_misses,
+        ] = std::array::from_fn(|_| Counter::default());
         let [hits, misses, coalesced, evictions, not_kept, builds] =
             std::array::from_fn(|_| Counter::default());
         let sampled = Sampled::default();

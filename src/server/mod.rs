@@ -8,9 +8,11 @@
 
 mod cache;
 mod conn;
+mod cost;
 mod error;
 mod extract;
 mod handlers;
+mod images;
 mod metrics;
 mod pool;
 mod tag;
@@ -131,6 +133,8 @@ pub struct AppState {
     /// that it never waits behind a build.
     pub bakes: Arc<WorkPool>,
     pub metrics: Arc<Metrics>,
+    /// Encoded maps of repeated requests, shared by every client answered them.
+    pub images: images::ImageCache,
     /// The key of the full set that answers every scene of the prewarmed preset at the
     /// default options ([`AppState::domain_for`]); `None` if the preset is missing.
     full_key: Option<LutKey>,
@@ -142,7 +146,12 @@ impl AppState {
     /// same strong `ETag`). Scenes of the prewarmed preset at the default options are
     /// answered by its full set (one set for every sun, built at start); every other scene
     /// by its own scene set.
-    pub fn domain_for(&self, atmosphere: &Atmosphere, options: &LutOptions, scene: Domain) -> Domain {
+    pub fn domain_for(
+        &self,
+        atmosphere: &Atmosphere,
+        options: &LutOptions,
+        scene: Domain,
+    ) -> Domain {
         let full = LutKey::new(atmosphere, options, &Domain::Full);
         if self.full_key.as_ref() == Some(&full) {
             Domain::Full
@@ -303,7 +312,9 @@ async fn count(
         fn drop(&mut self) {
             if !self.done {
                 let seconds = self.t0.elapsed().as_secs_f64();
-                self.state.metrics.record_disconnect(&self.method, &self.route);
+                self.state
+                    .metrics
+                    .record_disconnect(&self.method, &self.route);
                 self.state
                     .metrics
                     .record_request(&self.method, &self.route, 499, seconds);
@@ -341,7 +352,8 @@ async fn count(
 async fn guard(req: Request, next: Next) -> Response {
     use axum::response::IntoResponse;
     let h = req.headers();
-    if h.contains_key(header::CONTENT_LENGTH) && h.contains_key(header::TRANSFER_ENCODING) {
+    let both = h.contains_key(header::CONTENT_LENGTH) && h.contains_key(header::TRANSFER_ENCODING);
+    if both || req.extensions().get::<conn::BothLengths>().is_some() {
         let mut r = ApiError::Malformed {
             detail: "a request may not have both Content-Length and Transfer-Encoding".into(),
         }
@@ -380,6 +392,7 @@ pub fn state(config: Config) -> Shared {
     // First guesses of a job's run time, until jobs have run: a build, a bake.
     let pool = WorkPool::new("LUT builds", config.workers, config.queue, 2.0);
     let bakes = WorkPool::new("bakes", config.workers, config.queue, 0.05);
+    let images = images::ImageCache::new(config.image_cache_bytes);
     let cache = LutCache::new(config.cache_bytes, Arc::clone(&pool), Arc::clone(&metrics));
     let full_key =
         prewarm_atmosphere().map(|a| LutKey::new(&a, &LutOptions::default(), &Domain::Full));
@@ -389,6 +402,7 @@ pub fn state(config: Config) -> Shared {
         pool,
         bakes,
         metrics,
+        images,
         full_key,
     })
 }

@@ -51,7 +51,12 @@ pub struct Timed<R> {
 }
 
 impl WorkPool {
-    pub fn new(name: &'static str, workers: usize, queue: usize, first_guess_s: f64) -> Arc<WorkPool> {
+    pub fn new(
+        name: &'static str,
+        workers: usize,
+        queue: usize,
+        first_guess_s: f64,
+    ) -> Arc<WorkPool> {
         let workers = workers.max(1);
         Arc::new(WorkPool {
             name,
