@@ -182,9 +182,7 @@ fn costly_requests_are_refused_before_any_work() {
     let mut spectral = s.get("/v1/presets").json()["presets"][0]["atmosphere"].clone();
     let wl: Vec<f64> = (0..64).map(|i| 380.0 + 5.0 * f64::from(i)).collect();
     spectral["wavelengths_nm"] = json!(wl);
-    for key in ["ground_albedo"] {
-        spectral[key] = json!(vec![0.3; 64]);
-    }
+    spectral["ground_albedo"] = json!(vec![0.3; 64]);
     let wide = s.post(
         "/v1/luts",
         &json!({"atmosphere": spectral, "quality": "high"}),
