@@ -47,7 +47,7 @@ def healthz_ms(addr, timeout=15):
     return st, (time.time() - t0) * 1e3
 
 def herd(addr, n):
-    body = json.dumps({"atmosphere": {"preset": "earth", "ground_albedo": [0.123, 0.123, 0.123]},
+    body = json.dumps({"atmosphere": {"preset": "rayleigh-only"},
                        "quality": "draft", "sun": {"zenith_deg": 45}, "views": [{"zenith_deg": 10}]})
     res = [None] * n
     def one(i):
