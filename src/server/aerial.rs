@@ -3,6 +3,7 @@
 //! `lut::aerial`).
 
 use super::AppState;
+use super::cost;
 use super::error::ApiError;
 use super::extract::ApiJson;
 use super::handlers::{Cached, X_SKY_CACHE, X_SKY_PLAN, cache_header, header_text};
@@ -38,6 +39,7 @@ pub async fn segments(
     ApiJson(req): ApiJson<SegmentsRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
     let found = s
         .cache
         .get(
@@ -49,7 +51,7 @@ pub async fn segments(
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let small = valid.segments.len() <= INLINE_SEGMENTS;
     let ans = s
-        .pool
+        .bakes
         .run_unless_small(small, move || segments_answer(&valid, &lut, wait_ms))
         .await?;
     let ans = Cached::new(ans, &found);
@@ -64,6 +66,7 @@ pub async fn aerial_volume_post(
     ApiJson(req): ApiJson<AerialVolumeRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
     let found = s
         .cache
         .get(
@@ -74,7 +77,7 @@ pub async fn aerial_volume_post(
         .await?;
     let lut = Arc::clone(&found.lut);
     let body = s
-        .pool
+        .bakes
         .run_unless_small(false, move || {
             let (header, data) = aerial_volume(&valid, &lut);
             encode_volume(&header, &data)

@@ -2,8 +2,10 @@
 
 use super::AppState;
 use super::cache::{CacheStatus, Found};
+use super::cost;
 use super::error::ApiError;
 use super::extract::{ApiJson, envmap_query, in_query_terms};
+use super::images::Image;
 use super::metrics::{self, Gauges};
 use super::tag::{envmap_etag, lut_id};
 use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, PRESET_NAMES, preset};
@@ -107,11 +109,15 @@ pub async fn metrics(State(s): Shared) -> Response {
         cache_capacity_bytes: s.cache.capacity(),
         cache_entries,
         builds_in_flight,
+        // Both lanes (builds, and work on built sets) together.
         workers: s.pool.workers(),
         queue_capacity: s.pool.queue_capacity(),
-        running: s.pool.running(),
-        queued: s.pool.queued(),
-        rejected: s.pool.rejected.load(std::sync::atomic::Ordering::Relaxed),
+        running: s.pool.running() + s.bakes.running(),
+        queued: s.pool.queued() + s.bakes.queued(),
+        rejected: [&s.pool, &s.bakes]
+            .iter()
+            .map(|p| p.rejected.load(std::sync::atomic::Ordering::Relaxed))
+            .sum(),
     };
     (
         [(
@@ -275,6 +281,7 @@ pub async fn luts(
     ApiJson(req): ApiJson<LutRequest>,
 ) -> Result<Response, ApiError> {
     let (scene, domain) = req.validate()?;
+    cost::check(&scene.atmosphere, &scene.options)?;
     let found = s
         .cache
         .get(Arc::clone(&scene.atmosphere), scene.options, domain)
@@ -328,7 +335,12 @@ pub async fn radiance(
     ApiJson(req): ApiJson<RadianceRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    let domain = valid.domain();
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
+    let domain = s.domain_for(
+        &valid.scene.atmosphere,
+        &valid.scene.options,
+        valid.domain(),
+    );
     let found = s
         .cache
         .get(
@@ -339,7 +351,7 @@ pub async fn radiance(
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let ans = s
-        .pool
+        .bakes
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             answer(&valid, &lut, wait_ms)
         })
@@ -364,7 +376,7 @@ pub async fn transmittance(
         .await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let ans = s
-        .pool
+        .bakes
         .run_unless_small(valid.views.len() <= INLINE_VIEWS, move || {
             transmittance_answer(&valid, &lut, wait_ms)
         })
@@ -412,6 +424,7 @@ pub async fn envmap_post(
 fn validate_envmap(req: &EnvmapRequest, max_width: usize) -> Result<ValidEnvmapRequest, ApiError> {
     let valid = req.validate()?;
     super::lighting::check_face_size(&valid, max_width)?;
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
     if valid.width > max_width {
         return Err(ApiError::TooLarge {
             field: Some("width".into()),
@@ -452,15 +465,13 @@ async fn envmap(
         )
             .into_response());
     }
-    let found = s
-        .cache
-        .get(
-            Arc::clone(&valid.scene.atmosphere),
-            valid.scene.options,
-            valid.scene.domain(),
-        )
-        .await?;
-    let lut = Arc::clone(&found.lut);
+    let domain = s.domain_for(
+        &valid.scene.atmosphere,
+        &valid.scene.options,
+        valid.scene.domain(),
+    );
+    let atmosphere = Arc::clone(&valid.scene.atmosphere);
+    let options = valid.scene.options;
     let ValidEnvmapRequest {
         scene,
         width,
@@ -470,26 +481,56 @@ async fn envmap(
         file_stem,
         ..
     } = valid;
-    let (bytes, bake_ms, encode_ms) = s
-        .pool
-        .try_admit()?
-        .run(move || {
-            let t0 = Instant::now();
-            let map = bake_layout(&lut, &scene, layout, width);
-            let t1 = Instant::now();
-            let bytes = encode_baked(&map, format, exposure);
-            let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-            bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
+    let make = || async move {
+        let found = s.cache.get(atmosphere, options, domain).await?;
+        let lut = Arc::clone(&found.lut);
+        let (bytes, bake_ms, encode_ms) = s
+            .bakes
+            .try_admit()?
+            .run(move || {
+                let t0 = Instant::now();
+                let map = bake_layout(&lut, &scene, layout, width);
+                let t1 = Instant::now();
+                let bytes = encode_baked(&map, format, exposure);
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
+            })
+            .await?
+            .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
+        let lut = &found.lut;
+        Ok(Image {
+            bytes: bytes.into(),
+            plan: lut.plan.summary(),
+            orders: lut.orders.orders_computed,
+            original_build_ms: lut.timing_ms.total,
+            lut_status: found.status,
+            // This request's own wait for a build: none on a hit.
+            lut_build_ms: match found.status {
+                CacheStatus::Hit => 0.0,
+                CacheStatus::Miss => lut.timing_ms.total,
+            },
+            bake_ms,
+            encode_ms,
         })
-        .await?
-        .map_err(|e| ApiError::internal(format!("encoding the image failed: {e}")))?;
-    let lut = &found.lut;
-    let extension = format.name();
-    // This request's own wait for a build: none on a hit.
-    let build_ms = match found.status {
-        CacheStatus::Hit => 0.0,
-        CacheStatus::Miss => lut.timing_ms.total,
     };
+    let (image, image_hit) = s.images.get_or_make(&tag, make).await?;
+    if image_hit {
+        s.metrics.image_hits.inc();
+    } else {
+        s.metrics.image_misses.inc();
+    }
+    // An image from the image cache: no set looked up, nothing built, baked or encoded.
+    let (status, build_ms, bake_ms, encode_ms) = if image_hit {
+        (CacheStatus::Hit, 0.0, 0.0, 0.0)
+    } else {
+        (
+            image.lut_status,
+            image.lut_build_ms,
+            image.bake_ms,
+            image.encode_ms,
+        )
+    };
+    let extension = format.name();
     let h = [
         (
             header::CONTENT_TYPE,
@@ -501,16 +542,18 @@ async fn envmap(
             header::CONTENT_DISPOSITION,
             header_text(&format!("inline; filename=\"{file_stem}.{extension}\"")),
         ),
-        (X_SKY_CACHE, cache_header(&found)),
-        (X_SKY_PLAN, header_text(&lut.plan.summary())),
-        (X_SKY_ORDERS, HeaderValue::from(lut.orders.orders_computed)),
+        (X_SKY_CACHE, HeaderValue::from_static(status.name())),
+        (X_SKY_PLAN, header_text(&image.plan)),
+        (X_SKY_ORDERS, HeaderValue::from(image.orders)),
         (X_SKY_BUILD_MS, header_text(&format!("{build_ms:.1}"))),
         (
             X_SKY_ORIGINAL_BUILD_MS,
-            header_text(&format!("{:.1}", lut.timing_ms.total)),
+            header_text(&format!("{:.1}", image.original_build_ms)),
         ),
         (X_SKY_BAKE_MS, header_text(&format!("{bake_ms:.1}"))),
         (X_SKY_ENCODE_MS, header_text(&format!("{encode_ms:.1}"))),
     ];
+    // The body shares the cached buffer (a reference count, not a copy).
+    let bytes = image.bytes.clone();
     Ok((h, bytes).into_response())
 }
