@@ -65,6 +65,12 @@ pub enum SunSpec {
     Place(crate::sun::SunPlace),
 }
 
+/// Reads an optional sun, as angles or as a place and a time (for
+/// `#[serde(default, deserialize_with = "optional_sun")]`); errors name `sun.…`.
+pub fn optional_sun<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<SunSpec>, D::Error> {
+    traced::sun(d).map(Some)
+}
+
 impl From<Angles> for SunSpec {
     fn from(a: Angles) -> SunSpec {
         SunSpec::Angles(a)

@@ -13,7 +13,7 @@ use crate::bake::layout::{bake_layout, encode_baked};
 use crate::bake::request::{EnvmapRequest, ValidEnvmapRequest};
 use crate::lut::{Domain, OrderReport, Plan, Quality, StageTimings};
 use crate::render::request::{
-    Angles, MediumRequest, Observer, RadianceRequest, Scene, SceneRequest, answer,
+    Angles, MediumRequest, Observer, RadianceRequest, Scene, SceneRequest, SunSpec, answer,
 };
 use crate::render::transmittance::{TransmittanceRequest, answer as transmittance_answer};
 use crate::render::units::Units;
@@ -184,8 +184,9 @@ pub struct LutRequest {
     pub domain: ApiDomain,
     #[serde(default)]
     pub observer: Option<Observer>,
-    #[serde(default)]
-    pub sun: Option<Angles>,
+    /// Angles, or a place and a time.
+    #[serde(default, deserialize_with = "crate::render::request::optional_sun")]
+    pub sun: Option<SunSpec>,
 }
 
 impl LutRequest {
@@ -211,11 +212,11 @@ impl LutRequest {
             ));
         }
         let sun = match (&self.sun, self.domain) {
-            (Some(s), _) => *s,
-            (None, ApiDomain::Full | ApiDomain::Altitude) => Angles {
+            (Some(s), _) => s.clone(),
+            (None, ApiDomain::Full | ApiDomain::Altitude) => SunSpec::Angles(Angles {
                 zenith_deg: 0.0,
                 azimuth_deg: 0.0,
-            },
+            }),
             (None, ApiDomain::Scene) => {
                 return Err(ApiError::invalid(
                     "sun",
@@ -229,7 +230,7 @@ impl LutRequest {
                 observer: self.observer.clone().unwrap_or_default(),
                 quality: self.quality,
             },
-            sun: sun.into(),
+            sun,
             max_orders: self.max_orders,
             tolerance: self.tolerance,
         }
