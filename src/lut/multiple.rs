@@ -9,8 +9,8 @@
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
 //! sharp features (DESIGN.md cost model).
 
-use super::coords::{Lookup, cell_mu, cell_mu_s, cell_nu, cell_r, mu_s_cells};
-use super::medium::{GroupCoefficients, Media, transmittance_of};
+use super::coords::{Lookup, MIN_RAY_LENGTH, cell_mu, cell_mu_s, cell_nu, cell_r, mu_s_cells};
+use super::medium::{GroupCoefficients, Media, segment_escape, transmittance_of};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::table::{Grid4, Table2, Table4};
@@ -31,12 +31,69 @@ pub enum Field<'a> {
         mie: Option<&'a Table4>,
         g: f64,
     },
-    /// Order ≥ 2: radiance on the Bruneton grid, plus the forward lobe's on the sun-centred
-    /// grid when the plan keeps one ([`super::lobe`]).
+    /// Order ≥ 2: radiance on the Bruneton grid per unit opacity of its ray
+    /// ([`per_opacity`]), plus the forward lobe's on the sun-centred grid when the plan keeps
+    /// one ([`super::lobe`]).
     Order {
         smooth: &'a Table4,
         lobe: Option<&'a Table4>,
+        opacity: Opacity<'a>,
     },
+}
+
+/// The opacity `A = 1 − T` of a ray to the ground or to the top: the radiance of a ray
+/// whose source per unit scattering is the same all along it is that source times A (times
+/// the single-scattering albedo). An order's radiance divided by A is smooth in μ where
+/// L itself is not: in an optically thick layer a ray toward the ground saturates within
+/// a few kilometres, while the Bruneton μ map, linear in the distance to the ground, puts
+/// its first texel past the nadir hundreds of kilometres out on a near plane-parallel
+/// planet; interpolated linearly between those two texels, the light looking down came out
+/// far too low and every order lost the difference (docs/accuracy.md, "Energy").
+#[derive(Clone, Copy)]
+pub struct Opacity<'a> {
+    pub shell: &'a Shell,
+    pub media: &'a Media,
+    pub group: &'a GroupCoefficients,
+    pub columns: &'a ColumnTable,
+}
+
+impl Opacity<'_> {
+    /// A of the ray (r, μ), at least that of the [`MIN_RAY_LENGTH`] the tables integrate a
+    /// zero-length ray over (so a ground texel's L / A is its limit, not 0/0).
+    #[inline]
+    pub fn at(&self, r: f64, mu: f64, ground: bool) -> Vec4 {
+        let r = r.clamp(self.shell.bottom_radius, self.shell.top_radius);
+        let cols = if ground {
+            self.columns.to_ground(r, mu)
+        } else {
+            self.columns.to_top(r, mu)
+        };
+        let local = self.media.densities(r - self.shell.bottom_radius) * MIN_RAY_LENGTH as f32;
+        let tau = self.group.optical_depth(cols.max(local));
+        (tau * segment_escape(tau, transmittance_of(tau))).max(Vec4::splat(1e-30))
+    }
+}
+
+/// `L / A` of a radiance table on its own grid ([`Opacity`]): what [`Field::Order`] reads.
+pub fn per_opacity(opacity: &Opacity, l: &Table4) -> Table4 {
+    let grid = l.grid;
+    let shell = opacity.shell;
+    let mut t = l.clone();
+    let row = grid.row_len();
+    t.data
+        .par_chunks_mut(row * grid.mu)
+        .enumerate()
+        .for_each(|(ir, plane)| {
+            let r = cell_r(shell, &grid, ir);
+            for (imu, cells) in plane.chunks_mut(row).enumerate() {
+                let (mu, ground) = cell_mu(shell, &grid, r, imu);
+                let inv = Vec4::ONE / opacity.at(r, mu, ground);
+                for v in cells {
+                    *v *= inv;
+                }
+            }
+        });
+    t
 }
 
 impl Field<'_> {
@@ -64,8 +121,12 @@ impl Field<'_> {
                 }
                 l
             }
-            Field::Order { smooth, lobe } => {
-                let mut l = at.sample(smooth);
+            Field::Order {
+                smooth,
+                lobe,
+                opacity,
+            } => {
+                let mut l = at.sample(smooth) * opacity.at(r, mu, ground);
                 if let Some(t) = lobe {
                     l += sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu);
                 }

@@ -17,8 +17,8 @@
 use super::coords::{cell_mu, cell_nu, cell_r, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
-    Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
-    scattering,
+    Directions, Field, GroundIrradiance, IrradianceTable, Opacity, OrderContext, density,
+    irradiance, per_opacity, scattering,
 };
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
@@ -163,6 +163,12 @@ pub fn compute(
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };
+    let opacity = Opacity {
+        shell,
+        media,
+        group: g,
+        columns,
+    };
     // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
         rayleigh: ss.rayleigh.as_ref(),
@@ -198,6 +204,7 @@ pub fn compute(
             Some((smooth, lobe)) => Field::Order {
                 smooth,
                 lobe: lobe.as_ref(),
+                opacity,
             },
         };
         let j = density(&ctx, &field, &ground);
@@ -240,11 +247,14 @@ pub fn compute(
             f64::INFINITY
         };
         prev_ratio = q;
+        // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
+        let order_field = per_opacity(&opacity, &order);
         let e_n = irradiance(
             &ctx,
             &Field::Order {
-                smooth: &order,
+                smooth: &order_field,
                 lobe: order_lobe.as_ref(),
+                opacity,
             },
             &total_irradiance,
         );
@@ -290,7 +300,7 @@ pub fn compute(
         }
         e_prev2 = Some(e_prev1);
         e_prev1 = e_n;
-        prev = Some((order, order_lobe));
+        prev = Some((order_field, order_lobe));
     }
     total_irradiance.table = total_irradiance.table.into_log();
     Orders {
