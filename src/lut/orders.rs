@@ -25,6 +25,7 @@ use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{DEFAULT_MAX_ORDERS, LutOptions, QualitySpec, single};
 use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
+use glam::Vec4;
 use serde::Serialize;
 
 /// [`OrderReport::method`] of the order loop.
@@ -115,6 +116,17 @@ fn field_norm(
     sum
 }
 
+/// Per-channel sums of a table (the lanes of [`Table4::sum`]).
+fn lane_sums(t: &Table4) -> [f64; 4] {
+    let mut s = [0.0f64; 4];
+    for v in &t.data {
+        for (a, b) in s.iter_mut().zip(v.to_array()) {
+            *a += b as f64;
+        }
+    }
+    s
+}
+
 /// The order loop for one channel group; `ss` is the order-1 field (full-resolution single
 /// scattering, or a scene's coarse one) and `spec` the sizes to use.
 // Each argument is a distinct input of the physics; bundling them would only rename them.
@@ -190,6 +202,7 @@ pub fn compute(
     };
     let mut prev_norm = 0.0;
     let mut prev_ratio = 0.0;
+    let mut prev_lanes = [0.0f64; 4];
     for n in 2..=cap {
         let ground = match &e_prev2 {
             None => GroundIrradiance::Direct(sun, g.solar_irradiance),
@@ -270,18 +283,34 @@ pub fn compute(
                 0.0
             };
             if extrapolate && tail > 0.0 {
+                // Each channel's own ratio: in a thick sky they differ (Rayleigh ×30 on a
+                // near plane-parallel planet: the blue's ratio is closer to 1 than the
+                // summed one, and one shared tail left it far short and the green over).
+                let lanes = lane_sums(&order);
+                let lane_tail = Vec4::from_array(std::array::from_fn(|c| {
+                    let q = if prev_lanes[c] > 0.0 {
+                        lanes[c] / prev_lanes[c]
+                    } else {
+                        q
+                    };
+                    if q > 0.0 && q < 0.999 {
+                        (q / (1.0 - q)) as f32
+                    } else {
+                        0.0
+                    }
+                }));
                 let mut t = order.clone();
-                t.scale(tail as f32);
+                t.data.iter_mut().for_each(|v| *v *= lane_tail);
                 multiple.add_assign(&t);
                 if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
                     let mut t = jl.clone();
-                    t.scale(tail as f32);
+                    t.data.iter_mut().for_each(|v| *v *= lane_tail);
                     sum.add_assign(&t);
                 }
                 // The ground has seen E^(1..n−1); its remainder is E^(n) · (1 + q/(1−q)).
                 let mut e_tail = e_n.clone();
                 for v in &mut e_tail.table.data {
-                    *v *= (1.0 + tail) as f32;
+                    *v *= Vec4::ONE + lane_tail;
                 }
                 total_irradiance.table.add_assign(&e_tail.table);
                 report.tail_rel = report.last_order_rel * tail;
@@ -298,6 +327,7 @@ pub fn compute(
             };
             break;
         }
+        prev_lanes = lane_sums(&order);
         e_prev2 = Some(e_prev1);
         e_prev1 = e_n;
         prev = Some((order_field, order_lobe));
