@@ -123,6 +123,41 @@ impl Shell {
         (-(rho * rho + d * d) / (2.0 * r * d)).clamp(-1.0, 1.0)
     }
 
+    /// The view map of a [`SunAxis::EvenWithView`] grid: the mean of Bruneton's (linear in the
+    /// distance to the ground or the top) and one linear in μ over the half, from straight
+    /// down or up (0) to the horizon (1). Bruneton's map alone puts a near plane-parallel
+    /// planet's texels next to the horizon: at radius 1e8 m the first texel past the nadir
+    /// seen from 1 km up looks 0.05 below the horizon, and the scattering density,
+    /// interpolated in μ between the two, lost 2–3 % of the light it scatters at every
+    /// order (docs/accuracy.md, "Energy").
+    #[inline]
+    pub fn unit_from_mu_even(&self, r: f64, mu: f64, ground: bool) -> f64 {
+        let rho = self.rho(r);
+        let mu_h = -rho / r;
+        let (bruneton, linear) = if ground {
+            (self.unit_from_mu_ground(r, mu), (mu + 1.0) / (mu_h + 1.0))
+        } else {
+            (self.unit_from_mu_sky_rho(r, rho, mu), (1.0 - mu) / (1.0 - mu_h))
+        };
+        0.5 * (bruneton + linear.clamp(0.0, 1.0))
+    }
+
+    /// Inverse of [`Shell::unit_from_mu_even`], by bisection (it runs once per texel).
+    pub fn mu_even_from_unit(&self, r: f64, x: f64, ground: bool) -> f64 {
+        let mu_h = -self.rho(r) / r;
+        // The map increases toward the horizon: with μ on the ground half, down from μ_h.
+        let (mut near, mut far) = if ground { (-1.0, mu_h) } else { (1.0, mu_h) };
+        for _ in 0..60 {
+            let mid = 0.5 * (near + far);
+            if self.unit_from_mu_even(r, mid, ground) < x {
+                near = mid;
+            } else {
+                far = mid;
+            }
+        }
+        0.5 * (near + far)
+    }
+
     /// Sun zenith map of `axis` ([`SunAxis`]); a scene's shell maps its range linearly
     /// whatever the axis.
     #[inline]
@@ -130,7 +165,7 @@ impl Shell {
         let (twilight, even) = self.units_from_mu_s(mu_s);
         match axis {
             SunAxis::Twilight => twilight,
-            SunAxis::Even => even,
+            SunAxis::Even | SunAxis::EvenWithView => even,
         }
     }
 
@@ -162,7 +197,7 @@ impl Shell {
         match axis {
             SunAxis::Twilight => self.mu_s_from_bruneton(x),
             // By bisection: the map increases with μs, and this runs once per texel.
-            SunAxis::Even => {
+            SunAxis::Even | SunAxis::EvenWithView => {
                 let x = x.clamp(0.0, 1.0);
                 let (mut lo, mut hi) = (self.mu_s_min, 1.0);
                 if x <= 0.0 || x >= 1.0 {
@@ -212,6 +247,12 @@ pub enum SunAxis {
     /// gives day a texel about every 0.17 of μs. (Single scattering keeps Bruneton's map:
     /// with the mean its twilight sky came out 40–70 % low at `draft`.)
     Even,
+    /// [`SunAxis::Even`], and the view axis mixed with a linear one as well
+    /// ([`Shell::unit_from_mu_even`]): the multiple-scattering grid of a sky without a
+    /// forward-lobe grid (`QualitySpec::multiple_grid`). A hazy sky keeps Bruneton's view
+    /// axis: with this one its horizon seen from 10 m came out 5–7 % high (docs/accuracy.md,
+    /// "Energy").
+    EvenWithView,
 }
 
 /// Unit coordinate of ν = cos(view, sun) for a view at zenith cosine μ and the sun at μs:
@@ -247,6 +288,26 @@ mod tests {
 
     fn shell() -> Shell {
         Shell::new(6_360_000.0, 6_420_000.0, -0.309)
+    }
+
+    #[test]
+    fn the_even_view_map_round_trips_and_spreads_the_vertical() {
+        for s in [shell(), Shell::new(1e8, 1e8 + 60_000.0, -0.2)] {
+            for &h in &[10.0, 1000.0, 30_000.0, 60_000.0] {
+                let r = s.bottom_radius + h;
+                for ground in [true, false] {
+                    for &x in &[0.0, 0.1, 0.37, 0.5, 0.9, 1.0] {
+                        let mu = s.mu_even_from_unit(r, x, ground);
+                        let back = s.unit_from_mu_even(r, mu, ground);
+                        assert!((back - x).abs() < 1e-7, "{h} m {ground} {x}: μ {mu} → {back}");
+                    }
+                    // A fifth of the texels at least lie within 60° of straight down or up (Bruneton's map
+                    // alone: under 2 % on the plane-parallel planet).
+                    let x60 = s.unit_from_mu_even(r, if ground { -0.5 } else { 0.5 }, ground);
+                    assert!(x60 > 0.2, "{h} m, ground {ground}: {x60}");
+                }
+            }
+        }
     }
 
     #[test]

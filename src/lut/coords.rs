@@ -15,6 +15,11 @@ pub fn cell_r(shell: &Shell, grid: &Grid4, ir: usize) -> f64 {
 #[inline]
 pub fn cell_mu(shell: &Shell, grid: &Grid4, r: f64, imu: usize) -> (f64, bool) {
     let half = grid.half_mu();
+    if grid.sun_axis == SunAxis::EvenWithView {
+        let ground = imu < half;
+        let x = Grid4::unit(if ground { imu } else { imu - half }, half);
+        return (shell.mu_even_from_unit(r, x, ground), ground);
+    }
     if imu < half {
         (shell.mu_ground_from_unit(r, Grid4::unit(imu, half)), true)
     } else {
@@ -72,6 +77,8 @@ pub fn integrated_length(shell: &Shell, r: f64, mu: f64, ground: bool) -> f64 {
 pub struct Lookup {
     pub x_r: f64,
     pub x_mu: f64,
+    /// x_μ on a [`SunAxis::EvenWithView`] grid ([`Shell::unit_from_mu_even`]).
+    pub x_mu_even: f64,
     pub ground: bool,
     /// μs on a [`SunAxis::Twilight`] grid and on a [`SunAxis::Even`] one.
     pub x_mu_s: (f64, f64),
@@ -91,6 +98,7 @@ impl Lookup {
             } else {
                 shell.unit_from_mu_sky(r, mu)
             },
+            x_mu_even: shell.unit_from_mu_even(r, mu, ground),
             ground,
             x_mu_s: shell.units_from_mu_s(mu_s),
             x_nu: unit_from_nu(nu, mu, mu_s),
@@ -100,11 +108,12 @@ impl Lookup {
 
     #[inline]
     pub fn sample(&self, t: &Table4) -> Vec4 {
-        let x_mu_s = match t.grid.sun_axis {
-            SunAxis::Twilight => self.x_mu_s.0,
-            SunAxis::Even => self.x_mu_s.1,
+        let (x_mu, x_mu_s) = match t.grid.sun_axis {
+            SunAxis::Twilight => (self.x_mu, self.x_mu_s.0),
+            SunAxis::Even => (self.x_mu, self.x_mu_s.1),
+            SunAxis::EvenWithView => (self.x_mu_even, self.x_mu_s.1),
         };
-        let v = t.sample(self.x_r, self.x_mu, self.ground, x_mu_s, self.x_nu);
+        let v = t.sample(self.x_r, x_mu, self.ground, x_mu_s, self.x_nu);
         if t.log { v * self.length } else { v }
     }
 }

@@ -31,13 +31,13 @@ pub enum Field<'a> {
         mie: Option<&'a Table4>,
         g: f64,
     },
-    /// Order ≥ 2: radiance on the Bruneton grid per unit opacity of its ray
-    /// ([`per_opacity`]), plus the forward lobe's on the sun-centred grid when the plan keeps
-    /// one ([`super::lobe`]).
+    /// Order ≥ 2: radiance on the Bruneton grid (per unit opacity of its ray, [`per_opacity`],
+    /// when `opacity` is given), plus the forward lobe's on the sun-centred grid when the
+    /// plan keeps one ([`super::lobe`]).
     Order {
         smooth: &'a Table4,
         lobe: Option<&'a Table4>,
-        opacity: Opacity<'a>,
+        opacity: Option<Opacity<'a>>,
     },
 }
 
@@ -126,7 +126,10 @@ impl Field<'_> {
                 lobe,
                 opacity,
             } => {
-                let mut l = at.sample(smooth) * opacity.at(r, mu, ground);
+                let mut l = at.sample(smooth);
+                if let Some(o) = opacity {
+                    l *= o.at(r, mu, ground);
+                }
                 if let Some(t) = lobe {
                     l += sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu);
                 }

@@ -175,12 +175,15 @@ pub fn compute(
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };
-    let opacity = Opacity {
+    // A hazy sky (one with a forward-lobe grid) reads its orders as they are: per unit
+    // opacity, its horizon seen from 10 m came out 3–4 % higher than the reference
+    // (docs/accuracy.md, "Energy").
+    let opacity = (!forward_lobe).then_some(Opacity {
         shell,
         media,
         group: g,
         columns,
-    };
+    });
     // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
         rayleigh: ss.rayleigh.as_ref(),
@@ -261,11 +264,11 @@ pub fn compute(
         };
         prev_ratio = q;
         // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
-        let order_field = per_opacity(&opacity, &order);
+        let order_field = opacity.as_ref().map(|o| per_opacity(o, &order));
         let e_n = irradiance(
             &ctx,
             &Field::Order {
-                smooth: &order_field,
+                smooth: order_field.as_ref().unwrap_or(&order),
                 lobe: order_lobe.as_ref(),
                 opacity,
             },
@@ -330,7 +333,7 @@ pub fn compute(
         prev_lanes = lane_sums(&order);
         e_prev2 = Some(e_prev1);
         e_prev1 = e_n;
-        prev = Some((order_field, order_lobe));
+        prev = Some((order_field.unwrap_or(order), order_lobe));
     }
     total_irradiance.table = total_irradiance.table.into_log();
     Orders {

@@ -232,7 +232,8 @@ pub struct QualitySpec {
 }
 
 impl QualitySpec {
-    /// The multiple-scattering grid of a sky with or without its own forward-lobe grid.
+    /// The multiple-scattering grid of a sky with or without its own forward-lobe grid:
+    /// without one, its view axis is mixed with a linear one ([`SunAxis::EvenWithView`]).
     pub fn multiple_grid(&self, forward_lobe: bool) -> Grid4 {
         let m = self.multiple;
         if forward_lobe {
@@ -241,7 +242,10 @@ impl QualitySpec {
                 ..m
             }
         } else {
-            m
+            Grid4 {
+                sun_axis: SunAxis::EvenWithView,
+                ..m
+            }
         }
     }
 }

@@ -98,9 +98,11 @@ pub fn lookup(shell: &Shell, r: f64, mu: f64, ground: bool, mu_s: f64, nu: f64) 
     } else {
         1.0
     };
+    let x_mu = (gamma / PI).sqrt();
     Lookup {
         x_r: shell.unit_from_r(r),
-        x_mu: (gamma / PI).sqrt(),
+        x_mu,
+        x_mu_even: x_mu,
         ground,
         x_mu_s: shell.units_from_mu_s(mu_s),
         x_nu: cos_psi.acos() / PI,
