@@ -137,7 +137,10 @@ impl Shell {
         let (bruneton, linear) = if ground {
             (self.unit_from_mu_ground(r, mu), (mu + 1.0) / (mu_h + 1.0))
         } else {
-            (self.unit_from_mu_sky_rho(r, rho, mu), (1.0 - mu) / (1.0 - mu_h))
+            (
+                self.unit_from_mu_sky_rho(r, rho, mu),
+                (1.0 - mu) / (1.0 - mu_h),
+            )
         };
         0.5 * (bruneton + linear.clamp(0.0, 1.0))
     }
@@ -299,10 +302,13 @@ mod tests {
                     for &x in &[0.0, 0.1, 0.37, 0.5, 0.9, 1.0] {
                         let mu = s.mu_even_from_unit(r, x, ground);
                         let back = s.unit_from_mu_even(r, mu, ground);
-                        assert!((back - x).abs() < 1e-7, "{h} m {ground} {x}: μ {mu} → {back}");
+                        assert!(
+                            (back - x).abs() < 1e-7,
+                            "{h} m {ground} {x}: μ {mu} → {back}"
+                        );
                     }
-                    // A fifth of the texels at least lie within 60° of straight down or up (Bruneton's map
-                    // alone: under 2 % on the plane-parallel planet).
+                    // A fifth of the texels at least lie within 60° of straight down or up
+                    // (Bruneton's map alone: under 2 % on the plane-parallel planet).
                     let x60 = s.unit_from_mu_even(r, if ground { -0.5 } else { 0.5 }, ground);
                     assert!(x60 > 0.2, "{h} m, ground {ground}: {x60}");
                 }
