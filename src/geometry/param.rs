@@ -127,7 +127,7 @@ impl Shell {
     /// distance to the ground or the top) and one linear in μ over the half, from straight
     /// down or up (0) to the horizon (1). Bruneton's map alone puts a near plane-parallel
     /// planet's texels next to the horizon: at radius 1e8 m the first texel past the nadir
-    /// seen from 1 km up looks 0.05 below the horizon, and the scattering density,
+    /// seen from 1 km up looks 0.06 below the horizon, and the scattering density,
     /// interpolated in μ between the two, lost 2–3 % of the light it scatters at every
     /// order (docs/accuracy.md, "Energy").
     #[inline]
