@@ -205,10 +205,13 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     for preset in ["rayleigh-only", "earth-hazy"] {
         cold.extend(bench::targets::cold_maps(preset, &[45.0], runs, full_runs));
     }
+    bar.set_message("thick skies: energy balance");
+    let energy =
+        bench::energy::markdown(&bench::energy::run(&opts.qualities, opts.reference_paths));
     bar.finish_and_clear();
     let summary = bench::summary_table(&rows);
     let table = bench::markdown_table(&rows);
-    let targets = bench::targets::markdown(&cold);
+    let targets = format!("{}\n{energy}", bench::targets::markdown(&cold));
     println!("{summary}\n{table}\n{targets}");
     println!(
         "reference: {} Monte Carlo paths per view (orders ≥ 2) + adaptive quadrature (order 1); \

@@ -5,6 +5,7 @@
 //! reference: relative luminance error over a fixed grid of view directions, sky and ground
 //! views apart, with the reference's own noise stated next to it.
 
+pub mod energy;
 pub mod plot;
 pub mod targets;
 
