@@ -259,10 +259,13 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     for preset in ["rayleigh-only", "earth-hazy"] {
         cold.extend(bench::targets::cold_maps(preset, &[45.0], runs, full_runs));
     }
+    bar.set_message("thick skies: energy balance");
+    let energy =
+        bench::energy::markdown(&bench::energy::run(&opts.qualities, opts.reference_paths));
     bar.finish_and_clear();
     let summary = bench::summary_table(&rows);
     let table = bench::markdown_table(&rows);
-    let targets = bench::targets::markdown(&cold);
+    let targets = format!("{}\n{energy}", bench::targets::markdown(&cold));
     println!("{summary}\n{table}\n{targets}");
     if !a.cold_maps_only {
         bar.set_message("the medium for ray tracers");

@@ -6,6 +6,7 @@
 //! views apart, with the reference's own noise stated next to it.
 
 pub mod aerial;
+pub mod energy;
 pub mod plot;
 pub mod targets;
 

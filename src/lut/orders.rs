@@ -17,8 +17,8 @@
 use super::coords::{cell_mu, cell_nu, cell_r, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
-    Directions, Field, GroundIrradiance, IrradianceTable, OrderContext, density, irradiance,
-    scattering,
+    Directions, Field, GroundIrradiance, IrradianceTable, Opacity, OrderContext, density,
+    irradiance, per_opacity, scattering,
 };
 use super::options::{DEFAULT_MAX_ORDERS, LutOptions};
 use super::quality::QualitySpec;
@@ -27,6 +27,7 @@ use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
+use glam::Vec4;
 use serde::Serialize;
 
 /// [`OrderReport::method`] of the order loop.
@@ -117,6 +118,17 @@ fn field_norm(
     sum
 }
 
+/// Per-channel sums of a table (the lanes of [`Table4::sum`]).
+fn lane_sums(t: &Table4) -> [f64; 4] {
+    let mut s = [0.0f64; 4];
+    for v in &t.data {
+        for (a, b) in s.iter_mut().zip(v.to_array()) {
+            *a += b as f64;
+        }
+    }
+    s
+}
+
 /// What the order loops of every channel group of a set share: the shell and media, the
 /// transmittance table, the options and the table sizes.
 #[derive(Clone, Copy)]
@@ -177,6 +189,15 @@ pub fn compute(
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };
+    // A hazy sky (one with a forward-lobe grid) reads its orders as they are: per unit
+    // opacity, its horizon seen from 10 m came out 3–4 % higher than the reference
+    // (docs/accuracy.md, "Energy").
+    let opacity = (!forward_lobe).then_some(Opacity {
+        shell,
+        media,
+        group: g,
+        columns,
+    });
     // Order 1, the input of the order-2 density and of E^(1).
     let field1 = Field::Single {
         rayleigh: ss.rayleigh.as_ref(),
@@ -198,6 +219,7 @@ pub fn compute(
     };
     let mut prev_norm = 0.0;
     let mut prev_ratio = 0.0;
+    let mut prev_lanes = [0.0f64; 4];
     for n in 2..=cap {
         let ground = match &e_prev2 {
             None => GroundIrradiance::Direct(sun, g.solar_irradiance),
@@ -212,6 +234,7 @@ pub fn compute(
             Some((smooth, lobe)) => Field::Order {
                 smooth,
                 lobe: lobe.as_ref(),
+                opacity,
             },
         };
         let j = density(&ctx, &field, &ground);
@@ -254,11 +277,14 @@ pub fn compute(
             f64::INFINITY
         };
         prev_ratio = q;
+        // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
+        let order_field = opacity.as_ref().map(|o| per_opacity(o, &order));
         let e_n = irradiance(
             &ctx,
             &Field::Order {
-                smooth: &order,
+                smooth: order_field.as_ref().unwrap_or(&order),
                 lobe: order_lobe.as_ref(),
+                opacity,
             },
             &total_irradiance,
         );
@@ -274,18 +300,34 @@ pub fn compute(
                 0.0
             };
             if extrapolate && tail > 0.0 {
+                // Each channel's own ratio: in a thick sky they differ (Rayleigh ×30 on a
+                // near plane-parallel planet: the blue's ratio is closer to 1 than the
+                // summed one, and one shared tail left it far short and the green over).
+                let lanes = lane_sums(&order);
+                let lane_tail = Vec4::from_array(std::array::from_fn(|c| {
+                    let q = if prev_lanes[c] > 0.0 {
+                        lanes[c] / prev_lanes[c]
+                    } else {
+                        q
+                    };
+                    if q > 0.0 && q < 0.999 {
+                        (q / (1.0 - q)) as f32
+                    } else {
+                        0.0
+                    }
+                }));
                 let mut t = order.clone();
-                t.scale(tail as f32);
+                t.data.iter_mut().for_each(|v| *v *= lane_tail);
                 multiple.add_assign(&t);
                 if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
                     let mut t = jl.clone();
-                    t.scale(tail as f32);
+                    t.data.iter_mut().for_each(|v| *v *= lane_tail);
                     sum.add_assign(&t);
                 }
                 // The ground has seen E^(1..n−1); its remainder is E^(n) · (1 + q/(1−q)).
                 let mut e_tail = e_n.clone();
                 for v in &mut e_tail.table.data {
-                    *v *= (1.0 + tail) as f32;
+                    *v *= Vec4::ONE + lane_tail;
                 }
                 total_irradiance.table.add_assign(&e_tail.table);
                 report.tail_rel = report.last_order_rel * tail;
@@ -302,9 +344,10 @@ pub fn compute(
             };
             break;
         }
+        prev_lanes = lane_sums(&order);
         e_prev2 = Some(e_prev1);
         e_prev1 = e_n;
-        prev = Some((order, order_lobe));
+        prev = Some((order_field.unwrap_or(order), order_lobe));
     }
     total_irradiance.table = total_irradiance.table.into_log();
     Orders {
