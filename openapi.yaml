@@ -910,7 +910,7 @@ components:
           default: full
           description: "`full`: every altitude and sun angle. `scene`: one observer and one sun (`sun` required, `observer` optional). `altitude`: one observer and every sun, for a sweep of sun positions (`observer`, no `sun`): a thin sky gets the transfer table over every sun angle and each view is integrated when asked, any other sky the full set (the plan says so). `observer` and `sun` are not allowed with `full`."
         observer: {$ref: "#/components/schemas/Observer"}
-        sun: {$ref: "#/components/schemas/Angles"}
+        sun: {$ref: "#/components/schemas/Sun"}
     LutAnswer:
       type: object
       required: [id, quality, domain, orders_computed, converged, orders, plan, bytes, build_ms, timing_ms, cache, kept]
@@ -1048,7 +1048,7 @@ components:
       properties:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
-        sun: {$ref: "#/components/schemas/Angles"}
+        sun: {$ref: "#/components/schemas/Sun"}
         segments:
           type: array
           minItems: 1
@@ -1095,7 +1095,7 @@ components:
       properties:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
-        sun: {$ref: "#/components/schemas/Angles"}
+        sun: {$ref: "#/components/schemas/Sun"}
         camera:
           type: object
           additionalProperties: false

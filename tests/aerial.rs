@@ -80,17 +80,10 @@ fn luminance(a: &Atmosphere, spectral: &[f64]) -> f64 {
     UnitConverter::new(a, Units::Luminance).to_srgb(spectral)[1]
 }
 
-/// Views the segments follow: horizontal, slanted up, up, and down toward the ground.
-fn reference_segments() -> Vec<(f64, f64, f64)> {
-    // (zenith°, azimuth° from north, length m); the sun is at azimuth 90°.
-    vec![
-        (90.0, 90.0, 5_000.0),
-        (90.0, 270.0, 30_000.0),
-        (88.0, 200.0, 100_000.0),
-        (80.0, 90.0, 20_000.0),
-        (45.0, 0.0, 10_000.0),
-        (92.0, 120.0, 2_000.0),
-    ]
+/// The segments the bench checks too: horizontal, slanted up, up, and one that ends on the
+/// ground; (zenith°, azimuth° from north, length m), the sun at azimuth 90°.
+fn reference_segments() -> [(f64, f64, f64); 6] {
+    skyserve::bench::aerial::CHECKED
 }
 
 /// In-scattered luminance of segments against the reference extended to finite segments

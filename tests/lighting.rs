@@ -635,6 +635,17 @@ fn every_scene_endpoint_takes_a_place_and_time_for_the_sun() {
     assert_eq!(m.status, 200, "{}", m.text());
     let i = s.post("/v1/irradiance", &json!({"sun": place, "quality": "draft"}));
     assert_eq!(i.status, 200, "{}", i.text());
+    // A scene set built for a place and time is the set of the sun's angles there.
+    let luts = s.post(
+        "/v1/luts",
+        &json!({"domain": "scene", "sun": place, "quality": "draft"}),
+    );
+    assert_eq!(luts.status, 200, "{}", luts.text());
+    let mu_s = luts.json()["scene"]["mu_s"].as_f64().unwrap();
+    assert!(
+        (mu_s - z.to_radians().cos()).abs() < 1e-9,
+        "{mu_s} vs cos {z}°"
+    );
     // Errors name the field inside `sun` (or the query parameter), and mixing is refused.
     let bad = s.post(
         "/v1/radiance",

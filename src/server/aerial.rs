@@ -3,6 +3,7 @@
 //! `lut::aerial`).
 
 use super::AppState;
+use super::cache::Found;
 use super::cost;
 use super::error::ApiError;
 use super::extract::ApiJson;
@@ -12,6 +13,7 @@ use crate::render::aerial::{
     MediumAnswer, MediumDescriptionRequest, SegmentsRequest, segments_answer,
 };
 use crate::render::froxel::{AerialVolumeRequest, aerial_volume, encode_volume};
+use crate::render::request::Scene;
 use axum::Json;
 use axum::extract::State;
 use axum::http::{HeaderValue, header};
@@ -22,6 +24,14 @@ type Shared = State<Arc<AppState>>;
 
 /// Segments answered on the request's own task; more go to the work pool.
 const INLINE_SEGMENTS: usize = 512;
+
+/// The full set of a scene's atmosphere and options, once the request's cost is allowed.
+async fn full_set(s: &AppState, scene: &Scene) -> Result<Found, ApiError> {
+    cost::check(&scene.atmosphere, &scene.options)?;
+    s.cache
+        .get(Arc::clone(&scene.atmosphere), scene.options, Domain::Full)
+        .await
+}
 
 /// `POST /v1/medium`: coefficients at altitudes; nothing is built.
 pub async fn medium(
@@ -39,15 +49,7 @@ pub async fn segments(
     ApiJson(req): ApiJson<SegmentsRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
-    let found = s
-        .cache
-        .get(
-            Arc::clone(&valid.scene.atmosphere),
-            valid.scene.options,
-            Domain::Full,
-        )
-        .await?;
+    let found = full_set(&s, &valid.scene).await?;
     let (lut, wait_ms) = (Arc::clone(&found.lut), found.wait_ms);
     let small = valid.segments.len() <= INLINE_SEGMENTS;
     let ans = s
@@ -66,15 +68,7 @@ pub async fn aerial_volume_post(
     ApiJson(req): ApiJson<AerialVolumeRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
-    let found = s
-        .cache
-        .get(
-            Arc::clone(&valid.scene.atmosphere),
-            valid.scene.options,
-            Domain::Full,
-        )
-        .await?;
+    let found = full_set(&s, &valid.scene).await?;
     let lut = Arc::clone(&found.lut);
     let body = s
         .bakes
