@@ -5,10 +5,11 @@
 #
 # The builder is pinned to the same Debian release as the runtime (bookworm) so the binary's
 # glibc matches. What the build reads is copied, and only that: the manifest and lock file,
-# build.rs (the commit it records is `unknown` here: .git is not copied), the sources, and
+# build.rs (the commit it records is `unknown` here: .git is not copied), the sources,
 # benches/ (the manifest names benches/hot_paths.rs, and cargo refuses a manifest whose
-# targets are missing). The data tables the core needs are embedded in the binary (src/data),
-# so the runtime image holds the binary alone. `.ci/run` replays the COPY and RUN lines of
+# targets are missing) and examples/ (the three.js example page is compiled into the binary).
+# The data tables the core needs are embedded in the binary (src/data), so the runtime image
+# holds the binary alone. `.ci/run` replays the COPY and RUN lines of
 # this stage without an engine (scripts/docker-build-replay.sh), so a file the build needs
 # and the COPY lines miss fails CI.
 
@@ -17,6 +18,7 @@ WORKDIR /src
 COPY Cargo.toml Cargo.lock build.rs ./
 COPY src ./src
 COPY benches ./benches
+COPY examples ./examples
 RUN cargo build --release --locked --bin skyserve \
  && strip target/release/skyserve
 
