@@ -4,6 +4,7 @@
 pub mod aerial;
 pub mod build;
 pub mod coords;
+pub mod directions;
 pub mod lobe;
 pub mod medium;
 pub mod multiple;

@@ -5,6 +5,7 @@
 //! solar radiance `T(x→top) · E_sun / Ω_sun` (Bruneton 2017, "Rendering").
 
 pub mod aerial;
+mod fields;
 pub mod froxel;
 pub mod request;
 pub mod transmittance;
