@@ -260,8 +260,19 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         cold.extend(bench::targets::cold_maps(preset, &[45.0], runs, full_runs));
     }
     bar.set_message("thick skies: energy balance");
+    // `--quick` keeps its few minutes: the thick skies' `balanced` and `high` sets take
+    // seconds to minutes each, so a quick run measures them at `draft` only.
+    let energy_qualities: Vec<Quality> = if a.quick {
+        opts.qualities
+            .iter()
+            .copied()
+            .filter(|q| *q == Quality::Draft)
+            .collect()
+    } else {
+        opts.qualities.clone()
+    };
     let energy =
-        bench::energy::markdown(&bench::energy::run(&opts.qualities, opts.reference_paths));
+        bench::energy::markdown(&bench::energy::run(&energy_qualities, opts.reference_paths));
     bar.finish_and_clear();
     let summary = bench::summary_table(&rows);
     let table = bench::markdown_table(&rows);
