@@ -14,6 +14,7 @@
 
 use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
+use skyserve::bench::energy::hemisphere_flux;
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
 use skyserve::reference::{ReferenceOptions, radiance_many};
 use skyserve::render::{RadianceParts, radiance};
@@ -74,50 +75,6 @@ fn options(quality: Quality) -> LutOptions {
         quality,
         ..Default::default()
     }
-}
-
-/// Gauss–Legendre nodes and weights on (0, 1).
-fn gauss(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|i| {
-            // Newton from the Chebyshev guess, on [−1, 1].
-            let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for k in 2..=n {
-                    let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-                    p0 = p1;
-                    p1 = p2;
-                }
-                dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
-                let dx = p1 / dp;
-                x -= dx;
-                if dx.abs() < 1e-15 {
-                    break;
-                }
-            }
-            let w = 2.0 / ((1.0 - x * x) * dp * dp);
-            (0.5 * (x + 1.0), 0.5 * w)
-        })
-        .collect()
-}
-
-/// `∫ L(ω) |μ| dω` over the hemisphere on the side `side` (−1: looking down), 16 Gauss
-/// points in |μ| × 24 azimuths.
-fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> [f64; 3] {
-    let n_phi = 24;
-    let mut sum = [0.0; 3];
-    for (mu, w) in gauss(16) {
-        for j in 0..n_phi {
-            let phi = (j as f64 + 0.5) / n_phi as f64 * 2.0 * PI;
-            let v = l(dir_mu(side * mu, phi));
-            for c in 0..3 {
-                sum[c] += v[c] * mu * w * 2.0 * PI / n_phi as f64;
-            }
-        }
-    }
-    sum
 }
 
 /// Which tables answer.

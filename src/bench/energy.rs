@@ -5,6 +5,7 @@
 //! grid).
 
 use crate::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
+use crate::bake::sh::gauss_legendre;
 use crate::lut::{Domain, LutOptions, LutSet, Quality};
 use crate::reference::{ReferenceOptions, radiance_many};
 use crate::render::{RadianceParts, radiance};
@@ -56,34 +57,16 @@ fn plane_parallel(k_rayleigh: f64, haze_tau: f64, albedo: f64) -> AtmospherePara
 }
 
 /// `∫ L |μ| dω` over one hemisphere (`side` −1: below), 16 Gauss–Legendre points in |μ| ×
-/// 24 azimuths.
-fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> [f64; 3] {
-    // Gauss–Legendre on (0, 1), nodes by Newton from the Chebyshev guess.
-    let n = 16;
+/// 24 azimuths; `tests/energy.rs` integrates with the same rule.
+pub fn hemisphere_flux(l: impl Fn(DVec3) -> Vec<f64>, side: f64) -> [f64; 3] {
+    let n_phi = 24;
     let mut sum = [0.0; 3];
-    for i in 0..n {
-        let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        let mut dp = 1.0;
-        for _ in 0..100 {
-            let (mut p0, mut p1) = (1.0, x);
-            for k in 2..=n {
-                let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-                p0 = p1;
-                p1 = p2;
-            }
-            dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
-            let dx = p1 / dp;
-            x -= dx;
-            if dx.abs() < 1e-15 {
-                break;
-            }
-        }
-        let (mu, w) = (0.5 * (x + 1.0), 1.0 / ((1.0 - x * x) * dp * dp));
-        for j in 0..24 {
-            let phi = (j as f64 + 0.5) / 24.0 * 2.0 * PI;
+    for (mu, w) in gauss_legendre(16, 0.0, 1.0) {
+        for j in 0..n_phi {
+            let phi = (j as f64 + 0.5) / n_phi as f64 * 2.0 * PI;
             let v = l(dir_mu(side * mu, phi));
             for c in 0..3 {
-                sum[c] += v[c] * mu * w * 2.0 * PI / 24.0;
+                sum[c] += v[c] * mu * w * 2.0 * PI / n_phi as f64;
             }
         }
     }
