@@ -300,7 +300,7 @@ paths:
         - name: preset
           in: query
           description: A preset name (see `GET /v1/presets`).
-          schema: {type: string, default: earth}
+          schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], default: earth}
         - name: sun_zenith_deg
           in: query
           description: Sun zenith angle, degrees, in [0, 180] (beyond 90 the sun is below the horizon). Required unless the sun is given by `latitude_deg`, `longitude_deg` and `time` (not both).
@@ -316,7 +316,7 @@ paths:
         - name: width
           in: query
           description: Width in pixels (height is width / 2); even and at least 8 (an odd or smaller width is 422); over `--max-width` is 413.
-          schema: {type: integer, minimum: 8, multipleOf: 2, default: 1024}
+          schema: {type: integer, minimum: 8, maximum: 9007199254740992, multipleOf: 2, default: 1024}
         - name: format
           in: query
           schema: {$ref: "#/components/schemas/Format"}
@@ -337,12 +337,12 @@ paths:
           schema: {type: boolean, default: false}
         - name: max_orders
           in: query
-          description: Cap on scattering orders, 1–256 (1 = single scattering). Absent, orders are added until the tolerance is met.
-          schema: {type: integer, minimum: 1, maximum: 256}
+          description: Cap on scattering orders, 1–32 (1 = single scattering; 32 is the service's cost limit). Absent, orders are added until the tolerance is met.
+          schema: {type: integer, minimum: 1, maximum: 32}
         - name: tolerance
           in: query
-          description: Relative tolerance of the order loop, in (0, 1).
-          schema: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+          description: Relative tolerance of the order loop, in [1e-6, 1) (1e-6 is the service's cost limit).
+          schema: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001}
         - $ref: "#/components/parameters/Layout"
         - $ref: "#/components/parameters/FaceSize"
         - $ref: "#/components/parameters/Prefilter"
@@ -412,14 +412,14 @@ paths:
       summary: The sky's irradiance SH, the sun as a directional light, and the horizontal irradiance (query).
       description: The scene of `GET /v1/envmap`'s query parameters (its image parameters are accepted and change nothing), plus `convolve`.
       parameters:
-        - {name: preset, in: query, schema: {type: string, default: earth}}
+        - {name: preset, in: query, schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], default: earth}}
         - {name: sun_zenith_deg, in: query, schema: {type: number, minimum: 0, maximum: 180}, description: "Required unless latitude_deg, longitude_deg and time are given."}
         - {name: sun_azimuth_deg, in: query, schema: {type: number, default: 0}}
         - {name: altitude_m, in: query, schema: {type: number, minimum: 0, default: 0}}
         - {name: quality, in: query, schema: {$ref: "#/components/schemas/Quality"}}
         - {name: units, in: query, schema: {$ref: "#/components/schemas/Units", default: luminance}}
-        - {name: max_orders, in: query, schema: {type: integer, minimum: 1, maximum: 256}}
-        - {name: tolerance, in: query, schema: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
+        - {name: max_orders, in: query, schema: {type: integer, minimum: 1, maximum: 32}}
+        - {name: tolerance, in: query, schema: {type: number, minimum: 0.000001, exclusiveMaximum: 1}}
         - {name: convolve, in: query, schema: {type: boolean, default: false}}
         - $ref: "#/components/parameters/LatitudeDeg"
         - $ref: "#/components/parameters/LongitudeDeg"
@@ -481,7 +481,7 @@ paths:
         - $ref: "#/components/parameters/ElevationM"
         - {name: pressure_mbar, in: query, schema: {type: number, minimum: 1, maximum: 2000, default: 1013.25}, description: "For the apparent position's refraction."}
         - {name: temperature_c, in: query, schema: {type: number, minimum: -100, maximum: 100, default: 15}}
-        - {name: delta_t_s, in: query, schema: {type: number}, description: "TT − UT1, s; absent: estimated from the date."}
+        - {name: delta_t_s, in: query, schema: {type: number, minimum: -10000, maximum: 100000}, description: "TT − UT1, s; absent: estimated from the date."}
       responses:
         "200":
           description: The position.
@@ -670,7 +670,7 @@ components:
       name: face_size
       in: query
       description: Texels along a cube face's edge (cube layouts only), at least 4; over `--max-width`/4 is 413.
-      schema: {type: integer, minimum: 4, default: 256}
+      schema: {type: integer, minimum: 4, maximum: 9007199254740992, default: 256}
     Prefilter:
       name: prefilter
       in: query
@@ -680,7 +680,7 @@ components:
       name: mips
       in: query
       description: Levels of the GGX chain (with `prefilter` only), 1 to log2(face_size) + 1.
-      schema: {type: integer, minimum: 1, default: 6}
+      schema: {type: integer, minimum: 1, maximum: 64, default: 6}
     LatitudeDeg:
       name: latitude_deg
       in: query
@@ -702,6 +702,9 @@ components:
       description: Height of the place above sea level, m (SPA's parallax), default 0.
       schema: {type: number, minimum: -500, maximum: 10000, default: 0}
   headers:
+    X-Sky-Plan:
+      description: "What the LUT plan built and skipped: `built=a,b; skipped=c`."
+      schema: {type: string}
     X-Sky-Cache:
       description: Whether the LUT set was in the cache (`hit`) or had to be built (`miss`, also when joining a build already running).
       schema: {type: string, enum: [hit, miss]}
@@ -844,7 +847,7 @@ components:
       additionalProperties: false
       required: [preset]
       properties:
-        preset: {type: string, description: "A name from `GET /v1/presets`."}
+        preset: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], description: "A name from `GET /v1/presets`."}
     AtmosphereSpec:
       description: 'A preset by name, or a complete atmosphere. Default `{"preset": "earth"}`.'
       oneOf:
@@ -902,8 +905,8 @@ components:
       properties:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         quality: {$ref: "#/components/schemas/Quality"}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
         domain:
           type: string
           enum: [full, scene, altitude]
@@ -948,8 +951,8 @@ components:
           items: {$ref: "#/components/schemas/Angles"}
         units: {$ref: "#/components/schemas/Units", default: radiance}
         quality: {$ref: "#/components/schemas/Quality"}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
         include_sun_disc: {type: boolean, default: false}
     RadianceAnswer:
       type: object
@@ -1063,8 +1066,8 @@ components:
               distance_m: {type: number, minimum: 0}
         units: {$ref: "#/components/schemas/Units", default: radiance}
         quality: {$ref: "#/components/schemas/Quality"}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
     SegmentsAnswer:
       type: object
       required: [segments, units, wavelengths_nm, channels, orders, plan, timing_ms, cache]
@@ -1106,7 +1109,7 @@ components:
             fov_y_deg: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 180, default: 60}
         size:
           type: array
-          items: {type: integer, minimum: 1}
+          items: {type: integer, minimum: 1, maximum: 2097152}
           minItems: 3
           maxItems: 3
           default: [32, 32, 32]
@@ -1115,8 +1118,8 @@ components:
         far_m: {type: number, default: 100000}
         units: {$ref: "#/components/schemas/Units", default: radiance}
         quality: {$ref: "#/components/schemas/Quality"}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
     EnvmapRequest:
       type: object
       additionalProperties: false
@@ -1125,18 +1128,18 @@ components:
         atmosphere: {$ref: "#/components/schemas/AtmosphereSpec"}
         observer: {$ref: "#/components/schemas/Observer"}
         sun: {$ref: "#/components/schemas/Sun"}
-        width: {type: integer, minimum: 8, multipleOf: 2, default: 1024, description: "Height is width / 2; even and at least 8 (else 422); over `--max-width` is 413."}
+        width: {type: integer, minimum: 8, maximum: 9007199254740992, multipleOf: 2, default: 1024, description: "Height is width / 2; even and at least 8 (else 422); over `--max-width` is 413."}
         format: {$ref: "#/components/schemas/Format"}
         quality: {$ref: "#/components/schemas/Quality"}
         units: {$ref: "#/components/schemas/Units", default: luminance}
         exposure: {type: number, exclusiveMinimum: 0, description: "PNG only."}
         sun_disc: {type: boolean, default: false}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
         layout: {type: string, enum: [equirect, cubemap, cross], default: equirect, description: "See `GET /v1/envmap`. `width` applies to `equirect` only."}
-        face_size: {type: integer, minimum: 4, default: 256, description: "Cube layouts only; over `--max-width`/4 is 413."}
+        face_size: {type: integer, minimum: 4, maximum: 9007199254740992, default: 256, description: "Cube layouts only; over `--max-width`/4 is 413."}
         prefilter: {type: string, enum: [ggx], description: "The GGX mip chain of the cube map (implies `layout: cubemap`; format exr)."}
-        mips: {type: integer, minimum: 1, default: 6, description: "With `prefilter` only; at most log2(face_size) + 1."}
+        mips: {type: integer, minimum: 1, maximum: 64, default: 6, description: "With `prefilter` only; at most log2(face_size) + 1."}
     SunPlace:
       type: object
       additionalProperties: false
@@ -1168,8 +1171,8 @@ components:
         sun: {$ref: "#/components/schemas/Sun"}
         quality: {$ref: "#/components/schemas/Quality"}
         units: {$ref: "#/components/schemas/Units", default: luminance}
-        max_orders: {type: integer, minimum: 1, maximum: 256}
-        tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.001}
+        max_orders: {type: integer, minimum: 1, maximum: 32, description: "Cap on scattering orders (1 = single scattering); at most 32 on this service (the cost limit)."}
+        tolerance: {type: number, minimum: 0.000001, exclusiveMaximum: 1, default: 0.001, description: "Relative tolerance of the order loop; at least 1e-6 (the cost limit)."}
         convolve: {type: boolean, default: false, description: "Multiply band l by π, 2π/3, π/4 (the clamped cosine): the coefficients then give irradiance."}
     IrradianceAnswer:
       type: object
@@ -1223,7 +1226,9 @@ components:
         last_order_rel: {type: number}
         ratio: {type: number}
         tail_rel: {type: number}
-        estimated_remaining_rel: {type: number}
+        estimated_remaining_rel:
+          type: [number, "null"]
+          description: "Relative size of the orders not computed; `null` when it cannot be estimated (an order cap reached before the orders began to fall geometrically)."
         order_norms: {type: array, items: {type: number}}
     PlanItem:
       type: object

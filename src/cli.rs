@@ -51,7 +51,9 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
             s
         }
     };
-    let req: RadianceRequest = serde_json::from_str(&text).map_err(|e| format!("request: {e}"))?;
+    // Read as the server reads a body, so the command and `POST /v1/radiance` take the same JSON.
+    let req: RadianceRequest = skyserve::server::extract::parse_json(text.as_bytes())
+        .map_err(|e| format!("request: {}", e.detail()))?;
     let valid = req.validate().map_err(|e| e.to_string())?;
     let t0 = Instant::now();
     let lut = LutSet::build_domain(

@@ -123,7 +123,7 @@ fn radiance_reads_stdin_and_answers_json() {
     let req = r#"{"atmosphere": {"preset": "earth"}, "observer": {"altitude_m": 0},
         "sun": {"zenith_deg": 30, "azimuth_deg": 90},
         "views": [{"zenith_deg": 0, "azimuth_deg": 0}, {"zenith_deg": 85, "azimuth_deg": 90}],
-        "units": "luminance", "quality": "draft", "max_orders": null, "include_sun_disc": false}"#;
+        "units": "luminance", "quality": "draft", "include_sun_disc": false}"#;
     child
         .stdin
         .take()

@@ -232,6 +232,13 @@ fn radiance_answers_with_cache_hit_or_miss() {
     );
     assert_eq!(many.status, 200, "{}", many.text());
     assert_eq!(many.json()["radiance"].as_array().map(Vec::len), Some(1500));
+
+    // JSON Schema's integer is a value, not a spelling: `2.0` is the integer 2.
+    let mut spelled = radiance_request(json!({"preset": "earth"}), 4);
+    spelled["max_orders"] = json!(2.0);
+    let r = s.post("/v1/radiance", &spelled);
+    assert_eq!(r.status, 200, "{}", r.text());
+    assert_eq!(r.json()["orders_computed"], 2);
 }
 
 #[test]
@@ -503,6 +510,24 @@ fn bad_input_gets_a_problem_naming_the_field() {
             "views",
         ),
         ("wrong type", ok_scene(json!({"views": "up"})), 422, "views"),
+        (
+            "null for a number",
+            ok_scene(json!({"tolerance": null})),
+            422,
+            "tolerance",
+        ),
+        (
+            "null inside a view",
+            ok_scene(json!({"views": [{"zenith_deg": 10}, {"zenith_deg": null}]})),
+            422,
+            "views[1].zenith_deg",
+        ),
+        (
+            "a fraction for an integer",
+            ok_scene(json!({"max_orders": 2.5})),
+            422,
+            "max_orders",
+        ),
         ("no views", ok_scene(json!({"views": []})), 422, "views"),
         (
             "bad atmosphere",
@@ -850,6 +875,16 @@ fn openapi_documents_every_served_route_and_serves_every_documented_one() {
         .collect();
     served.sort();
     assert_eq!(documented, served, "openapi.yaml and the router disagree");
+    // Every preset enum of the spec lists exactly the presets served.
+    let names = format!("[{}]", skyserve::atmosphere::PRESET_NAMES.join(", "));
+    let enums: Vec<&str> = yaml
+        .lines()
+        .filter(|l| l.contains("enum: [earth"))
+        .collect();
+    assert!(enums.len() >= 3, "preset enums in openapi.yaml: {enums:?}");
+    for line in enums {
+        assert!(line.contains(&format!("enum: {names}")), "{line} ≠ {names}");
+    }
     // And each is answered over HTTP by its route, not by the 404/405 fallbacks.
     let s = Server::quiet(&[]);
     for (method, path) in &documented {

@@ -64,22 +64,95 @@ fn is_json(headers: &HeaderMap) -> bool {
 ///
 /// A syntax error is 400; everything else is 422 — including a number too large for an f64
 /// (`1e999`), which is valid JSON (RFC 8259 sets no range) but not a finite number.
+///
+/// The body is read into a JSON value first and held to the schema's reading of JSON before
+/// the request type sees it: `null` is no value of any field (leave a field out for its
+/// default), and a number with an integral value is an integer whichever way it is written
+/// (`27.0` is JSON Schema's integer 27, which serde would refuse for an integer field).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let de = &mut serde_json::Deserializer::from_slice(bytes);
-    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
-        // serde_path_to_error writes `?` for a segment it could not name (mid-syntax error).
-        let path = e
-            .path()
-            .to_string()
-            .split('.')
-            .filter(|s| *s != "?")
-            .collect::<Vec<_>>()
-            .join(".");
-        let inner = e.into_inner();
-        json_problem(&path, &inner)
-    })?;
+    let mut value: serde_json::Value =
+        serde_path_to_error::deserialize(&mut *de).map_err(problem_at)?;
     de.end().map_err(|e| json_problem(".", &e))?;
-    Ok(value)
+    let mut path = String::new();
+    schema_reading(&mut value, &mut path)?;
+    serde_path_to_error::deserialize(value).map_err(problem_at)
+}
+
+fn problem_at(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
+    // serde_path_to_error writes `?` for a segment it could not name (mid-syntax error).
+    let path = e
+        .path()
+        .to_string()
+        .split('.')
+        .filter(|s| *s != "?")
+        .collect::<Vec<_>>()
+        .join(".");
+    json_problem(&path, &e.into_inner())
+}
+
+/// Refuses `null` anywhere (naming its path) and writes integral numbers as integers.
+fn schema_reading(value: &mut serde_json::Value, path: &mut String) -> Result<(), ApiError> {
+    use serde_json::Value;
+    match value {
+        Value::Null => {
+            let field = if path.is_empty() {
+                "body".to_string()
+            } else {
+                path.clone()
+            };
+            Err(ApiError::invalid(
+                field,
+                "null is not a value here; leave the field out for its default",
+            ))
+        }
+        Value::Number(n) => {
+            if let Some(i) = integral(n) {
+                *n = i;
+            }
+            Ok(())
+        }
+        Value::Array(items) => {
+            let len = path.len();
+            for (i, item) in items.iter_mut().enumerate() {
+                path.push_str(&format!("[{i}]"));
+                schema_reading(item, path)?;
+                path.truncate(len);
+            }
+            Ok(())
+        }
+        Value::Object(map) => {
+            let len = path.len();
+            for (key, item) in map.iter_mut() {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+                schema_reading(item, path)?;
+                path.truncate(len);
+            }
+            Ok(())
+        }
+        Value::Bool(_) | Value::String(_) => Ok(()),
+    }
+}
+
+/// `n` as an integer when it is a float with an integral value that an f64 holds exactly
+/// (|n| ≤ 2⁵³); −0.0 stays a float so that its sign survives.
+fn integral(n: &serde_json::Number) -> Option<serde_json::Number> {
+    const EXACT: f64 = 9_007_199_254_740_992.0; // 2^53
+    if n.is_i64() || n.is_u64() {
+        return None;
+    }
+    let x = n.as_f64()?;
+    if x.fract() != 0.0 || x.abs() > EXACT || (x == 0.0 && x.is_sign_negative()) {
+        return None;
+    }
+    Some(if x < 0.0 {
+        serde_json::Number::from(x as i64)
+    } else {
+        serde_json::Number::from(x as u64)
+    })
 }
 
 fn json_problem(path: &str, e: &serde_json::Error) -> ApiError {

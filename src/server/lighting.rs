@@ -4,6 +4,7 @@
 
 use super::AppState;
 use super::cache::Found;
+use super::cost;
 use super::error::ApiError;
 use super::extract::{ApiJson, envmap_query, in_query_terms};
 use super::handlers::{X_SKY_CACHE, header_text};
@@ -179,6 +180,7 @@ async fn irradiance(
         let e = ApiError::from(e);
         if query { in_query_terms(e) } else { e }
     })?;
+    cost::check(&valid.scene.atmosphere, &valid.scene.options)?;
     let found = s
         .cache
         .get(

@@ -12,7 +12,7 @@ mod conn;
 mod cost;
 mod envmap;
 mod error;
-mod extract;
+pub mod extract;
 mod handlers;
 mod images;
 mod layers;
