@@ -24,7 +24,7 @@ info:
     | 422 | `urn:skyserve:problem:invalid` | well-formed, but a field is missing, unknown, of the wrong type, not finite (`1e999`), or out of its range |
     | 404 | `urn:skyserve:problem:not-found` | no such route |
     | 405 | `urn:skyserve:problem:method-not-allowed` | the route does not answer that method |
-    | 503 | `urn:skyserve:problem:busy` | every worker is busy and the wait queue (`--queue`) is full; see `Retry-After` |
+    | 503 | `urn:skyserve:problem:busy` | every worker is busy and the wait queue (`--queue`) is full, the connection cap is reached, or (maps) the images held by answers not yet read would pass `--flight-bytes`; see `Retry-After` |
     | 503 | `urn:skyserve:problem:timeout` | the request took longer than `--request-timeout` (default 30 s); a LUT build it started goes on and is cached, so a retry (`Retry-After`) may find it ready |
     | 500 | `urn:skyserve:problem:internal` | a fault of the server itself; never caused by what a client sent |
 

@@ -7,6 +7,8 @@ and exits 1 when its limit breaks.
   faults.py slowloris ADDR N    N half-sent heads; /healthz answers meanwhile, heads closed
   faults.py idle ADDR N         N silent connections; /healthz answers (200) within 15 s
   faults.py slowreaders ADDR N  N clients ask a 4096-wide EXR and never read
+  faults.py distinctreaders ADDR N  N clients ask N different 4096-wide EXRs and never read:
+                                every answer 200 or 503, /healthz answers
 """
 import json, socket, sys, threading, time
 
@@ -141,8 +143,31 @@ def slowreaders(addr, n):
     [s.close() for s in socks]
     return st == 200
 
+def distinctreaders(addr, n):
+    socks = []
+    for i in range(n):
+        path = f"/v1/envmap?preset=earth&sun_zenith_deg={30 + i * 0.5}&width=4096&format=exr&quality=draft"
+        s = socket.create_connection(split(addr), timeout=60)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        s.sendall(f"GET {path} HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+        socks.append(s)
+    time.sleep(25)
+    st, ms = healthz_ms(addr)
+    statuses = {}
+    for s in socks:
+        try:
+            line = s.recv(12)
+            code = int(line.split(b" ")[1]) if line.startswith(b"HTTP/1.1 ") else 0
+        except Exception:
+            code = 0
+        statuses[code] = statuses.get(code, 0) + 1
+        s.close()
+    print(f"distinct slow readers: {n} clients of different 4096-wide EXRs, never reading: "
+          f"answers {dict(sorted(statuses.items()))}; /healthz {st} in {ms:.1f} ms")
+    return st == 200 and set(statuses) <= {200, 503}
+
 if __name__ == "__main__":
     what, addr = sys.argv[1], sys.argv[2]
     arg = int(sys.argv[3])
-    ok = {"herd": herd, "probe": probe, "slowloris": slowloris, "idle": idle, "slowreaders": slowreaders}[what](addr, arg)
+    ok = {"herd": herd, "probe": probe, "slowloris": slowloris, "idle": idle, "slowreaders": slowreaders, "distinctreaders": distinctreaders}[what](addr, arg)
     sys.exit(0 if ok else 1)

@@ -122,5 +122,11 @@ python3 scripts/faults.py slowreaders "127.0.0.1:$PORT" 30 || fail "slow readers
 r=$(rss_mib); echo "slow readers: peak RSS $r MiB (bound $((512 + IMG + 256)))"
 [ "$r" -le $((512 + IMG + 256)) ] || fail "slow readers: peak RSS $r MiB"
 stop
+echo "== slow readers of distinct maps (--flight-bytes ${IMG}MiB)"
+start --no-prewarm --image-cache-bytes ${IMG}MiB --flight-bytes ${IMG}MiB --cache-bytes ${CACHE}MiB
+python3 scripts/faults.py distinctreaders "127.0.0.1:$PORT" 30 || fail "distinct slow readers"
+r=$(rss_mib); echo "distinct slow readers: peak RSS $r MiB (bound $((CACHE + IMG + IMG + 256)))"
+[ "$r" -le $((CACHE + IMG + IMG + 256)) ] || fail "distinct slow readers: peak RSS $r MiB"
+stop
 [ $FAIL = 0 ] && echo "ALL LIMITS HELD" || echo "SOME LIMITS BROKEN"
 exit $FAIL

@@ -361,6 +361,10 @@ pub struct ServeArgs {
     /// KiB/MiB/GiB suffix; 0 keeps none).
     #[arg(long, default_value = "256MiB", value_parser = parse_bytes)]
     pub image_cache_bytes: u64,
+    /// Byte budget of the distinct maps held by answers not yet read by their clients (slow
+    /// readers); a new map over it is answered 503 with Retry-After.
+    #[arg(long, default_value = "256MiB", value_parser = parse_bytes)]
+    pub flight_bytes: u64,
 }
 
 /// `512`, `64KiB`, `512MiB`, `2GiB` (also K/M/G, KB/MB/GB as binary multiples).
@@ -437,6 +441,7 @@ impl ServeArgs {
             max_connections: self.max_connections.max(1),
             shutdown_grace: self.shutdown_grace,
             image_cache_bytes: usize::try_from(self.image_cache_bytes).unwrap_or(usize::MAX),
+            flight_bytes: usize::try_from(self.flight_bytes).unwrap_or(usize::MAX),
         })
     }
 }

@@ -293,3 +293,50 @@ fn sigterm_drains_for_at_most_the_grace_then_exits_zero() {
     };
     assert_eq!(status.code(), Some(0));
 }
+
+#[test]
+fn maps_held_by_slow_readers_are_bounded_in_bytes() {
+    // A 2048-wide EXR is 25 MB: more than loopback's socket buffers take, so a client that
+    // never reads keeps most of it in the server; two of them would pass the 40 MiB budget.
+    let s = Server::quiet(&["--flight-bytes", "40MiB"]);
+    let map = |zenith: u32| {
+        format!("/v1/envmap?sun_zenith_deg={zenith}&quality=draft&width=2048&format=exr")
+    };
+    let mut slow = TcpStream::connect(&s.addr).expect("connect");
+    let head = format!("GET {} HTTP/1.1\r\nHost: x\r\n\r\n", map(30));
+    slow.write_all(head.as_bytes()).expect("write");
+    // Its answer starts (the status line arrives), then the client stops reading.
+    let mut first = [0u8; 12];
+    slow.read_exact(&mut first).expect("status line");
+    assert_eq!(&first, b"HTTP/1.1 200");
+    let t0 = Instant::now();
+    while s.metric("skyserve_image_flight_bytes") < 20e6 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the slow answer never counted"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let refused = s.get(&map(40));
+    assert_eq!(refused.status, 503, "{}", refused.text());
+    assert!(
+        refused.text().contains("--flight-bytes"),
+        "{}",
+        refused.text()
+    );
+    assert!(refused.header("retry-after").is_some());
+    // The same map as the slow one shares its buffer: no new bytes, answered.
+    assert_eq!(s.get(&map(30)).status, 200);
+    // Once the slow client goes, its bytes are released and the other map is served.
+    drop(slow);
+    let t0 = Instant::now();
+    loop {
+        let r = s.get(&map(40));
+        if r.status == 200 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "{}", r.text());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_eq!(s.metric("skyserve_image_flight_bytes"), 0.0);
+}

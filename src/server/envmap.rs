@@ -6,6 +6,7 @@ use super::cache::CacheStatus;
 use super::cost;
 use super::error::ApiError;
 use super::extract::{ApiJson, envmap_query, in_query_terms};
+use super::flight;
 use super::handlers::{
     IMAGE_CACHE_CONTROL, X_SKY_BAKE_MS, X_SKY_BUILD_MS, X_SKY_CACHE, X_SKY_ENCODE_MS, X_SKY_ORDERS,
     X_SKY_ORIGINAL_BUILD_MS, X_SKY_PLAN, header_text,
@@ -95,6 +96,8 @@ async fn envmap(
         )
             .into_response());
     }
+    // Claimed before any work: refused here, a map costs nothing.
+    let ticket = s.flight.admit(&tag, flight::estimate(&valid))?;
     let domain = s.domain_for(
         &valid.scene.atmosphere,
         &valid.scene.options,
@@ -144,6 +147,7 @@ async fn envmap(
         })
     };
     let (image, image_hit) = s.images.get_or_make(&tag, make).await?;
+    ticket.settle(image.bytes.len());
     if image_hit {
         s.metrics.image_hits.inc();
     } else {
@@ -183,7 +187,8 @@ async fn envmap(
         (X_SKY_BAKE_MS, header_text(&format!("{bake_ms:.1}"))),
         (X_SKY_ENCODE_MS, header_text(&format!("{encode_ms:.1}"))),
     ];
-    // The body shares the cached buffer (a reference count, not a copy).
-    let bytes = image.bytes.clone();
+    // The body shares the cached buffer (a reference count, not a copy) and holds the ticket
+    // until hyper drops the last of it.
+    let bytes = ticket.body(image.bytes.clone());
     Ok((h, bytes).into_response())
 }

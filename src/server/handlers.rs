@@ -115,6 +115,7 @@ pub async fn metrics(State(s): Shared) -> Response {
             .iter()
             .map(|p| p.rejected.load(std::sync::atomic::Ordering::Relaxed))
             .sum(),
+        flight_bytes: s.flight.usage().0,
     };
     (
         [(

@@ -46,6 +46,7 @@ pub struct Gauges {
     pub running: usize,
     pub queued: usize,
     pub rejected: u64,
+    pub flight_bytes: usize,
 }
 
 /// The scrape-time values, set just before each exposition.
@@ -58,6 +59,7 @@ struct Sampled {
     builds_in_flight: Gauge,
     workers: Gauge,
     queue_capacity: Gauge,
+    flight_bytes: Gauge,
     running: Gauge,
     queued: Gauge,
 }
@@ -240,6 +242,11 @@ impl Default for Metrics {
                 &sampled.queue_capacity,
             ),
             (
+                "skyserve_image_flight_bytes",
+                "Bytes of distinct images held by answers not yet read (--flight-bytes)",
+                &sampled.flight_bytes,
+            ),
+            (
                 "skyserve_work_running",
                 "Heavy jobs (builds, bakes, encodes) running now",
                 &sampled.running,
@@ -329,6 +336,7 @@ impl Metrics {
             (&s.queue_capacity, g.queue_capacity),
             (&s.running, g.running),
             (&s.queued, g.queued),
+            (&s.flight_bytes, g.flight_bytes),
         ] {
             gauge.set(gauge_value(v));
         }

@@ -13,6 +13,7 @@ mod cost;
 mod envmap;
 mod error;
 pub mod extract;
+mod flight;
 mod handlers;
 mod images;
 mod layers;
@@ -50,6 +51,8 @@ use tower_http::trace::TraceLayer;
 
 /// Default byte budget of the image cache: 256 MiB.
 pub const DEFAULT_IMAGE_CACHE_BYTES: u64 = 256 << 20;
+/// Default `--flight-bytes`: maps held by answers in flight to slow readers.
+pub const DEFAULT_FLIGHT_BYTES: u64 = 256 << 20;
 /// Default byte bound of the LUT cache: 512 MiB.
 pub const DEFAULT_CACHE_BYTES: u64 = 512 << 20;
 /// Default number of heavy jobs that may wait for a worker.
@@ -101,6 +104,8 @@ pub struct Config {
     pub shutdown_grace: Duration,
     /// Byte budget of the encoded maps kept for repeated requests.
     pub image_cache_bytes: usize,
+    /// Byte budget of the distinct maps held by answers that clients have not yet read.
+    pub flight_bytes: usize,
 }
 
 impl Default for Config {
@@ -120,6 +125,7 @@ impl Default for Config {
             max_connections: DEFAULT_MAX_CONNECTIONS,
             shutdown_grace: DEFAULT_SHUTDOWN_GRACE,
             image_cache_bytes: DEFAULT_IMAGE_CACHE_BYTES as usize,
+            flight_bytes: DEFAULT_FLIGHT_BYTES as usize,
         }
     }
 }
@@ -141,6 +147,8 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Encoded maps of repeated requests, shared by every client answered them.
     pub images: images::ImageCache,
+    /// The byte budget of maps held by answers in flight ([`flight`]).
+    pub flight: Arc<flight::Flight>,
     /// The key of the full set that answers every scene of the prewarmed preset at the
     /// default options ([`AppState::domain_for`]); `None` if the preset is missing.
     full_key: Option<LutKey>,
@@ -264,6 +272,7 @@ pub fn state(config: Config) -> Shared {
     let pool = WorkPool::new("LUT builds", config.workers, config.queue, 2.0);
     let bakes = WorkPool::new("bakes", config.workers, config.queue, 0.05);
     let images = images::ImageCache::new(config.image_cache_bytes);
+    let flight = flight::Flight::new(config.flight_bytes);
     let cache = LutCache::new(config.cache_bytes, Arc::clone(&pool), Arc::clone(&metrics));
     let full_key =
         prewarm_atmosphere().map(|a| LutKey::new(&a, &LutOptions::default(), &Domain::Full));
@@ -274,6 +283,7 @@ pub fn state(config: Config) -> Shared {
         bakes,
         metrics,
         images,
+        flight,
         full_key,
     })
 }
