@@ -15,7 +15,7 @@ use skyserve::lut::multiple::{
 };
 use skyserve::lut::transmittance::ColumnTable;
 use skyserve::lut::{LutOptions, LutSet, Quality, mu_s_min};
-use skyserve::render::request::Scene;
+use skyserve::render::request::{RadianceRequest, Scene};
 use skyserve::render::units::Units;
 use skyserve::render::{RadianceParts, radiance};
 use std::hint::black_box;
@@ -103,6 +103,31 @@ fn bench(c: &mut Criterion) {
     c.bench_function("encode EXR 1024×512", |b| b.iter(|| encode_exr(&map)));
     c.bench_function("encode HDR 1024×512", |b| b.iter(|| encode_hdr(&map)));
     let _ = mu_s_min(&atm);
+
+    // Reading a request body: the server's reading (a JSON value held to the schema, then the
+    // request type) against serde's direct one, on the load test's 16-view radiance body.
+    let views: Vec<String> = (0..16)
+        .map(|i| {
+            format!(
+                r#"{{"zenith_deg": {:.1}, "azimuth_deg": {:.1}}}"#,
+                5.0 + 5.5 * i as f64,
+                22.5 * i as f64
+            )
+        })
+        .collect();
+    let body = format!(
+        r#"{{"atmosphere": {{"preset": "earth"}}, "sun": {{"zenith_deg": 60, "azimuth_deg": 90}}, "views": [{}], "units": "luminance"}}"#,
+        views.join(", ")
+    );
+    c.bench_function("parse radiance body (server reading)", |b| {
+        b.iter(|| {
+            skyserve::server::extract::parse_json::<RadianceRequest>(black_box(body.as_bytes()))
+                .map(|_| ())
+        })
+    });
+    c.bench_function("parse radiance body (serde direct)", |b| {
+        b.iter(|| serde_json::from_slice::<RadianceRequest>(black_box(body.as_bytes())).map(|_| ()))
+    });
 }
 
 criterion_group! {

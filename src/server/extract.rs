@@ -12,6 +12,7 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 use axum::http::{HeaderMap, StatusCode, header};
 use serde::de::DeserializeOwned;
+use std::fmt::Write as _;
 
 /// A JSON body deserialised with the path of the failing field kept (`sun.zenith_deg: invalid
 /// type: string "abc", expected f64`), unlike axum's `Json`, whose rejection is plain text.
@@ -70,6 +71,14 @@ fn is_json(headers: &HeaderMap) -> bool {
 /// default), and a number with an integral value is an integer whichever way it is written
 /// (`27.0` is JSON Schema's integer 27, which serde would refuse for an integer field).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    // Most bodies hold no `null` and no integer spelled as a float: serde's direct reading
+    // then gives the same value at a fifth of the cost. Anything else (a `null` token, or a
+    // body serde refuses) is read through the value below, which has the last word.
+    if !contains(bytes, b"null")
+        && let Ok(v) = serde_json::from_slice::<T>(bytes)
+    {
+        return Ok(v);
+    }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
     let mut value: serde_json::Value =
         serde_path_to_error::deserialize(&mut *de).map_err(problem_at)?;
@@ -89,6 +98,12 @@ fn problem_at(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
         .collect::<Vec<_>>()
         .join(".");
     json_problem(&path, &e.into_inner())
+}
+
+/// Whether `needle` occurs in `haystack` (inside a string too: a false alarm costs only the
+/// slower reading).
+fn contains(haystack: &[u8], needle: &[u8]) -> bool {
+    memchr::memmem::find(haystack, needle).is_some()
 }
 
 /// Refuses `null` anywhere (naming its path) and writes integral numbers as integers.
@@ -115,7 +130,8 @@ fn schema_reading(value: &mut serde_json::Value, path: &mut String) -> Result<()
         Value::Array(items) => {
             let len = path.len();
             for (i, item) in items.iter_mut().enumerate() {
-                path.push_str(&format!("[{i}]"));
+                // Writing into a String cannot fail.
+                let _ = write!(path, "[{i}]");
                 schema_reading(item, path)?;
                 path.truncate(len);
             }
