@@ -40,6 +40,40 @@ impl Shell {
     }
 
     /// The same shell with a linear μs axis over [lo, hi] (lo < hi).
+    /// Every field, derived ones included, for the stored form of a set (`lut::stored`):
+    /// `(bottom, top, horizon length, mu_s_min, A, linear μs range)`.
+    pub fn raw(&self) -> ([f64; 5], Option<(f64, f64)>) {
+        (
+            [
+                self.bottom_radius,
+                self.top_radius,
+                self.horizon_length,
+                self.mu_s_min,
+                self.mu_s_big_a,
+            ],
+            self.mu_s_linear,
+        )
+    }
+
+    /// The shell [`Shell::raw`] gave, bit for bit (nothing recomputed).
+    pub fn from_raw(v: [f64; 5], mu_s_linear: Option<(f64, f64)>) -> Shell {
+        let [
+            bottom_radius,
+            top_radius,
+            horizon_length,
+            mu_s_min,
+            mu_s_big_a,
+        ] = v;
+        Shell {
+            bottom_radius,
+            top_radius,
+            horizon_length,
+            mu_s_min,
+            mu_s_big_a,
+            mu_s_linear,
+        }
+    }
+
     pub fn with_linear_mu_s(mut self, lo: f64, hi: f64) -> Shell {
         self.mu_s_linear = Some((lo, hi.max(lo + 1e-6)));
         self

@@ -17,6 +17,7 @@ pub mod scene;
 pub mod segments;
 pub mod single;
 pub mod skyview;
+pub mod stored;
 pub mod sunframe;
 pub mod table;
 pub mod transfer;

@@ -94,6 +94,27 @@ impl LutKey {
         }
     }
 
+    /// The key as one string, every float by its bits: what a set is stored under outside
+    /// the process (`lut::stored` writes it into the set's header and checks it on reading).
+    pub fn canonical(&self) -> String {
+        let hex = |b: Option<u64>| b.map_or_else(|| "-".to_string(), |b| format!("{b:016x}"));
+        let scene = match self.scene {
+            Some((r, mu_s, ground)) => format!("{r:016x},{mu_s:016x},{}", u8::from(ground)),
+            None => "-".to_string(),
+        };
+        format!(
+            "{}|{}|{:016x}|{}|{}|{}|{}",
+            self.atmosphere.as_str(),
+            self.quality.name(),
+            self.tolerance_bits,
+            self.max_orders
+                .map_or_else(|| "-".to_string(), |n| n.to_string()),
+            scene,
+            u8::from(self.transmittance_only),
+            hex(self.altitude),
+        )
+    }
+
     /// The altitude set of a scene's observer, which serves every sun there.
     pub fn at_altitude(&self) -> Option<LutKey> {
         self.scene.map(|(r, _, _)| LutKey {

@@ -66,18 +66,18 @@ pub struct TransferSpec {
 /// vanish), then the tail factor `f / (1 − f)` of orders ≥ 3.
 const LN_L0: usize = 0;
 const TAIL: usize = 7;
-type Texel = [Vec4; 8];
+pub(in crate::lut) type Texel = [Vec4; 8];
 
 /// The moments of single scattering over (r, μs), for one channel group.
 #[derive(Clone, Debug)]
 pub struct Transfer {
-    shell: Shell,
-    n_r: usize,
-    n_mu_s: usize,
-    mu_s_range: (f64, f64),
-    texels: Vec<Texel>,
+    pub(in crate::lut) shell: Shell,
+    pub(in crate::lut) n_r: usize,
+    pub(in crate::lut) n_mu_s: usize,
+    pub(in crate::lut) mu_s_range: (f64, f64),
+    pub(in crate::lut) texels: Vec<Texel>,
     /// Legendre coefficients k₁, k₂ of the Mie phase function.
-    mie_k: (f32, f32),
+    pub(in crate::lut) mie_k: (f32, f32),
     /// Largest transfer fraction f over the table and the lanes.
     pub f_max: f32,
 }
