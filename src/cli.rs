@@ -359,6 +359,29 @@ pub struct ServeArgs {
     /// KiB/MiB/GiB suffix; 0 keeps none).
     #[arg(long, default_value = "256MiB", value_parser = parse_bytes)]
     pub image_cache_bytes: u64,
+    /// A Redis server shared by the replicas behind one load balancer
+    /// (`redis://HOST:PORT`): a second cache level for LUT sets and maps, and the build lease
+    /// that makes a cold herd build once across them [default: none, everything in this
+    /// process]. If it is down, slow or full, the replica builds itself.
+    #[arg(long, value_parser = parse_store_url)]
+    pub store: Option<String>,
+    /// How long a set or map written to the store lives there (`7d`, `12h`, `30m`).
+    #[arg(long, default_value = "7d", value_parser = parse_duration)]
+    pub store_ttl: Duration,
+    /// How long a build lease lives unless its holder renews it (every third of it while it
+    /// builds): the longest the others wait for a replica that died while building.
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    pub store_lease: Duration,
+}
+
+/// `redis://HOST:PORT` (or `redis://HOST:PORT/DB`), checked without connecting.
+fn parse_store_url(s: &str) -> Result<String, String> {
+    let t = s.trim();
+    if !t.starts_with("redis://") {
+        return Err(format!("\"{s}\": expected redis://HOST:PORT"));
+    }
+    redis::Client::open(t).map_err(|e| format!("\"{s}\": {e}"))?;
+    Ok(t.to_string())
 }
 
 /// `512`, `64KiB`, `512MiB`, `2GiB` (also K/M/G, KB/MB/GB as binary multiples).
@@ -398,9 +421,11 @@ fn parse_duration(s: &str) -> Result<Duration, String> {
         "" | "s" => n,
         "ms" => n / 1e3,
         "m" | "min" => n * 60.0,
+        "h" => n * 3600.0,
+        "d" => n * 86400.0,
         other => {
             return Err(format!(
-                "\"{s}\": unknown unit \"{other}\" (use ms, s or m)"
+                "\"{s}\": unknown unit \"{other}\" (use ms, s, m, h or d)"
             ));
         }
     };
@@ -435,6 +460,11 @@ impl ServeArgs {
             max_connections: self.max_connections.max(1),
             shutdown_grace: self.shutdown_grace,
             image_cache_bytes: usize::try_from(self.image_cache_bytes).unwrap_or(usize::MAX),
+            store: self.store.clone().map(|url| server::StoreConfig {
+                url,
+                ttl: self.store_ttl,
+                lease: self.store_lease,
+            }),
         })
     }
 }

@@ -11,10 +11,15 @@
 //! in its own task, so once running it completes (and is cached) even if every client that
 //! asked for it goes away; a build whose every client left while it still waited for a worker
 //! gives up its place in the queue instead.
+//!
+//! With a store (`--store`), a miss looks there before building, and the build takes the
+//! fleet's lease first, so that a cold herd spread over several replicas builds once
+//! ([`super::store`]); what is built is written there after the clients have their answer.
 
 use super::error::ApiError;
 use super::metrics::Metrics;
-use super::pool::WorkPool;
+use super::pool::{Ticket, WorkPool};
+use super::store::{Fleet, Store};
 use crate::atmosphere::Atmosphere;
 use crate::lut::{Domain, LutKey, LutOptions, LutSet};
 use lru::LruCache;
@@ -64,6 +69,8 @@ pub struct LutCache {
     capacity: usize,
     pool: Arc<WorkPool>,
     metrics: Arc<Metrics>,
+    /// The second level shared by replicas, if configured.
+    store: Option<Arc<Store>>,
 }
 
 /// What a lookup found under the lock.
@@ -73,7 +80,12 @@ enum Step {
 }
 
 impl LutCache {
-    pub fn new(capacity: usize, pool: Arc<WorkPool>, metrics: Arc<Metrics>) -> Arc<LutCache> {
+    pub fn new(
+        capacity: usize,
+        pool: Arc<WorkPool>,
+        metrics: Arc<Metrics>,
+        store: Option<Arc<Store>>,
+    ) -> Arc<LutCache> {
         Arc::new(LutCache {
             inner: Mutex::new(Inner {
                 sets: LruCache::unbounded(),
@@ -83,6 +95,7 @@ impl LutCache {
             capacity,
             pool,
             metrics,
+            store,
         })
     }
 
@@ -172,27 +185,87 @@ impl LutCache {
         drop(g);
         let cache = Arc::clone(self);
         tokio::spawn(async move {
-            let left = cache.every_client_left(&key, &tx);
-            let job = move || LutSet::build_domain(atmosphere, options, domain);
-            let Some(ran) = ticket.run_unless(job, left).await else {
-                cache.metrics.builds_abandoned.inc();
-                tracing::info!("LUT build abandoned before it started: every client left");
-                return;
-            };
-            let built = ran.map(|t| {
-                cache.metrics.record_queue_wait(t.queue_s);
-                (Arc::new(t.value), t.run_s)
-            });
-            let seconds = built.as_ref().map_or(0.0, |(_, s)| *s);
-            if built.is_ok() {
-                cache.metrics.record_build(seconds);
-            }
-            let built = built.map(|(lut, _)| lut);
-            cache.finish(&key, &built, seconds);
-            // Nobody listening (every client left) is fine: the set is cached all the same.
-            let _ = tx.send(Some(built));
+            cache
+                .fill(key, tx, ticket, atmosphere, options, domain)
+                .await;
         });
         Ok(Step::Wait(rx))
+    }
+
+    /// Finds the set of `key` in the store or builds it, caches it, and sends it to every
+    /// client waiting on `tx`; gives up if they all leave first.
+    async fn fill(
+        self: Arc<Self>,
+        key: LutKey,
+        tx: Arc<watch::Sender<Option<Outcome>>>,
+        ticket: Ticket,
+        atmosphere: Arc<Atmosphere>,
+        options: LutOptions,
+        domain: Domain,
+    ) {
+        let mut left = std::pin::pin!(self.every_client_left(&key, &tx));
+        let mut lease = None;
+        if let Some(store) = &self.store {
+            let fleet = tokio::select! {
+                f = store.find_or_lease(&key, &atmosphere, options) => f,
+                _ = &mut left => {
+                    tracing::info!("LUT lookup abandoned while the fleet was asked: every client left");
+                    return;
+                }
+            };
+            match fleet {
+                Fleet::Loaded(set) => {
+                    let lut = Arc::new(set);
+                    let seconds = lut.timing_ms.total / 1e3;
+                    let loaded = Ok(lut);
+                    self.finish(&key, &loaded, seconds, "LUT set loaded from the store");
+                    let _ = tx.send(Some(loaded));
+                    return;
+                }
+                Fleet::Build(l) => lease = l,
+            }
+        }
+        let job = move || LutSet::build_domain(atmosphere, options, domain);
+        let running = ticket.run_unless(job, &mut left);
+        let ran = match (&self.store, &lease) {
+            // The lease is renewed for as long as the build runs.
+            (Some(store), Some(l)) => tokio::select! {
+                ran = running => ran,
+                _ = store.keep_renewing(l) => None,
+            },
+            _ => running.await,
+        };
+        let Some(ran) = ran else {
+            self.metrics.builds_abandoned.inc();
+            tracing::info!("LUT build abandoned before it started: every client left");
+            if let (Some(store), Some(l)) = (&self.store, lease) {
+                store.release(l).await;
+            }
+            return;
+        };
+        let built = ran.map(|t| {
+            self.metrics.record_queue_wait(t.queue_s);
+            (Arc::new(t.value), t.run_s)
+        });
+        let seconds = built.as_ref().map_or(0.0, |(_, s)| *s);
+        if built.is_ok() {
+            self.metrics.record_build(seconds);
+        }
+        let built = built.map(|(lut, _)| lut);
+        self.finish(&key, &built, seconds, "LUT set built");
+        // Nobody listening (every client left) is fine: the set is cached all the same.
+        let _ = tx.send(Some(built.clone()));
+        // The clients have their answer; now the fleet gets the set.
+        if let Some(store) = &self.store {
+            match built {
+                Ok(lut) => store.save_set(&key, lut, lease).await,
+                Err(_) => {
+                    if let Some(l) = lease {
+                        store.release(l).await;
+                    }
+                }
+            }
+        }
     }
 
     /// Resolves once no client waits for the build of `key` any more, having taken it out of
@@ -210,7 +283,7 @@ impl LutCache {
 
     /// Moves a finished build from pending into the cache, evicting least recently used
     /// sets until it fits; a set larger than the whole cache is served but not kept.
-    fn finish(&self, key: &LutKey, built: &Outcome, seconds: f64) {
+    fn finish(&self, key: &LutKey, built: &Outcome, seconds: f64, how: &'static str) {
         let mut g = self.lock();
         g.pending.remove(key);
         let lut = match built {
@@ -226,7 +299,7 @@ impl LutCache {
             orders = lut.orders.orders_computed,
             bytes = size,
             build_ms = seconds * 1e3,
-            "LUT set built"
+            "{how}"
         );
         if size > self.capacity {
             self.metrics.cache_not_kept.inc();

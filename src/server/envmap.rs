@@ -111,7 +111,14 @@ async fn envmap(
         file_stem,
         ..
     } = valid;
+    let key = &tag;
     let make = || async move {
+        // Another replica (or this one, before a restart) may have made it already.
+        if let Some(store) = &s.store
+            && let Some(image) = store.load_image(key).await
+        {
+            return Ok(image);
+        }
         let found = s.cache.get(atmosphere, options, domain).await?;
         let lut = Arc::clone(&found.lut);
         let (bytes, bake_ms, encode_ms) = s
@@ -141,9 +148,18 @@ async fn envmap(
             },
             bake_ms,
             encode_ms,
+            from_store: false,
         })
     };
     let (image, image_hit) = s.images.get_or_make(&tag, make).await?;
+    if let Some(store) = &s.store
+        && !image_hit
+        && !image.from_store
+    {
+        // Made here: the fleet gets it too, after this answer.
+        let (store, image, tag) = (Arc::clone(store), Arc::clone(&image), tag.clone());
+        tokio::spawn(async move { store.save_image(&tag, &image).await });
+    }
     if image_hit {
         s.metrics.image_hits.inc();
     } else {

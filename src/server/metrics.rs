@@ -90,6 +90,8 @@ pub struct Metrics {
     /// Images answered from the image cache, and encoded.
     pub image_hits: Counter,
     pub image_misses: Counter,
+    /// The shared store's counters (`--store`); exposed only when a store is configured.
+    pub store: StoreMetrics,
     /// Held while the scrape-time values are set and written, so two scrapes cannot
     /// interleave.
     sampled: Mutex<Sampled>,
@@ -270,8 +272,121 @@ impl Default for Metrics {
             connections_refused,
             image_hits,
             image_misses,
+            store: StoreMetrics::default(),
             sampled: Mutex::new(sampled),
         }
+    }
+}
+
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct KindLabels {
+    kind: &'static str,
+}
+
+/// What the store (`--store`, the second cache level shared by replicas) did: lookups
+/// answered and not, calls that failed, sets refused on reading, bytes moved, the time a set
+/// takes to load, and the misses that waited for another replica's build.
+pub struct StoreMetrics {
+    hits: Family<KindLabels, Counter>,
+    misses: Family<KindLabels, Counter>,
+    pub errors: Counter,
+    pub corrupt: Counter,
+    pub read_bytes: Counter,
+    pub written_bytes: Counter,
+    pub lease_waits: Counter,
+    pub load_seconds: Histogram,
+}
+
+impl Default for StoreMetrics {
+    fn default() -> Self {
+        StoreMetrics {
+            hits: Family::default(),
+            misses: Family::default(),
+            errors: Counter::default(),
+            corrupt: Counter::default(),
+            read_bytes: Counter::default(),
+            written_bytes: Counter::default(),
+            lease_waits: Counter::default(),
+            load_seconds: Histogram::new(LATENCY_BUCKETS),
+        }
+    }
+}
+
+/// What a store lookup was for.
+#[derive(Clone, Copy, Debug)]
+pub enum StoreKind {
+    Lut,
+    Image,
+}
+
+impl StoreMetrics {
+    fn labels(kind: StoreKind) -> KindLabels {
+        KindLabels {
+            kind: match kind {
+                StoreKind::Lut => "lut",
+                StoreKind::Image => "image",
+            },
+        }
+    }
+
+    pub fn hit(&self, kind: StoreKind) {
+        self.hits.get_or_create(&Self::labels(kind)).inc();
+    }
+
+    pub fn miss(&self, kind: StoreKind) {
+        self.misses.get_or_create(&Self::labels(kind)).inc();
+    }
+
+    fn register(&self, registry: &mut Registry) {
+        for kind in [StoreKind::Lut, StoreKind::Image] {
+            // Both kinds from the start, so a dashboard sees 0 rather than nothing.
+            let _ = self.hits.get_or_create(&Self::labels(kind));
+            let _ = self.misses.get_or_create(&Self::labels(kind));
+        }
+        registry.register(
+            "skyserve_store_hits",
+            "Store lookups answered (kind: lut sets or images)",
+            self.hits.clone(),
+        );
+        registry.register(
+            "skyserve_store_misses",
+            "Store lookups that found nothing (kind: lut sets or images)",
+            self.misses.clone(),
+        );
+        for (name, help, c) in [
+            (
+                "skyserve_store_errors",
+                "Store calls that failed or took longer than their timeout (the replica went on without the store)",
+                &self.errors,
+            ),
+            (
+                "skyserve_store_corrupt",
+                "Stored LUT sets refused on reading (checksum, version, key, length) and deleted",
+                &self.corrupt,
+            ),
+            (
+                "skyserve_store_read_bytes",
+                "Bytes read from the store",
+                &self.read_bytes,
+            ),
+            (
+                "skyserve_store_written_bytes",
+                "Bytes written to the store",
+                &self.written_bytes,
+            ),
+            (
+                "skyserve_store_lease_waits",
+                "LUT misses that waited for another replica's build instead of building",
+                &self.lease_waits,
+            ),
+        ] {
+            registry.register(name, help, c.clone());
+        }
+        registry.register(
+            "skyserve_store_load_seconds",
+            "Time to fetch a LUT set from the store and check and decode it",
+            self.load_seconds.clone(),
+        );
     }
 }
 
@@ -281,6 +396,14 @@ fn gauge_value(n: usize) -> i64 {
 }
 
 impl Metrics {
+    /// The metrics of a replica with a store: every sample of [`Metrics::default`] and the
+    /// store's.
+    pub fn with_store() -> Metrics {
+        let mut m = Metrics::default();
+        m.store.register(&mut m.registry);
+        m
+    }
+
     pub fn record_request(&self, method: &str, route: &str, status: u16, seconds: f64) {
         self.requests
             .get_or_create(&RequestLabels {

@@ -19,12 +19,14 @@ mod layers;
 mod lighting;
 mod metrics;
 mod pool;
+mod store;
 mod tag;
 pub mod version;
 
 pub use cache::{CacheStatus, LutCache};
 pub use error::ApiError;
 pub use extract::parse_json;
+pub use store::StoreConfig;
 
 use crate::atmosphere::{Atmosphere, preset};
 use crate::lut::{Domain, LutKey, LutOptions};
@@ -101,6 +103,8 @@ pub struct Config {
     pub shutdown_grace: Duration,
     /// Byte budget of the encoded maps kept for repeated requests.
     pub image_cache_bytes: usize,
+    /// The store shared by replicas (`--store`): `None` keeps everything in this process.
+    pub store: Option<StoreConfig>,
 }
 
 impl Default for Config {
@@ -120,6 +124,7 @@ impl Default for Config {
             max_connections: DEFAULT_MAX_CONNECTIONS,
             shutdown_grace: DEFAULT_SHUTDOWN_GRACE,
             image_cache_bytes: DEFAULT_IMAGE_CACHE_BYTES as usize,
+            store: None,
         }
     }
 }
@@ -141,6 +146,8 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Encoded maps of repeated requests, shared by every client answered them.
     pub images: images::ImageCache,
+    /// The second cache level shared by replicas, if configured.
+    pub store: Option<Arc<store::Store>>,
     /// The key of the full set that answers every scene of the prewarmed preset at the
     /// default options ([`AppState::domain_for`]); `None` if the preset is missing.
     full_key: Option<LutKey>,
@@ -259,12 +266,34 @@ pub fn router(state: Shared) -> Router {
 
 /// The shared state for a configuration (nothing started yet).
 pub fn state(config: Config) -> Shared {
-    let metrics = Arc::new(Metrics::default());
+    let metrics = Arc::new(if config.store.is_some() {
+        Metrics::with_store()
+    } else {
+        Metrics::default()
+    });
+    let store = config.store.clone().and_then(|c| {
+        store::Store::open(c, Arc::clone(&metrics))
+            .inspect(|s| {
+                tracing::info!(
+                    store = s.url(),
+                    "LUT sets and maps shared through the store"
+                )
+            })
+            .inspect_err(
+                |e| tracing::error!(error = %e, "no store: keeping everything in this process"),
+            )
+            .ok()
+    });
     // First guesses of a job's run time, until jobs have run: a build, a bake.
     let pool = WorkPool::new("LUT builds", config.workers, config.queue, 2.0);
     let bakes = WorkPool::new("bakes", config.workers, config.queue, 0.05);
     let images = images::ImageCache::new(config.image_cache_bytes);
-    let cache = LutCache::new(config.cache_bytes, Arc::clone(&pool), Arc::clone(&metrics));
+    let cache = LutCache::new(
+        config.cache_bytes,
+        Arc::clone(&pool),
+        Arc::clone(&metrics),
+        store.clone(),
+    );
     let full_key =
         prewarm_atmosphere().map(|a| LutKey::new(&a, &LutOptions::default(), &Domain::Full));
     Arc::new(AppState {
@@ -274,6 +303,7 @@ pub fn state(config: Config) -> Shared {
         bakes,
         metrics,
         images,
+        store,
         full_key,
     })
 }

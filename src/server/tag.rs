@@ -18,7 +18,7 @@ fn fnv1a(s: &str, salt: u8) -> u64 {
 }
 
 /// 32 hex digits: the two salted passes of [`fnv1a`].
-fn hash128(canonical: &str) -> String {
+pub fn hash128(canonical: &str) -> String {
     format!("{:016x}{:016x}", fnv1a(canonical, 0), fnv1a(canonical, 1))
 }
 
