@@ -4,7 +4,7 @@
 //! herd build once across the fleet (docs/design.md §8, docs/deploy.md).
 //!
 //! The store is a cache and nothing else: every call has a deadline (100 ms, plus the time its
-//! bytes take at 200 MB/s), and a call that fails or runs late is counted
+//! bytes take at 50 MB/s), and a call that fails or runs late is counted
 //! (`skyserve_store_errors_total`), logged, and answered as if the store were not there: the
 //! replica builds or bakes itself. Nothing a request gets depends on it being up.
 //!
@@ -30,8 +30,13 @@ use std::time::{Duration, Instant};
 
 /// The deadline of one call that moves few bytes.
 pub const CALL_TIMEOUT: Duration = Duration::from_millis(100);
-/// The rate a call's deadline allows for its bytes on top of [`CALL_TIMEOUT`].
-const BYTES_PER_S: f64 = 200e6;
+/// The rate a call's deadline allows for its bytes on top of [`CALL_TIMEOUT`]: well below
+/// what loopback or a LAN moves, since the replica's own builds share its cores (a 120 MB
+/// high-quality set missed 712 ms on 2 busy cores).
+const BYTES_PER_S: f64 = 50e6;
+/// The longest a replica waits for another's build while that one keeps renewing its lease;
+/// then it builds itself.
+const MAX_WAIT: Duration = Duration::from_secs(300);
 /// How often a replica waiting for another's build looks whether it is done.
 const POLL: Duration = Duration::from_millis(50);
 /// Maps larger than this are not stored (they are rare and quick to bake again).
@@ -138,8 +143,18 @@ impl Store {
         cmd: &redis::Cmd,
         deadline: Duration,
     ) -> Result<T, Failure> {
-        let mut conn = self.conn.clone();
-        match tokio::time::timeout(deadline, cmd.query_async::<T>(&mut conn)).await {
+        let attempt = async {
+            let mut conn = self.conn.clone();
+            match cmd.query_async::<T>(&mut conn).await {
+                // A connection Redis dropped (a restart): the manager reconnects, once.
+                Err(e) if e.is_io_error() || e.is_connection_dropped() => {
+                    let mut conn = self.conn.clone();
+                    cmd.query_async::<T>(&mut conn).await
+                }
+                r => r,
+            }
+        };
+        match tokio::time::timeout(deadline, attempt).await {
             Ok(Ok(v)) => Ok(v),
             Ok(Err(e)) => Err(Failure::Redis(e)),
             Err(_) => Err(Failure::Late(deadline)),
@@ -161,8 +176,9 @@ impl Store {
     }
 
     /// The set of `key` from the store, or the lease to build it, or leave to build it
-    /// without one. While another replica holds the lease, waits for its set (bounded by
-    /// four lease lifetimes, then builds).
+    /// without one. While another replica holds the lease, waits for its set (a holder that
+    /// dies lets its lease expire within `--store-lease`; one that lives but takes longer
+    /// than [`MAX_WAIT`] is not waited for).
     pub async fn find_or_lease(
         &self,
         key: &LutKey,
@@ -170,7 +186,7 @@ impl Store {
         options: LutOptions,
     ) -> Fleet {
         let (set_key, lease_key) = self.lut_key(key);
-        let give_up = Instant::now() + 4 * self.config.lease;
+        let give_up = Instant::now() + MAX_WAIT;
         let mut first = true;
         loop {
             match self.load_set(&set_key, key, atmosphere, options).await {
@@ -210,7 +226,7 @@ impl Store {
             // Until the set appears or the lease goes (its holder failed or died).
             loop {
                 if Instant::now() >= give_up {
-                    tracing::warn!(key = %set_key, "waited four lease times for another replica's build: building here");
+                    tracing::warn!(key = %set_key, "waited five minutes for another replica's build: building here");
                     return Fleet::Build(None);
                 }
                 tokio::time::sleep(POLL).await;
