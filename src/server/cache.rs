@@ -215,7 +215,7 @@ impl LutCache {
             };
             match fleet {
                 Fleet::Loaded(set) => {
-                    let lut = Arc::new(set);
+                    let lut: Arc<LutSet> = Arc::from(set);
                     let seconds = lut.timing_ms.total / 1e3;
                     let loaded = Ok(lut);
                     self.finish(&key, &loaded, seconds, "LUT set loaded from the store");

@@ -84,7 +84,7 @@ pub struct Lease {
 /// What the fleet has for a set this replica misses.
 pub enum Fleet {
     /// The set, read from the store (built by another replica, or by this one before).
-    Loaded(LutSet),
+    Loaded(Box<LutSet>),
     /// Build it here: holding the fleet's lease, or without one when the store failed.
     Build(Option<Lease>),
 }
@@ -190,7 +190,7 @@ impl Store {
         let mut first = true;
         loop {
             match self.load_set(&set_key, key, atmosphere, options).await {
-                Ok(Some(set)) => return Fleet::Loaded(set),
+                Ok(Some(set)) => return Fleet::Loaded(Box::new(set)),
                 Ok(None) => {}
                 Err(()) => return Fleet::Build(None),
             }
