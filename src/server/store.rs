@@ -189,6 +189,9 @@ impl Store {
         let give_up = Instant::now() + MAX_WAIT;
         let mut first = true;
         loop {
+            if Instant::now() >= give_up {
+                return Fleet::Build(None);
+            }
             match self.load_set(&set_key, key, atmosphere, options).await {
                 Ok(Some(set)) => return Fleet::Loaded(Box::new(set)),
                 Ok(None) => {}
