@@ -226,10 +226,10 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
 }
 
 /// Cases that miss the 1 % / 2 % target (docs/accuracy.md, "Energy"): the scene plan of a
-/// thick sky gains light (Rayleigh ×10, white ground, sun 30°: +0.5 / +4 / +13 %), `draft`
+/// thick sky gains light (Rayleigh ×10, white ground, sun 30°: +0.3 / +1.9 / +6.4 %), `draft`
 /// Rayleigh ×10 gains up to +9 % in the blue, a τ = 2 haze loses 5 % in the blue at `draft`,
-/// and the scene plan of a τ = 5 haze over a black ground gives nearly three times the
-/// light (as it did before the order loop's fixes).
+/// and a τ = 5 haze over a black ground is −4 / −5 / −6 % in the scene plan and +18 / +16 /
+/// +12 % in the full set at `draft`.
 #[test]
 #[ignore = "known misses of the energy target; see docs/accuracy.md"]
 fn thick_skies_of_every_plan_conserve_energy() {
@@ -278,7 +278,47 @@ fn thick_skies_of_every_plan_conserve_energy() {
         60.0,
         TOP,
     ));
+    failed.extend(check(
+        "haze τ 5",
+        &haze(5.0, 0.0),
+        Quality::Draft,
+        Plan::Full,
+        60.0,
+        TOP,
+    ));
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
+
+/// The scene plan of thick skies, held to the bounds it meets today (the target is the test
+/// above): before the scene's order loop took the full set's view texels and lobe rows for
+/// thick skies, Rayleigh ×10 over a white ground gained +13 % in the blue and a τ = 5 haze
+/// over a black ground gave 2.8 times the light.
+#[test]
+fn thick_skies_keep_their_light_in_the_scene_plan() {
+    let cases = [
+        (
+            "rayleigh ×10",
+            rayleigh(10.0, 1.0),
+            Quality::Balanced,
+            30.0,
+            0.07,
+        ),
+        ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.06),
+    ];
+    for (name, p, q, sun, bound) in cases {
+        let b = balance(&p, q, Plan::Scene, sun, TOP);
+        println!(
+            "{name} {} scene sun {sun}°: {:+.4} {:+.4} {:+.4}",
+            q.name(),
+            b[0],
+            b[1],
+            b[2]
+        );
+        assert!(
+            b.iter().all(|e| e.abs() <= bound),
+            "{name}: {b:?} over ±{bound}"
+        );
+    }
 }
 
 /// Every case of the grid; prints the table and fails on any case out of its bound.

@@ -49,6 +49,10 @@ pub fn weight(nu: f64) -> f32 {
 /// (≈ 0.19) do not.
 pub const LOBE_MIN: f64 = 0.05;
 
+/// Strength above which the lobe is optically thick: its altitude rows then need the full
+/// set's refinement even in a scene (`build::scene`).
+pub const LOBE_THICK: f64 = 1.0;
+
 /// The lobe's strength for a channel group: the largest vertical Mie scattering optical depth
 /// from the ground times g.
 pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &ColumnTable) -> f64 {

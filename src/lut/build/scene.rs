@@ -3,8 +3,10 @@
 use super::multiple::{multiple_grid, record_lobe, transfer_groups, transfer_series};
 use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_group};
 use crate::atmosphere::Atmosphere;
+use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
-use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, scene};
+use crate::lut::transmittance::SunTransmittance;
+use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, lobe, scene};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -83,6 +85,8 @@ pub(super) fn scene(
         orders = found.0;
         groups = transfer_groups(suns, found.1);
     } else {
+        thick_sky_grid(&mut a, &suns);
+        let spec = a.spec;
         let mut order_reports = Vec::new();
         for (coefficients, sun) in suns {
             let ss = scene::coarse_single(&shell, &a.media, &coefficients, &sun, &spec);
@@ -169,4 +173,48 @@ pub(super) fn scene(
         timing_ms: timing,
         direct_sun,
     })
+}
+
+/// Vertical optical depth (any channel, ground to top) above which the scene's order loop
+/// keeps the full set's view-axis texels: a thick sky's light changes over a few degrees of
+/// view near the horizon, and the scene's halved axis gained up to 13 % of the light seen
+/// from above (Rayleigh ×10, docs/accuracy.md, "Energy").
+const THICK_TAU: f64 = 1.5;
+
+/// Refines the scene's order-loop grid where the sky is optically thick, to the full set's
+/// sizes: the view axis when the vertical optical depth passes [`THICK_TAU`], the forward
+/// lobe's altitude rows when its strength passes [`lobe::LOBE_THICK`] (the sun's forward light
+/// falls by e^−τ across a layer the scene's rows cannot follow). Earth-like skies are below
+/// both and keep the scene's sizes. Says so in the plan.
+fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) {
+    let column = a.columns.to_top(a.shell.bottom_radius, 1.0);
+    let tau = suns
+        .iter()
+        .map(|(c, _)| c.optical_depth(column).max_element() as f64)
+        .fold(0.0, f64::max);
+    let strength = suns
+        .iter()
+        .map(|(c, _)| lobe::strength(&a.shell, &a.media, c, &a.columns))
+        .fold(0.0, f64::max);
+    let full = a.options.quality.spec();
+    let mut why = Vec::new();
+    if tau > THICK_TAU && a.spec.multiple.mu < full.multiple.mu {
+        a.spec.multiple.mu = full.multiple.mu;
+        why.push(format!(
+            "vertical optical depth {tau:.2} > {THICK_TAU}: {} view texels, as the full set",
+            full.multiple.mu
+        ));
+    }
+    if strength > lobe::LOBE_THICK && a.spec.lobe_r_factor < full.lobe_r_factor {
+        a.spec.lobe_r_factor = full.lobe_r_factor;
+        why.push(format!(
+            "Mie optical depth × g = {strength:.2} > {}: the forward lobe on {}× the altitude \
+             rows, as the full set",
+            lobe::LOBE_THICK,
+            full.lobe_r_factor
+        ));
+    }
+    if !why.is_empty() {
+        a.plan.built("thick-sky grid", why.join("; "));
+    }
 }
