@@ -102,7 +102,7 @@ impl LutCache {
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
         // Nothing under this lock panics (map operations and arithmetic only); if something
         // ever did, the map is still consistent, so keep serving.
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+        super::lock(&self.inner)
     }
 
     pub fn capacity(&self) -> usize {

@@ -57,8 +57,7 @@ impl ImageCache {
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
-        // Only map operations and arithmetic run under the lock; a poisoned map is consistent.
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+        super::lock(&self.inner)
     }
 
     /// (bytes held, images held).

@@ -189,6 +189,12 @@ fn prewarm_atmosphere() -> Option<Atmosphere> {
 
 pub(super) type Shared = Arc<AppState>;
 
+/// Locks a mutex whose holders only run map operations and arithmetic under it: a holder that
+/// panicked cannot have left it half-written, so a poisoned lock is taken as it is.
+pub(super) fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Every route the service answers: (method, path, handler). The router is built from this
 /// list and the OpenAPI test reads it, so neither can forget a route.
 fn routes() -> Vec<(&'static str, &'static str, MethodRouter<Shared>)> {
