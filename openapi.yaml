@@ -347,6 +347,8 @@ paths:
         - $ref: "#/components/parameters/FaceSize"
         - $ref: "#/components/parameters/Prefilter"
         - $ref: "#/components/parameters/Mips"
+        - $ref: "#/components/parameters/Compression"
+        - $ref: "#/components/parameters/Half"
         - $ref: "#/components/parameters/LatitudeDeg"
         - $ref: "#/components/parameters/LongitudeDeg"
         - $ref: "#/components/parameters/Time"
@@ -681,6 +683,16 @@ components:
       in: query
       description: Levels of the GGX chain (with `prefilter` only), 1 to log2(face_size) + 1.
       schema: {type: integer, minimum: 1, maximum: 64, default: 6}
+    Compression:
+      name: compression
+      in: query
+      description: "EXR only: `none` (default; fastest to write and read), `zip` (lossless, 16-line blocks) or `piz` (lossless wavelet). A 1024×512 sky: 6.3 MB f32 uncompressed, 3.3 MB zip, 2.7 MB piz; with `half`: 3.2 MB, 164 kB zip, 446 kB piz. Any other format is 422."
+      schema: {type: string, enum: [none, zip, piz], default: none}
+    Half:
+      name: half
+      in: query
+      description: "EXR only: half-float samples (11-bit mantissa, relative error ≤ 2⁻¹¹; largest 65504) instead of f32. Any other format is 422."
+      schema: {type: boolean, default: false}
     LatitudeDeg:
       name: latitude_deg
       in: query
@@ -1140,6 +1152,8 @@ components:
         face_size: {type: integer, minimum: 4, maximum: 9007199254740992, default: 256, description: "Cube layouts only; over `--max-width`/4 is 413."}
         prefilter: {type: string, enum: [ggx], description: "The GGX mip chain of the cube map (implies `layout: cubemap`; format exr)."}
         mips: {type: integer, minimum: 1, maximum: 64, default: 6, description: "With `prefilter` only; at most log2(face_size) + 1."}
+        compression: {type: string, enum: [none, zip, piz], default: none, description: "EXR only (else 422): see `GET /v1/envmap`."}
+        half: {type: boolean, default: false, description: "EXR only (else 422): half-float samples instead of f32."}
     SunPlace:
       type: object
       additionalProperties: false

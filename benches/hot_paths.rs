@@ -8,7 +8,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, preset};
 use skyserve::bake::bake_equirect;
-use skyserve::bake::encode::{encode_exr, encode_hdr};
+use skyserve::bake::encode::{ExrCompression, ExrOptions, encode_exr, encode_exr_with, encode_hdr};
 use skyserve::lut::medium::{GroupCoefficients, Media};
 use skyserve::lut::multiple::{
     Directions, Field, GroundIrradiance, OrderContext, density, scattering,
@@ -101,6 +101,17 @@ fn bench(c: &mut Criterion) {
     });
     let map = bake_equirect(&draft, &scene, 1024);
     c.bench_function("encode EXR 1024×512", |b| b.iter(|| encode_exr(&map)));
+    for (name, compression, half) in [
+        ("zip", ExrCompression::Zip, false),
+        ("piz", ExrCompression::Piz, false),
+        ("half", ExrCompression::None, true),
+        ("half piz", ExrCompression::Piz, true),
+    ] {
+        let options = ExrOptions { compression, half };
+        c.bench_function(&format!("encode EXR 1024×512 {name}"), |b| {
+            b.iter(|| encode_exr_with(&map, options))
+        });
+    }
     c.bench_function("encode HDR 1024×512", |b| b.iter(|| encode_hdr(&map)));
     let _ = mu_s_min(&atm);
 

@@ -172,7 +172,7 @@ pub fn render(a: RenderArgs) -> Result<(), String> {
     let t1 = Instant::now();
     let map = bake_equirect(&lut, &valid.scene, valid.width);
     let t2 = Instant::now();
-    let bytes = encode(&map, valid.format, valid.exposure)?;
+    let bytes = encode(&map, valid.format, valid.exposure, valid.exr)?;
     std::fs::write(&a.output, &bytes).map_err(|e| format!("{}: {e}", a.output.display()))?;
     eprintln!(
         "{}: {}×{} {}, precompute {:.0} ms ({} orders), bake {:.1} ms, encode {:.1} ms, {} bytes",

@@ -331,7 +331,7 @@ fn read_parts(bytes: &[u8]) -> Vec<(String, usize, usize, Vec<[f32; 3]>)> {
 fn a_multi_part_exr_reads_back_part_by_part() {
     let (lut, s) = scene(70.0, 30.0, Units::Luminance);
     let cube = bake_cubemap(&lut, &s, 8);
-    let bytes = encode_exr_parts(&cube_parts(&cube, "")).unwrap();
+    let bytes = encode_exr_parts(&cube_parts(&cube, ""), Default::default()).unwrap();
     let parts = read_parts(&bytes);
     let names: Vec<&str> = parts.iter().map(|p| p.0.as_str()).collect();
     assert_eq!(names, FACE_NAMES);

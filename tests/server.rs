@@ -313,6 +313,66 @@ fn decode_exr(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
     (size.width(), size.height(), pixels)
 }
 
+/// ZIP and PIZ are lossless: the same pixels in fewer bytes; half floats keep 11 bits of
+/// mantissa (relative error ≤ 2⁻¹¹), in half the bytes or less. Each is its own ETag.
+#[test]
+fn exr_compression_and_half_floats_keep_the_pixels() {
+    let s = Server::quiet(&[]);
+    let q = "/v1/envmap?sun_zenith_deg=60&sun_azimuth_deg=90&width=256&quality=draft&format=exr";
+    let plain = s.get(q);
+    assert_eq!(plain.status, 200, "{}", plain.text());
+    let (_, _, truth) = decode_exr(&plain.body);
+    let mut tags = vec![plain.header("etag").map(str::to_string)];
+    for (options, lossless) in [
+        ("&compression=zip", true),
+        ("&compression=piz", true),
+        ("&compression=none&half=true", false),
+        ("&compression=piz&half=true", false),
+    ] {
+        let r = s.get(&format!("{q}{options}"));
+        assert_eq!(r.status, 200, "{options}: {}", r.text());
+        assert!(
+            r.body.len() < plain.body.len(),
+            "{options}: {} bytes",
+            r.body.len()
+        );
+        let (w, h, px) = decode_exr(&r.body);
+        assert_eq!((w, h), (256, 128));
+        for (a, b) in px.iter().zip(&truth) {
+            for c in 0..3 {
+                if lossless {
+                    assert_eq!(a[c], b[c], "{options}");
+                } else {
+                    assert!(
+                        (a[c] - b[c]).abs() <= b[c].abs() * 4.9e-4 + 1e-7,
+                        "{options}: {a:?} {b:?}"
+                    );
+                }
+            }
+        }
+        tags.push(r.header("etag").map(str::to_string));
+    }
+    let distinct: std::collections::HashSet<_> = tags.iter().collect();
+    assert_eq!(
+        distinct.len(),
+        tags.len(),
+        "one ETag per encoding: {tags:?}"
+    );
+    // The same options in the JSON body.
+    let body = json!({"sun": {"zenith_deg": 60, "azimuth_deg": 90}, "width": 256,
+        "quality": "draft", "format": "exr", "compression": "zip"});
+    let post = s.post("/v1/envmap", &body);
+    assert_eq!(post.status, 200, "{}", post.text());
+    assert_eq!(post.header("etag"), tags[1].as_deref());
+    // EXR options with another format change nothing, so they are refused.
+    let r = s.get("/v1/envmap?sun_zenith_deg=60&width=64&format=hdr&compression=zip");
+    assert_problem(&r, 422, "compression", "compression with hdr");
+    let r = s.get(&format!("{q}&compression=lzw"));
+    assert_problem(&r, 422, "compression", "unknown compression");
+    let r = s.get(&format!("{q}&half=true&sun_disc=true"));
+    assert_problem(&r, 422, "half", "the sun's disc in half floats");
+}
+
 #[test]
 fn envmaps_decode_to_the_asked_size_with_finite_pixels() {
     let s = Server::quiet(&[]);

@@ -15,6 +15,7 @@
 //! | −Z `nz` | (−a, −b, −1) | −X | +Y | looks north, right is west |
 
 use super::EnvMap;
+use super::encode::ExrOptions;
 use super::sky::Sky;
 use crate::lut::LutSet;
 use crate::render::request::Scene;
@@ -198,33 +199,41 @@ pub struct Part<'a> {
     pub pixels: &'a [[f32; 3]],
 }
 
-/// A multi-part OpenEXR (one part per entry, each with its own name and size; three f32
-/// channels, uncompressed like the single-part maps).
-pub fn encode_exr_parts(parts: &[Part]) -> Result<Vec<u8>, String> {
-    use exr::prelude::*;
-    type Rgb = (ChannelDescription, ChannelDescription, ChannelDescription);
-    fn channels<'p>(
-        p: &'p Part<'p>,
-    ) -> SpecificChannels<impl Fn(Vec2<usize>) -> (f32, f32, f32) + Sync + 'p, Rgb> {
-        let w = p.width;
-        SpecificChannels::rgb(move |Vec2(x, y): Vec2<usize>| {
-            let q = p.pixels[y * w + x];
-            (q[0], q[1], q[2])
+/// A multi-part OpenEXR (one part per entry, each with its own name and size; three channels,
+/// f32 or half floats, compressed as `options` say — uncompressed by default, like the
+/// single-part maps).
+pub fn encode_exr_parts(parts: &[Part], options: ExrOptions) -> Result<Vec<u8>, String> {
+    if options.half {
+        write_parts(parts, options, |p: [f32; 3]| {
+            p.map(super::encode::half_sample)
         })
+    } else {
+        write_parts(parts, options, |p: [f32; 3]| p)
     }
-    let encoding = Encoding {
-        compression: Compression::Uncompressed,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
-    };
+}
+
+fn write_parts<T>(
+    parts: &[Part],
+    options: ExrOptions,
+    sample: impl Fn([f32; 3]) -> [T; 3] + Sync + Copy,
+) -> Result<Vec<u8>, String>
+where
+    T: exr::prelude::IntoSample + Copy,
+{
+    use exr::prelude::*;
     let layers: Vec<_> = parts
         .iter()
         .map(|p| {
+            let w = p.width;
+            let channels = SpecificChannels::rgb(move |Vec2(x, y): Vec2<usize>| {
+                let [r, g, b] = sample(p.pixels[y * w + x]);
+                (r, g, b)
+            });
             Layer::new(
                 (p.width, p.height),
                 LayerAttributes::named(p.name.as_str()),
-                encoding,
-                channels(p),
+                options.encoding(),
+                channels,
             )
         })
         .collect();

@@ -45,6 +45,66 @@ impl Format {
     }
 }
 
+/// How an OpenEXR is written: its compression and whether its samples are half floats.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct ExrOptions {
+    #[serde(default)]
+    pub compression: ExrCompression,
+    #[serde(default)]
+    pub half: bool,
+}
+
+/// The EXR compressions offered: none (the fastest to write and read), ZIP (lossless,
+/// 16-line blocks) and PIZ (lossless wavelet). Sizes and times: docs/accuracy.md.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrCompression {
+    #[default]
+    None,
+    Zip,
+    Piz,
+}
+
+impl ExrCompression {
+    pub fn parse(s: &str) -> Option<ExrCompression> {
+        match s {
+            "none" => Some(ExrCompression::None),
+            "zip" => Some(ExrCompression::Zip),
+            "piz" => Some(ExrCompression::Piz),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ExrCompression::None => "none",
+            ExrCompression::Zip => "zip",
+            ExrCompression::Piz => "piz",
+        }
+    }
+
+    fn exr(self) -> exr::compression::Compression {
+        use exr::compression::Compression;
+        match self {
+            ExrCompression::None => Compression::Uncompressed,
+            ExrCompression::Zip => Compression::ZIP16,
+            ExrCompression::Piz => Compression::PIZ,
+        }
+    }
+}
+
+impl ExrOptions {
+    /// The encoding of every part: scan lines in increasing order, this compression.
+    pub(super) fn encoding(self) -> exr::prelude::Encoding {
+        use exr::prelude::*;
+        Encoding {
+            compression: self.compression.exr(),
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        }
+    }
+}
+
 /// Default linear exposure of the PNG preview: about 1 for a clear daytime zenith.
 pub fn default_exposure(units: Units) -> f64 {
     match units {
@@ -53,34 +113,62 @@ pub fn default_exposure(units: Units) -> f64 {
     }
 }
 
-/// Encodes the map. `exposure` matters only for PNG.
-pub fn encode(map: &EnvMap, format: Format, exposure: f64) -> Result<Vec<u8>, String> {
+/// Encodes the map. `exposure` matters only for PNG, `exr` only for EXR.
+pub fn encode(
+    map: &EnvMap,
+    format: Format,
+    exposure: f64,
+    exr: ExrOptions,
+) -> Result<Vec<u8>, String> {
     match format {
-        Format::Exr => encode_exr(map),
+        Format::Exr => encode_exr_with(map, exr),
         Format::Hdr => encode_hdr(map),
         Format::Png => encode_png(map, exposure),
     }
 }
 
-/// OpenEXR, three f32 channels, uncompressed: f32 sky data has no runs for RLE to save, and
-/// ZIP costs more than a cold map's whole latency budget (docs/accuracy.md, "Measurements
-/// behind the design").
+/// OpenEXR, three f32 channels, uncompressed (the default: f32 sky data has no runs for RLE
+/// to save, and ZIP costs more than a cold map's whole latency budget, docs/accuracy.md).
 pub fn encode_exr(map: &EnvMap) -> Result<Vec<u8>, String> {
-    use exr::prelude::*;
+    encode_exr_with(map, ExrOptions::default())
+}
+
+/// OpenEXR with the given compression, in f32 or half-float samples.
+pub fn encode_exr_with(map: &EnvMap, options: ExrOptions) -> Result<Vec<u8>, String> {
     let w = map.width;
+    let at = |x: usize, y: usize| map.pixels[y * w + x];
+    if options.half {
+        write_exr(map, options, |x, y| at(x, y).map(half_sample))
+    } else {
+        write_exr(map, options, at)
+    }
+}
+
+/// A half-float sample, saturating at the largest finite half (65 504) instead of overflowing
+/// to infinity: the brightest sky near a hazy sun can pass it, the sun's disc always does (the
+/// request refuses the disc with half floats).
+pub fn half_sample(x: f32) -> exr::prelude::f16 {
+    exr::prelude::f16::from_f32(x.min(exr::prelude::f16::MAX.to_f32()))
+}
+
+/// One RGB layer of samples `pixel(x, y)` (f32 or f16).
+fn write_exr<T>(
+    map: &EnvMap,
+    options: ExrOptions,
+    pixel: impl Fn(usize, usize) -> [T; 3] + Sync,
+) -> Result<Vec<u8>, String>
+where
+    T: exr::prelude::IntoSample + Copy,
+{
+    use exr::prelude::*;
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
-        let p = map.pixels[y * w + x];
-        (p[0], p[1], p[2])
+        let [r, g, b] = pixel(x, y);
+        (r, g, b)
     });
-    let encoding = Encoding {
-        compression: Compression::Uncompressed,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
-    };
     let layer = Layer::new(
         (map.width, map.height),
         LayerAttributes::default(),
-        encoding,
+        options.encoding(),
         channels,
     );
     let image = Image::from_layer(layer);

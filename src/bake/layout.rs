@@ -3,7 +3,7 @@
 //! mip chain for split-sum specular lighting.
 
 use super::cubemap::{CubeMap, Part, bake_cubemap, cube_parts, encode_exr_parts};
-use super::encode::{Format, encode};
+use super::encode::{ExrOptions, Format, encode};
 use super::prefilter::prefilter_ggx;
 use super::{EnvMap, bake_equirect};
 use crate::atmosphere::ValidationError;
@@ -184,17 +184,22 @@ pub fn bake_layout(lut: &LutSet, scene: &Scene, layout: ValidLayout, width: usiz
 
 /// Encodes a baked image: maps in any format, cubes and chains as multi-part EXR (parts
 /// `px … nz`, or `px_m0 … nz_m{M−1}` level by level).
-pub fn encode_baked(baked: &Baked, format: Format, exposure: f64) -> Result<Vec<u8>, String> {
+pub fn encode_baked(
+    baked: &Baked,
+    format: Format,
+    exposure: f64,
+    exr: ExrOptions,
+) -> Result<Vec<u8>, String> {
     match baked {
-        Baked::Map(m) => encode(m, format, exposure),
-        Baked::Cube(c) => encode_exr_parts(&cube_parts(c, "")),
+        Baked::Map(m) => encode(m, format, exposure, exr),
+        Baked::Cube(c) => encode_exr_parts(&cube_parts(c, ""), exr),
         Baked::Chain(levels) => {
             let parts: Vec<Part> = levels
                 .iter()
                 .enumerate()
                 .flat_map(|(k, c)| cube_parts(c, &format!("_m{k}")))
                 .collect();
-            encode_exr_parts(&parts)
+            encode_exr_parts(&parts, exr)
         }
     }
 }

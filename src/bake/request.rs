@@ -1,6 +1,6 @@
 //! The environment-map request: the radiance request's scene fields plus image options.
 
-use super::encode::{Format, default_exposure};
+use super::encode::{ExrCompression, ExrOptions, Format, default_exposure};
 use super::layout::{Layout, Prefilter, ValidLayout, validate_layout};
 use crate::atmosphere::{AtmosphereSpec, ValidationError};
 use crate::render::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
@@ -37,6 +37,12 @@ pub struct EnvmapRequest {
     pub prefilter: Option<Prefilter>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mips: Option<u64>,
+    /// EXR only: `none` (default), `zip` or `piz`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compression: Option<ExrCompression>,
+    /// EXR only: half-float samples instead of f32.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half: Option<bool>,
     #[serde(flatten, skip_serializing)]
     pub unknown: NoUnknownFields<EnvmapRequest>,
 }
@@ -58,6 +64,8 @@ impl KnownFields for EnvmapRequest {
         "face_size",
         "prefilter",
         "mips",
+        "compression",
+        "half",
     ];
 }
 
@@ -84,6 +92,8 @@ pub struct ValidEnvmapRequest {
     pub format: Format,
     pub exposure: f64,
     pub layout: ValidLayout,
+    /// How an EXR is written (the default for the other formats).
+    pub exr: ExrOptions,
     /// What the sky is, for a file name: `earth_sun60_az90_0m` (+ the layout's label).
     pub file_stem: String,
 }
@@ -102,6 +112,8 @@ impl EnvmapRequest {
             face_size: None,
             prefilter: None,
             mips: None,
+            compression: None,
+            half: None,
             unknown: NoUnknownFields::default(),
         }
     }
@@ -149,6 +161,7 @@ impl EnvmapRequest {
             self.mips,
             self.format,
         )?;
+        let exr = self.exr_options()?;
         let file_stem = format!("{}{}", self.scene.file_stem(&scene), layout.label());
         Ok(ValidEnvmapRequest {
             scene,
@@ -157,6 +170,36 @@ impl EnvmapRequest {
             exposure,
             layout,
             file_stem,
+            exr,
+        })
+    }
+
+    /// The EXR options, refused with any other format (they would change nothing).
+    fn exr_options(&self) -> Result<ExrOptions, ValidationError> {
+        if self.format != Format::Exr {
+            for (field, given) in [
+                ("compression", self.compression.is_some()),
+                ("half", self.half.is_some()),
+            ] {
+                if given {
+                    return Err(ValidationError::new(
+                        field,
+                        format!("is an EXR option; the format is {}", self.format.name()),
+                    ));
+                }
+            }
+        }
+        let half = self.half.unwrap_or(false);
+        if half && self.sun_disc {
+            return Err(ValidationError::new(
+                "half",
+                "the sun's disc is far brighter than half floats hold (65 504); leave the disc \
+                 out (sun_disc: false) and light with the sun of /v1/irradiance, or use f32",
+            ));
+        }
+        Ok(ExrOptions {
+            compression: self.compression.unwrap_or_default(),
+            half,
         })
     }
 }

@@ -112,6 +112,7 @@ async fn envmap(
         exposure,
         layout,
         file_stem,
+        exr,
         ..
     } = valid;
     let key = &tag;
@@ -131,7 +132,7 @@ async fn envmap(
                 let t0 = Instant::now();
                 let map = bake_layout(&lut, &scene, layout, width);
                 let t1 = Instant::now();
-                let bytes = encode_baked(&map, format, exposure);
+                let bytes = encode_baked(&map, format, exposure, exr);
                 let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
                 bytes.map(|b| (b, ms(t1 - t0), ms(t1.elapsed())))
             })

@@ -3,7 +3,7 @@
 
 use super::error::ApiError;
 use crate::atmosphere::AtmosphereSpec;
-use crate::bake::encode::Format;
+use crate::bake::encode::{ExrCompression, Format};
 use crate::bake::request::EnvmapRequest;
 use crate::lut::Quality;
 use crate::render::request::{Angles, Observer};
@@ -219,7 +219,7 @@ fn backticked(message: &str) -> Option<String> {
 }
 
 /// The query parameters of `GET /v1/envmap`, in the order the documentation lists them.
-pub const ENVMAP_QUERY: [&str; 20] = [
+pub const ENVMAP_QUERY: [&str; 22] = [
     "preset",
     "sun_zenith_deg",
     "sun_azimuth_deg",
@@ -236,6 +236,8 @@ pub const ENVMAP_QUERY: [&str; 20] = [
     "face_size",
     "prefilter",
     "mips",
+    "compression",
+    "half",
     "latitude_deg",
     "longitude_deg",
     "time",
@@ -427,6 +429,16 @@ pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiErro
     }
     req.exposure = exposure;
     req.sun_disc = sun_disc;
+    req.compression = match get("compression") {
+        None => None,
+        Some(v) => Some(ExrCompression::parse(v.trim()).ok_or_else(|| {
+            ApiError::invalid(
+                "compression",
+                format!("must be none, zip or piz, is \"{v}\""),
+            )
+        })?),
+    };
+    req.half = get("half").map(|v| boolean("half", v)).transpose()?;
     if let Some(p) = place {
         req.scene.sun = crate::render::request::SunSpec::Place(p);
     }

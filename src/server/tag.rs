@@ -2,7 +2,7 @@
 //! Both are 128-bit FNV-1a hashes of a canonical string; neither may change for the same
 //! request, since clients keep them (a changed tag only costs a re-download, but is a bug).
 
-use crate::bake::encode::Format;
+use crate::bake::encode::{ExrOptions, Format};
 use crate::bake::layout::ValidLayout;
 use crate::bake::request::ValidEnvmapRequest;
 use crate::lut::LutKey;
@@ -47,10 +47,20 @@ pub fn envmap_etag(v: &ValidEnvmapRequest) -> String {
         scene.options.max_orders,
         scene.options.tolerance.to_bits(),
     );
-    // The equirect map's tag is what it was before other layouts existed.
+    // The equirect map's tag is what it was before other layouts existed, and an
+    // uncompressed f32 EXR's what it was before the EXR options.
     let canonical = match v.layout {
         ValidLayout::Equirect => canonical,
         other => format!("{canonical}|{other:?}"),
+    };
+    let canonical = if v.exr == ExrOptions::default() {
+        canonical
+    } else {
+        format!(
+            "{canonical}|exr:{}:{}",
+            v.exr.compression.name(),
+            v.exr.half
+        )
     };
     format!("\"{}\"", hash128(&canonical))
 }
