@@ -35,7 +35,8 @@ CROSS_FIELD = [
     r"sun(\.\w+)?|sun_zenith_deg|sun_azimuth_deg|latitude_deg|longitude_deg|time|elevation_m",
     # mips ≤ log2(face_size) + 1; prefilter implies a cube map in EXR
     # face_size only with a cube layout
-    r"mips|prefilter|layout|format|face_size",
+    # compression and half only with format exr; half not with the sun disc
+    r"mips|prefilter|layout|format|face_size|compression|half",
     # far_m > near_m; W·H·D ≤ 2²¹
     r"far_m|near_m|size",
     # domain full takes no observer or sun; scene needs a sun
