@@ -127,7 +127,9 @@ impl LutSet {
             // Single scattering with the exact sun at each piece.
             let (mut s_r, mut s_m) = (Vec4::ZERO, Vec4::ZERO);
             for (s, w) in segs.iter().zip(weights.iter()) {
-                let wt = *w * g.sun.at(s.r_mid, mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+                // (`at_radius` takes ρ(r) once for the horizon and both table coordinates.)
+                let sun_at = g.sun.at_radius(s.r_mid);
+                let wt = *w * sun_at.at(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
                 s_r += wt * s.columns.x;
                 s_m += wt * s.columns.y;
             }

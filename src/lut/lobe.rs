@@ -158,10 +158,14 @@ pub fn gather_segments(
         ground,
         ..
     } = *ray;
+    debug_assert!(!density.log, "sun-centred tables are linear");
     let mut sum = Vec4::ZERO;
+    let to_sun = sunframe::AngleToSun::new(nu);
     for (s, w) in segs.iter().zip(weights) {
         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-        let j = sunframe::sample(density, shell, s.r_mid, s.mu_mid, ground, mu_s_y, nu);
+        let j = to_sun
+            .lookup(shell, s.r_mid, s.mu_mid, ground, mu_s_y)
+            .sample(density);
         sum += *w * j * s.ds as f32;
     }
     sum

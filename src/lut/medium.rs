@@ -195,14 +195,11 @@ pub fn exp4(x: Vec4) -> Vec4 {
 /// `1 − t` loses `ε / τ` to cancellation (2e-4 relative at τ = 1e-4 with the old 1e-4 cut).
 #[inline]
 pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
-    let f = |tau: f32, t: f32| {
-        if tau < 0.02 {
-            1.0 - tau * (0.5 - tau * (1.0 / 6.0 - tau * (1.0 / 24.0)))
-        } else {
-            (1.0 - t) / tau
-        }
-    };
-    Vec4::new(f(tau.x, t.x), f(tau.y, t.y), f(tau.z, t.z), f(tau.w, t.w))
+    // Both branches on all four lanes, then the one each lane needs (the quotient of a lane
+    // with τ = 0 is discarded).
+    let series = Vec4::ONE
+        - tau * (Vec4::splat(0.5) - tau * (Vec4::splat(1.0 / 6.0) - tau * (1.0 / 24.0)));
+    Vec4::select(tau.cmplt(Vec4::splat(0.02)), series, (Vec4::ONE - t) / tau)
 }
 
 /// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density

@@ -86,26 +86,50 @@ pub fn radiance_cell(
 /// are linear (never [`Table4::into_log`]), so the ray length is not needed.
 #[inline]
 pub fn lookup(shell: &Shell, r: f64, mu: f64, ground: bool, mu_s: f64, nu: f64) -> Lookup {
-    let r = r.clamp(shell.bottom_radius, shell.top_radius);
-    let nu = nu.clamp(-1.0, 1.0);
-    let gamma = nu.acos();
-    let sin_g = safe_sqrt(1.0 - nu * nu);
-    let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
-    let denom = sin_g * sin_s;
-    let cos_psi = if denom > 1e-9 {
-        ((mu - nu * mu_s) / denom).clamp(-1.0, 1.0)
-    } else {
-        1.0
-    };
-    let x_mu = (gamma / PI).sqrt();
-    Lookup {
-        x_r: shell.unit_from_r(r),
-        x_mu,
-        x_mu_even: x_mu,
-        ground,
-        x_mu_s: shell.units_from_mu_s(mu_s),
-        x_nu: cos_psi.acos() / PI,
-        length: 1.0,
+    AngleToSun::new(nu).lookup(shell, r, mu, ground, mu_s)
+}
+
+/// The parts of a sun-centred lookup fixed by ν alone: along a straight ray the angle between
+/// the view and the sun does not change, so a gather along it takes them once.
+#[derive(Clone, Copy, Debug)]
+pub struct AngleToSun {
+    nu: f64,
+    sin_g: f64,
+    x_mu: f64,
+}
+
+impl AngleToSun {
+    #[inline]
+    pub fn new(nu: f64) -> AngleToSun {
+        let nu = nu.clamp(-1.0, 1.0);
+        let gamma = nu.acos();
+        AngleToSun {
+            nu,
+            sin_g: safe_sqrt(1.0 - nu * nu),
+            x_mu: (gamma / PI).sqrt(),
+        }
+    }
+
+    /// [`lookup`] at this ν.
+    #[inline]
+    pub fn lookup(&self, shell: &Shell, r: f64, mu: f64, ground: bool, mu_s: f64) -> Lookup {
+        let r = r.clamp(shell.bottom_radius, shell.top_radius);
+        let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
+        let denom = self.sin_g * sin_s;
+        let cos_psi = if denom > 1e-9 {
+            ((mu - self.nu * mu_s) / denom).clamp(-1.0, 1.0)
+        } else {
+            1.0
+        };
+        Lookup {
+            x_r: shell.unit_from_r(r),
+            x_mu: self.x_mu,
+            x_mu_even: self.x_mu,
+            ground,
+            x_mu_s: shell.units_from_mu_s(mu_s),
+            x_nu: cos_psi.acos() / PI,
+            length: 1.0,
+        }
     }
 }
 

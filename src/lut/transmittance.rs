@@ -159,12 +159,19 @@ impl SunTransmittance {
     pub fn at_radius(&self, r: f64) -> SunAtRadius<'_> {
         let r = r.min(self.shell.top_radius);
         let sin_h = (self.shell.bottom_radius / r).min(1.0);
+        // ρ(r) = sqrt(r² − R²) once: the horizon's cosine is −ρ/r (`horizon_cosine`, the same
+        // expression) and the radius coordinate ρ/H.
+        let rho = self.shell.rho(r);
         SunAtRadius {
             sun: self,
             r,
-            rho: self.shell.rho(r),
-            x_r: self.shell.unit_from_r(r),
-            cos_h: horizon_cosine(r, self.shell.bottom_radius),
+            rho,
+            x_r: (rho / self.shell.horizon_length).clamp(0.0, 1.0),
+            cos_h: if r <= self.shell.bottom_radius {
+                0.0
+            } else {
+                -rho / r
+            },
             half_width: sin_h * self.sun_angular_radius,
         }
     }

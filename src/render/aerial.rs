@@ -6,7 +6,6 @@ use super::request::{
     Angles, KnownFields, NoUnknownFields, Scene, SceneRequest, Timing, channel_names,
     validate_atmosphere,
 };
-use super::spread;
 use super::units::{UnitConverter, Units};
 use crate::atmosphere::{AtmosphereParams, AtmosphereSpec, CoefficientsAt, ValidationError};
 use crate::lut::aerial::{SegmentLight, SegmentScratch};
@@ -237,6 +236,19 @@ pub struct SegmentsAnswer {
     pub timing_ms: Timing,
 }
 
+/// The first `n` channels of one quantity of a segment's groups, as f64 (what
+/// [`super::spread`] makes, without a vector per call).
+pub fn lanes(
+    out: &[SegmentLight],
+    n: usize,
+    f: fn(&SegmentLight) -> Vec4,
+) -> impl Iterator<Item = f64> + '_ {
+    out.iter()
+        .flat_map(move |s| f(s).to_array())
+        .take(n)
+        .map(f64::from)
+}
+
 /// Segments per parallel task: a few hundred keep both cores busy without a task per segment.
 const CHUNK: usize = 256;
 
@@ -253,6 +265,7 @@ pub fn segments_answer(req: &ValidSegments, lut: &LutSet, precompute_ms: f64) ->
         .flat_map_iter(|chunk| {
             let mut scratch = SegmentScratch::default();
             let mut out = vec![SegmentLight::default(); lut.groups.len()];
+            let mut spectral = Vec::with_capacity(n);
             let conv = &conv;
             chunk
                 .iter()
@@ -264,13 +277,12 @@ pub fn segments_answer(req: &ValidSegments, lut: &LutSet, precompute_ms: f64) ->
                         &mut scratch,
                         &mut out,
                     );
-                    let lanes = |f: fn(&SegmentLight) -> Vec4| {
-                        spread(&out.iter().map(f).collect::<Vec<_>>(), n)
-                    };
+                    spectral.clear();
+                    spectral.extend(lanes(&out, n, |s| s.inscatter));
                     SegmentAnswer {
-                        transmittance: lanes(|s| s.transmittance),
-                        inscatter: conv.convert(&lanes(|s| s.inscatter)),
-                        sun_transmittance: lanes(|s| s.sun_transmittance),
+                        transmittance: lanes(&out, n, |s| s.transmittance).collect(),
+                        inscatter: conv.convert(&spectral),
+                        sun_transmittance: lanes(&out, n, |s| s.sun_transmittance).collect(),
                         sun_visible: end.sun_visible,
                         distance_m: end.distance,
                         end_altitude_m: end.radius - rb,

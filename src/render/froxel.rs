@@ -4,7 +4,7 @@
 //! LUT"), from the same tables as the sky.
 
 use super::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
-use super::spread;
+use super::aerial::lanes;
 use super::units::{UnitConverter, Units};
 use crate::atmosphere::ValidationError;
 use crate::lut::LutSet;
@@ -214,6 +214,7 @@ pub fn aerial_volume(req: &ValidAerialVolume, lut: &LutSet) -> (VolumeHeader, Ve
             let mut scratch = SegmentScratch::default();
             let mut out = vec![SegmentLight::default(); lut.groups.len()];
             let mut row = vec![0f32; d * w * c];
+            let mut spectral = Vec::with_capacity(n);
             let y = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t;
             for i in 0..w {
                 let x = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t * aspect;
@@ -226,14 +227,22 @@ pub fn aerial_volume(req: &ValidAerialVolume, lut: &LutSet) -> (VolumeHeader, Ve
                         &mut scratch,
                         &mut out,
                     );
-                    let l = conv.convert(&spread(
-                        &out.iter().map(|s| s.inscatter).collect::<Vec<_>>(),
-                        n,
-                    ));
-                    let tr = spread(&out.iter().map(|s| s.transmittance).collect::<Vec<_>>(), n);
                     let at = (k * w + i) * c;
-                    for (dst, v) in row[at..at + c].iter_mut().zip(l.iter().chain(&tr)) {
-                        *dst = *v as f32;
+                    let dst = &mut row[at..at + c];
+                    if conv.units() == Units::Radiance {
+                        for (d, v) in dst.iter_mut().zip(lanes(&out, n, |s| s.inscatter)) {
+                            *d = v as f32;
+                        }
+                    } else {
+                        spectral.clear();
+                        spectral.extend(lanes(&out, n, |s| s.inscatter));
+                        for (d, v) in dst.iter_mut().zip(conv.to_srgb(&spectral)) {
+                            *d = v as f32;
+                        }
+                    }
+                    let tr = lanes(&out, n, |s| s.transmittance);
+                    for (d, v) in dst[c - n..].iter_mut().zip(tr) {
+                        *d = v as f32;
                     }
                 }
             }
