@@ -624,6 +624,12 @@ paths:
         depths, camera), then `W·H·D·C` little-endian f32 at
         `index = ((k·H + j)·W + i)·C + c`. The camera's right is `forward × up` with up the
         zenith (east when looking straight up or down), then turned by `roll_deg`.
+        Each view is integrated once and its depths read as running sums: a froxel differs
+        from `/v1/segments` of the same view and depth by the pieces' placement alone (below
+        0.4 % for `earth`, 2 % for `earth-hazy`). The tables are decided from the request,
+        as a map's: the prewarmed preset at the default options is answered from its full
+        set, every other atmosphere from the camera's own scene set (`X-Sky-Plan` says which),
+        whose orders ≥ 2 may be the transfer series' (docs/accuracy.md, "Aerial perspective").
       requestBody:
         required: true
         content:

@@ -340,20 +340,57 @@ fn the_endpoints_agree_with_each_other() {
         .map(|b| f32::from_le_bytes(b.try_into().expect("f32")))
         .collect();
     assert_eq!(data.len(), 8 * channels);
+    // The volume integrates each view once and reads its depths as running sums, so it
+    // differs from the segment by the placement of the pieces alone (docs/accuracy.md: at
+    // most 0.34 % over a 32³ volume of `earth`).
     let last = &data[7 * channels..];
     for c in 0..3 {
         let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
         let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
-        assert!((last[c] as f64 / l - 1.0).abs() < 1e-4, "in-scatter {c}");
-        assert!(
-            (last[3 + c] as f64 / t - 1.0).abs() < 1e-4,
-            "transmittance {c}"
-        );
+        let (dl, dt) = (last[c] as f64 / l - 1.0, last[3 + c] as f64 / t - 1.0);
+        assert!(dl.abs() < 5e-3, "in-scatter {c}: {dl:+e}");
+        assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");
     }
     // Slices deepen and so do their light and their loss.
     for k in 1..8 {
         assert!(data[k * channels] >= data[(k - 1) * channels]);
         assert!(data[k * channels + 3] <= data[(k - 1) * channels + 3]);
+    }
+}
+
+/// A volume of an atmosphere the server did not prewarm is answered from the camera's own
+/// scene set (built in tens of milliseconds, not the full set's seconds), and stays near the
+/// full set's segment of the same depth: its orders ≥ 2 are the transfer series'.
+#[test]
+fn a_cold_volume_is_answered_from_the_cameras_scene_set() {
+    let s = Server::quiet(&[]);
+    let common = json!({"atmosphere": {"preset": "rayleigh-only"}, "observer": {"altitude_m": 2},
+                        "sun": {"zenith_deg": 50, "azimuth_deg": 90}});
+    let mut body = common.clone();
+    body["camera"] = json!({"forward": {"zenith_deg": 80, "azimuth_deg": 90}, "fov_y_deg": 1e-3});
+    body["size"] = json!([1, 1, 4]);
+    body["far_m"] = json!(20_000);
+    let vol = s.post("/v1/aerial-volume", &body);
+    assert_eq!(vol.status, 200, "{}", vol.text());
+    let plan = vol.header("x-sky-plan").unwrap_or_default().to_string();
+    assert!(plan.contains("sky view"), "not a scene plan: {plan}");
+    let n = u32::from_le_bytes(vol.body[..4].try_into().expect("length")) as usize;
+    let data: Vec<f32> = vol.body[4 + n..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().expect("f32")))
+        .collect();
+    let mut body = common;
+    body["segments"] = json!([{"zenith_deg": 80, "azimuth_deg": 90, "distance_m": 20_000}]);
+    let seg = s.post("/v1/segments", &body).json();
+    for c in 0..3 {
+        let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
+        let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
+        let (dl, dt) = (
+            data[3 * 6 + c] as f64 / l - 1.0,
+            data[3 * 6 + 3 + c] as f64 / t - 1.0,
+        );
+        assert!(dl.abs() < 0.05, "in-scatter {c}: {dl:+}");
+        assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");
     }
 }
 

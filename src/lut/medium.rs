@@ -197,8 +197,8 @@ pub fn exp4(x: Vec4) -> Vec4 {
 pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
     // Both branches on all four lanes, then the one each lane needs (the quotient of a lane
     // with τ = 0 is discarded).
-    let series = Vec4::ONE
-        - tau * (Vec4::splat(0.5) - tau * (Vec4::splat(1.0 / 6.0) - tau * (1.0 / 24.0)));
+    let series =
+        Vec4::ONE - tau * (Vec4::splat(0.5) - tau * (Vec4::splat(1.0 / 6.0) - tau * (1.0 / 24.0)));
     Vec4::select(tau.cmplt(Vec4::splat(0.02)), series, (Vec4::ONE - t) / tau)
 }
 

@@ -3,6 +3,7 @@
 
 pub mod aerial;
 pub mod build;
+pub mod column;
 pub mod coords;
 pub mod directions;
 pub mod lobe;

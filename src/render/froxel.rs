@@ -3,12 +3,13 @@
 //! form real-time engines read aerial perspective from (Hillaire 2020, "aerial perspective
 //! LUT"), from the same tables as the sky.
 
-use super::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
 use super::aerial::lanes;
+use super::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
 use super::units::{UnitConverter, Units};
 use crate::atmosphere::ValidationError;
 use crate::lut::LutSet;
 use crate::lut::aerial::{SegmentLight, SegmentScratch};
+use crate::lut::column::ColumnScratch;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -189,8 +190,22 @@ pub struct VolumeHeader {
     pub wavelengths_nm: Vec<f64>,
 }
 
+/// How a volume's froxels are integrated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Froxels {
+    /// Each froxel as its own segment ([`LutSet::segment`]): the answer of `/v1/segments`
+    /// for the same depth, to the bit.
+    Segments,
+    /// Each view once, its depths read as running sums ([`LutSet::column`]).
+    Columns,
+}
+
 /// The volume: its header and its samples.
-pub fn aerial_volume(req: &ValidAerialVolume, lut: &LutSet) -> (VolumeHeader, Vec<f32>) {
+pub fn aerial_volume(
+    req: &ValidAerialVolume,
+    lut: &LutSet,
+    method: Froxels,
+) -> (VolumeHeader, Vec<f32>) {
     let scene = &req.scene;
     let conv = UnitConverter::new(&scene.atmosphere, scene.units);
     let n = scene.atmosphere.channels();
@@ -207,40 +222,46 @@ pub fn aerial_volume(req: &ValidAerialVolume, lut: &LutSet) -> (VolumeHeader, Ve
     let [forward, right, up] = req.frame;
     let aspect = w as f64 / h as f64;
     let t = req.tan_half_fov;
+    let ng = lut.groups.len();
     // One task per image row; within it, one view per column and its D segments.
     let rows: Vec<Vec<f32>> = (0..h)
         .into_par_iter()
         .map(|j| {
             let mut scratch = SegmentScratch::default();
-            let mut out = vec![SegmentLight::default(); lut.groups.len()];
+            let mut column = ColumnScratch::default();
+            let mut out = vec![SegmentLight::default(); d * ng];
             let mut row = vec![0f32; d * w * c];
             let mut spectral = Vec::with_capacity(n);
             let y = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t;
             for i in 0..w {
                 let x = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t * aspect;
                 let view = (forward + right * x + up * y).normalize();
-                for (k, &depth) in req.slice_depths_m.iter().enumerate() {
-                    lut.segment(
-                        scene.observer_radius,
-                        (view, scene.sun),
-                        depth,
-                        &mut scratch,
-                        &mut out,
-                    );
+                let (r, rays) = (scene.observer_radius, (view, scene.sun));
+                match method {
+                    Froxels::Segments => {
+                        for (depth, o) in req.slice_depths_m.iter().zip(out.chunks_mut(ng)) {
+                            lut.segment(r, rays, *depth, &mut scratch, o);
+                        }
+                    }
+                    Froxels::Columns => {
+                        lut.column(r, rays, &req.slice_depths_m, &mut column, &mut out)
+                    }
+                }
+                for (k, o) in out.chunks(ng).enumerate() {
                     let at = (k * w + i) * c;
                     let dst = &mut row[at..at + c];
                     if conv.units() == Units::Radiance {
-                        for (d, v) in dst.iter_mut().zip(lanes(&out, n, |s| s.inscatter)) {
+                        for (d, v) in dst.iter_mut().zip(lanes(o, n, |s| s.inscatter)) {
                             *d = v as f32;
                         }
                     } else {
                         spectral.clear();
-                        spectral.extend(lanes(&out, n, |s| s.inscatter));
+                        spectral.extend(lanes(o, n, |s| s.inscatter));
                         for (d, v) in dst.iter_mut().zip(conv.to_srgb(&spectral)) {
                             *d = v as f32;
                         }
                     }
-                    let tr = lanes(&out, n, |s| s.transmittance);
+                    let tr = lanes(o, n, |s| s.transmittance);
                     for (d, v) in dst[c - n..].iter_mut().zip(tr) {
                         *d = v as f32;
                     }

@@ -12,7 +12,7 @@ use crate::lut::Domain;
 use crate::render::aerial::{
     MediumAnswer, MediumDescriptionRequest, SegmentsRequest, segments_answer,
 };
-use crate::render::froxel::{AerialVolumeRequest, aerial_volume, encode_volume};
+use crate::render::froxel::{AerialVolumeRequest, Froxels, aerial_volume, encode_volume};
 use crate::render::request::Scene;
 use axum::Json;
 use axum::extract::State;
@@ -61,19 +61,28 @@ pub async fn segments(
 }
 
 /// `POST /v1/aerial-volume`: a froxel volume for one camera, as the header's length (u32
-/// little-endian), the header (JSON) and the samples (f32 little-endian); from the full set,
-/// as the segments, so a volume's froxel and the segment of the same depth agree.
+/// little-endian), the header (JSON) and the samples (f32 little-endian). Its set is decided
+/// from the request as a map's is ([`AppState::domain_for`](super::AppState::domain_for)):
+/// the prewarmed preset's full set, else the camera's own scene set (tens of ms to build for
+/// a thin sky instead of seconds; its orders ≥ 2 are the transfer series', docs/accuracy.md,
+/// "Aerial perspective"). Each view is integrated once, its depths read as running sums.
 pub async fn aerial_volume_post(
     State(s): Shared,
     ApiJson(req): ApiJson<AerialVolumeRequest>,
 ) -> Result<Response, ApiError> {
     let valid = req.validate()?;
-    let found = full_set(&s, &valid.scene).await?;
+    let scene = &valid.scene;
+    cost::check(&scene.atmosphere, &scene.options)?;
+    let domain = s.domain_for(&scene.atmosphere, &scene.options, scene.domain());
+    let found = s
+        .cache
+        .get(Arc::clone(&scene.atmosphere), scene.options, domain)
+        .await?;
     let lut = Arc::clone(&found.lut);
     let body = s
         .bakes
         .run_unless_small(false, move || {
-            let (header, data) = aerial_volume(&valid, &lut);
+            let (header, data) = aerial_volume(&valid, &lut, Froxels::Columns);
             encode_volume(&header, &data)
         })
         .await?;
