@@ -11,19 +11,46 @@
 //! short segment's light (docs/accuracy.md, "Aerial perspective").
 
 use super::lobe::gather_segments;
+use super::medium::Media;
 use super::segments::{Segment, segment_weights, segments, total_transmittance};
 use super::{LutSet, coords, transfer};
-use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::atmosphere::{DensityProfile, phase_mie, phase_rayleigh};
 use crate::geometry::{
     Ray, distance_to_inner_sphere, distance_to_outer_sphere, entry_into_sphere, mu_at, mu_s_at,
     radius_at, ray_hits_sphere,
 };
 use glam::{DVec3, Vec4};
 
-/// Pieces a segment is cut into: the single-scattering quality's, halved (a segment is
-/// shorter than the rays the tables integrate, and its pieces crowd where the air is dense).
-fn pieces(lut: &LutSet) -> usize {
-    (lut.options.quality.spec().single_steps / 2).max(8)
+/// Fewest pieces of a segment.
+const MIN_PIECES: usize = 4;
+/// Longest piece a segment is cut into, m, where the thinnest layer does not ask for less:
+/// along a long horizontal segment the sun's angle and the view's zenith change.
+const MAX_PIECE_M: f64 = 10_000.0;
+
+/// The thinnest layer of the media: the smallest scale height, or an ozone tent's half width.
+fn thinnest_layer(media: &Media) -> f64 {
+    [media.rayleigh, media.mie, media.ozone]
+        .into_iter()
+        .flatten()
+        .map(|p| match p {
+            DensityProfile::Exponential { scale_height } => scale_height,
+            DensityProfile::Tent { half_width, .. } => half_width,
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Pieces a segment that rises (and falls) `rise` metres over `d` metres is cut into. The
+/// largest of n pieces crowded quadratically toward the lowest point is about 2/n of the
+/// segment, so n = 4 rise / H keeps every piece within half the thinnest layer H — where a
+/// midpoint value stands for an exponential to a few per cent of that piece, as on the
+/// tables' own rays — and n = 2 d / 10 km within 10 km; at least [`MIN_PIECES`], at most the
+/// single-scattering quality's steps halved (what every segment took before: a short or
+/// level one needs far fewer).
+fn pieces(lut: &LutSet, rise: f64, d: f64) -> usize {
+    let most = (lut.options.quality.spec().single_steps / 2).max(8);
+    let need = (4.0 * rise / thinnest_layer(&lut.media)).max(2.0 * d / MAX_PIECE_M);
+    // `as` saturates: an infinite need is `most`, a NaN one the fewest.
+    (need.ceil() as usize).clamp(MIN_PIECES, most)
 }
 
 /// One segment's light, per channel group.
@@ -105,8 +132,15 @@ impl LutSet {
         };
         let r_y = radius_at(r, mu, d);
         let mu_s_y = mu_s_at(r, mu_s, nu, d, r_y);
+        // The lowest point: the perigee where the segment passes it, else an end.
+        let r_low = if -r * mu > 0.0 && -r * mu < d {
+            radius_at(r, mu, -r * mu)
+        } else {
+            r.min(r_y)
+        };
         let SegmentScratch { segs, weights } = scratch;
-        segments(&self.media, r, mu, d, pieces(self), segs);
+        let n = pieces(self, (r - r_low) + (r_y - r_low), d);
+        segments(&self.media, r, mu, d, n, segs);
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;
         // The view continued from the end point, for the orders stored as radiance.

@@ -61,7 +61,11 @@ impl LutSet {
         let ng = self.groups.len();
         debug_assert_eq!(out.len(), depths.len() * ng);
         let (rb, rt) = (self.shell.bottom_radius, self.shell.top_radius);
-        if r > rt || depths.windows(2).any(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
+        if r > rt
+            || depths
+                .windows(2)
+                .any(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt()))
+        {
             for (d, o) in depths.iter().zip(out.chunks_mut(ng)) {
                 self.segment(r, (view, sun), *d, &mut scratch.segment, o);
             }
