@@ -216,6 +216,35 @@ fn a_segment_out_of_the_atmosphere_is_the_sky() {
     }
 }
 
+/// A volume integrated by columns (each view once, its depths as running sums) holds the
+/// per-segment froxels to the placement of the pieces: 0.07 % by day and 0.39 % at sunset over
+/// every channel of this volume (docs/accuracy.md: 0.34 % at 550 nm over a 32³ one).
+#[test]
+fn columns_hold_the_segments_of_the_volume() {
+    use skyserve::render::froxel::{AerialVolumeRequest, Froxels, aerial_volume};
+    let a = atmosphere("earth");
+    let lut = full_set(&a);
+    for sun_zenith in [60.0, 88.0] {
+        let body = json!({"sun": {"zenith_deg": sun_zenith, "azimuth_deg": 90},
+                          "observer": {"altitude_m": 2}, "size": [8, 8, 16],
+                          "camera": {"forward": {"zenith_deg": 85, "azimuth_deg": 90}}});
+        let req: AerialVolumeRequest = serde_json::from_value(body).expect("request");
+        let req = req.validate().expect("valid");
+        let (_, by_segment) = aerial_volume(&req, lut, Froxels::Segments);
+        let (_, by_column) = aerial_volume(&req, lut, Froxels::Columns);
+        let worst = by_segment
+            .iter()
+            .zip(&by_column)
+            .map(|(s, c)| ((*c as f64) / (*s as f64).max(1e-30) - 1.0).abs())
+            .fold(0f64, f64::max);
+        eprintln!("sun {sun_zenith}°: columns within {:.3} %", 100.0 * worst);
+        assert!(
+            worst < 5e-3,
+            "sun {sun_zenith}°: columns differ by {worst:e}"
+        );
+    }
+}
+
 /// Segments that start in space, have no length, or end on the ground answer sensibly.
 #[test]
 fn edge_segments_answer_sensibly() {
