@@ -216,6 +216,35 @@ fn a_segment_out_of_the_atmosphere_is_the_sky() {
     }
 }
 
+/// A volume integrated by columns (each view once, its depths as running sums) holds the
+/// per-segment froxels to the placement of the pieces: 0.07 % by day and 0.39 % at sunset over
+/// every channel of this volume (docs/accuracy.md: 0.34 % at 550 nm over a 32³ one).
+#[test]
+fn columns_hold_the_segments_of_the_volume() {
+    use skyserve::render::froxel::{AerialVolumeRequest, Froxels, aerial_volume};
+    let a = atmosphere("earth");
+    let lut = full_set(&a);
+    for sun_zenith in [60.0, 88.0] {
+        let body = json!({"sun": {"zenith_deg": sun_zenith, "azimuth_deg": 90},
+                          "observer": {"altitude_m": 2}, "size": [8, 8, 16],
+                          "camera": {"forward": {"zenith_deg": 85, "azimuth_deg": 90}}});
+        let req: AerialVolumeRequest = serde_json::from_value(body).expect("request");
+        let req = req.validate().expect("valid");
+        let (_, by_segment) = aerial_volume(&req, lut, Froxels::Segments);
+        let (_, by_column) = aerial_volume(&req, lut, Froxels::Columns);
+        let worst = by_segment
+            .iter()
+            .zip(&by_column)
+            .map(|(s, c)| ((*c as f64) / (*s as f64).max(1e-30) - 1.0).abs())
+            .fold(0f64, f64::max);
+        eprintln!("sun {sun_zenith}°: columns within {:.3} %", 100.0 * worst);
+        assert!(
+            worst < 5e-3,
+            "sun {sun_zenith}°: columns differ by {worst:e}"
+        );
+    }
+}
+
 /// Segments that start in space, have no length, or end on the ground answer sensibly.
 #[test]
 fn edge_segments_answer_sensibly() {
@@ -340,20 +369,57 @@ fn the_endpoints_agree_with_each_other() {
         .map(|b| f32::from_le_bytes(b.try_into().expect("f32")))
         .collect();
     assert_eq!(data.len(), 8 * channels);
+    // The volume integrates each view once and reads its depths as running sums, so it
+    // differs from the segment by the placement of the pieces alone (docs/accuracy.md: at
+    // most 0.34 % over a 32³ volume of `earth`).
     let last = &data[7 * channels..];
     for c in 0..3 {
         let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
         let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
-        assert!((last[c] as f64 / l - 1.0).abs() < 1e-4, "in-scatter {c}");
-        assert!(
-            (last[3 + c] as f64 / t - 1.0).abs() < 1e-4,
-            "transmittance {c}"
-        );
+        let (dl, dt) = (last[c] as f64 / l - 1.0, last[3 + c] as f64 / t - 1.0);
+        assert!(dl.abs() < 5e-3, "in-scatter {c}: {dl:+e}");
+        assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");
     }
     // Slices deepen and so do their light and their loss.
     for k in 1..8 {
         assert!(data[k * channels] >= data[(k - 1) * channels]);
         assert!(data[k * channels + 3] <= data[(k - 1) * channels + 3]);
+    }
+}
+
+/// A volume of an atmosphere the server did not prewarm is answered from the camera's own
+/// scene set (built in tens of milliseconds, not the full set's seconds), and stays near the
+/// full set's segment of the same depth: its orders ≥ 2 are the transfer series'.
+#[test]
+fn a_cold_volume_is_answered_from_the_cameras_scene_set() {
+    let s = Server::quiet(&[]);
+    let common = json!({"atmosphere": {"preset": "rayleigh-only"}, "observer": {"altitude_m": 2},
+                        "sun": {"zenith_deg": 50, "azimuth_deg": 90}});
+    let mut body = common.clone();
+    body["camera"] = json!({"forward": {"zenith_deg": 80, "azimuth_deg": 90}, "fov_y_deg": 1e-3});
+    body["size"] = json!([1, 1, 4]);
+    body["far_m"] = json!(20_000);
+    let vol = s.post("/v1/aerial-volume", &body);
+    assert_eq!(vol.status, 200, "{}", vol.text());
+    let plan = vol.header("x-sky-plan").unwrap_or_default().to_string();
+    assert!(plan.contains("sky view"), "not a scene plan: {plan}");
+    let n = u32::from_le_bytes(vol.body[..4].try_into().expect("length")) as usize;
+    let data: Vec<f32> = vol.body[4 + n..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().expect("f32")))
+        .collect();
+    let mut body = common;
+    body["segments"] = json!([{"zenith_deg": 80, "azimuth_deg": 90, "distance_m": 20_000}]);
+    let seg = s.post("/v1/segments", &body).json();
+    for c in 0..3 {
+        let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
+        let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
+        let (dl, dt) = (
+            data[3 * 6 + c] as f64 / l - 1.0,
+            data[3 * 6 + 3 + c] as f64 / t - 1.0,
+        );
+        assert!(dl.abs() < 0.05, "in-scatter {c}: {dl:+}");
+        assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");
     }
 }
 
