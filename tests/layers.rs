@@ -40,11 +40,12 @@ const METRICS: [&str; 22] = [
 /// Samples added since, for what the reliability work measures apart (queue wait, connections,
 /// abandoned builds, the image cache). `skyserve_http_disconnected_total{method,route}`
 /// appears only once a client has left early (tests/faults.rs checks it).
-const ADDED_METRICS: [&str; 8] = [
+const ADDED_METRICS: [&str; 9] = [
     "skyserve_connections_refused_total",
     "skyserve_connections_total",
     "skyserve_image_cache_hits_total",
     "skyserve_image_cache_misses_total",
+    "skyserve_image_flight_bytes",
     "skyserve_lut_builds_abandoned_total",
     "skyserve_lut_queue_wait_seconds_bucket{le}",
     "skyserve_lut_queue_wait_seconds_count",

@@ -172,23 +172,12 @@ impl LutSet {
                 } else {
                     start + (d1 - start) * j as f64 / PIECES_PER_SLICE as f64
                 };
-                let ds = s1 - s0;
-                if ds <= 0.0 {
+                if s1 - s0 <= 0.0 {
                     continue;
                 }
-                let p1 = media.profiles_at(radius_at(r, mu, s1) - rb);
-                let d_mid = 0.5 * (s0 + s1);
-                let r_mid = radius_at(r, mu, d_mid);
-                let columns = media.columns_between(&p0, &p1, ds);
-                segs.push(Segment {
-                    d_mid,
-                    r_mid,
-                    mu_mid: mu_at(r, mu, d_mid, r_mid),
-                    ds,
-                    columns,
-                    columns_before: before,
-                });
-                before += columns;
+                let (segment, p1) = Segment::between(media, (r, mu), (s0, &p0), s1, before);
+                segs.push(segment);
+                before += segment.columns;
                 (s0, p0) = (s1, p1);
             }
             let r_y = radius_at(r, mu, s0);

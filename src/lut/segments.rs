@@ -6,7 +6,9 @@
 //! weight saturates at `1 / μe` rather than growing with Δs.
 
 use super::coords::integrated_length;
-use super::medium::{Columns, GroupCoefficients, Media, segment_escape, transmittance_of};
+use super::medium::{
+    Columns, GroupCoefficients, Media, ProfilesAt, segment_escape, transmittance_of,
+};
 use crate::geometry::param::Shell;
 use crate::geometry::{mu_at, radius_at, ray_hits_sphere};
 use glam::Vec4;
@@ -24,6 +26,32 @@ pub struct Segment {
     pub columns: Columns,
     /// Column densities from the ray's origin to the start of the segment.
     pub columns_before: Columns,
+}
+
+impl Segment {
+    /// The piece of the ray (r, μ) between distances `s0` (where the profiles are `p0`) and
+    /// `s1`, after `before` of columns; and the profiles at `s1`, where the next piece starts.
+    pub fn between(
+        media: &Media,
+        (r, mu): (f64, f64),
+        (s0, p0): (f64, &ProfilesAt),
+        s1: f64,
+        before: Columns,
+    ) -> (Segment, ProfilesAt) {
+        let p1 = media.profiles_at(radius_at(r, mu, s1) - media.bottom_radius);
+        let ds = s1 - s0;
+        let d_mid = 0.5 * (s0 + s1);
+        let r_mid = radius_at(r, mu, d_mid);
+        let segment = Segment {
+            d_mid,
+            r_mid,
+            mu_mid: mu_at(r, mu, d_mid, r_mid),
+            ds,
+            columns: media.columns_between(p0, &p1, ds),
+            columns_before: before,
+        };
+        (segment, p1)
+    }
 }
 
 /// Cuts the ray (r, μ) of length `d` into `n` segments crowded quadratically towards the
@@ -62,23 +90,12 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
     let mut before = Vec4::ZERO;
     for k in 1..=n {
         let s1 = if k == n { d } else { boundary(k) };
-        let ds = s1 - s0;
-        if ds <= 0.0 {
+        if s1 - s0 <= 0.0 {
             continue;
         }
-        let p1 = media.profiles_at(radius_at(r, mu, s1) - rb);
-        let d_mid = 0.5 * (s0 + s1);
-        let r_mid = radius_at(r, mu, d_mid);
-        let columns = media.columns_between(&p0, &p1, ds);
-        out.push(Segment {
-            d_mid,
-            r_mid,
-            mu_mid: mu_at(r, mu, d_mid, r_mid),
-            ds,
-            columns,
-            columns_before: before,
-        });
-        before += columns;
+        let (segment, p1) = Segment::between(media, (r, mu), (s0, &p0), s1, before);
+        out.push(segment);
+        before += segment.columns;
         s0 = s1;
         p0 = p1;
     }
