@@ -39,7 +39,6 @@ impl Shell {
         }
     }
 
-    /// The same shell with a linear μs axis over [lo, hi] (lo < hi).
     /// Every field, derived ones included, for the stored form of a set (`lut::stored`):
     /// `(bottom, top, horizon length, mu_s_min, A, linear μs range)`.
     pub fn raw(&self) -> ([f64; 5], Option<(f64, f64)>) {
@@ -74,6 +73,7 @@ impl Shell {
         }
     }
 
+    /// The same shell with a linear μs axis over [lo, hi] (lo < hi).
     pub fn with_linear_mu_s(mut self, lo: f64, hi: f64) -> Shell {
         self.mu_s_linear = Some((lo, hi.max(lo + 1e-6)));
         self
