@@ -126,6 +126,32 @@ pub fn rayleigh_scattering_earth(lambda_nm: f64) -> f64 {
 /// `M` the XYZ→sRGB matrix. With ≥ 15 samples this is the spectral integral; with the three RGB
 /// wavelengths it is the usual approximation (Bruneton 2017, "spectral to luminance").
 pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
+    // A pure function of the wavelengths, asked for by every luminance request (the load
+    // test's radiance request spent a sixth of its time here): each thread keeps the last few.
+    thread_local! {
+        static RECENT: std::cell::RefCell<Vec<(Vec<f64>, Vec<[f64; 3]>)>> =
+            const { std::cell::RefCell::new(Vec::new()) };
+    }
+    const KEPT: usize = 4;
+    if let Some(w) = RECENT.with_borrow(|r| {
+        r.iter()
+            .find(|(k, _)| k.as_slice() == wavelengths_nm)
+            .map(|(_, w)| w.clone())
+    }) {
+        return w;
+    }
+    let weights = luminance_weights_of(wavelengths_nm);
+    RECENT.with_borrow_mut(|r| {
+        if r.len() == KEPT {
+            r.remove(0);
+        }
+        r.push((wavelengths_nm.to_vec(), weights.clone()));
+    });
+    weights
+}
+
+/// [`srgb_luminance_weights`], computed.
+fn luminance_weights_of(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
     let n = wavelengths_nm.len();
     // The hats are built over the wavelengths in increasing order, then mapped back.
     let mut order: Vec<usize> = (0..n).collect();
