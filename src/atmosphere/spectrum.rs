@@ -128,9 +128,10 @@ pub fn rayleigh_scattering_earth(lambda_nm: f64) -> f64 {
 pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
     // A pure function of the wavelengths, asked for by every luminance request (the load
     // test's radiance request spent a sixth of its time here): each thread keeps the last few.
+    /// (wavelengths, their weights), oldest first.
+    type Recent = Vec<(Vec<f64>, Vec<[f64; 3]>)>;
     thread_local! {
-        static RECENT: std::cell::RefCell<Vec<(Vec<f64>, Vec<[f64; 3]>)>> =
-            const { std::cell::RefCell::new(Vec::new()) };
+        static RECENT: std::cell::RefCell<Recent> = const { std::cell::RefCell::new(Vec::new()) };
     }
     const KEPT: usize = 4;
     if let Some(w) = RECENT.with_borrow(|r| {
