@@ -77,6 +77,19 @@ fn options(quality: Quality) -> LutOptions {
     }
 }
 
+/// The scene plan of an observer at radius `r` under `sun`, ground views included.
+fn scene_set(atm: &Arc<Atmosphere>, quality: Quality, r: f64, sun: DVec3) -> LutSet {
+    LutSet::build_domain(
+        atm.clone(),
+        options(quality),
+        Domain::Scene {
+            observer_radius: r,
+            mu_s: sun.y,
+            ground_views: true,
+        },
+    )
+}
+
 /// Which tables answer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Plan {
@@ -96,17 +109,7 @@ fn balance(
     let atm = atmosphere(p);
     let sun = sun_at(sun_zenith);
     let full = (plan == Plan::Full).then(|| LutSet::build(atm.clone(), options(quality)));
-    let scene = |r: f64| {
-        LutSet::build_domain(
-            atm.clone(),
-            options(quality),
-            Domain::Scene {
-                observer_radius: r,
-                mu_s: sun.y,
-                ground_views: true,
-            },
-        )
-    };
+    let scene = |r: f64| scene_set(&atm, quality, r, sun);
     let above;
     let lut_above = match &full {
         Some(f) => f,
@@ -368,15 +371,7 @@ fn upwelling_rms(p: &AtmosphereParams, quality: Quality, plan: Plan, paths: usiz
     let r = TOP - 1000.0;
     let lut = match plan {
         Plan::Full => LutSet::build(atm.clone(), options(quality)),
-        Plan::Scene => LutSet::build_domain(
-            atm.clone(),
-            options(quality),
-            Domain::Scene {
-                observer_radius: r,
-                mu_s: sun.y,
-                ground_views: true,
-            },
-        ),
+        Plan::Scene => scene_set(&atm, quality, r, sun),
     };
     let mut views = Vec::new();
     for mu in [-1.0, -0.7, -0.4, -0.2, -0.08] {

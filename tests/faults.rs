@@ -204,19 +204,8 @@ fn a_queued_build_whose_clients_left_frees_its_place() {
         "--request-timeout",
         "120s",
     ]);
-    let addr = s.addr.clone();
     // Holds the only worker for a while.
-    let busy = std::thread::spawn(move || {
-        let body =
-            serde_json::to_vec(&json!({"atmosphere": {"preset": "earth-hazy"}})).expect("json");
-        request(
-            &addr,
-            "POST",
-            "/v1/luts",
-            &[("Content-Type", "application/json")],
-            &body,
-        )
-    });
+    let busy = s.post_in_background("/v1/luts", &json!({"atmosphere": {"preset": "earth-hazy"}}));
     s.wait_for_metric("skyserve_work_running", 30.0, |v| v == 1.0);
     // A second build queues; its client leaves.
     {
@@ -257,20 +246,11 @@ fn a_queued_build_whose_clients_left_frees_its_place() {
 #[test]
 fn sigterm_drains_for_at_most_the_grace_then_exits_zero() {
     let mut s = Server::quiet(&["--shutdown-grace", "1s"]);
-    let addr = s.addr.clone();
     // A build far longer than the grace.
-    let _client = std::thread::spawn(move || {
-        let body =
-            serde_json::to_vec(&json!({"atmosphere": {"preset": "earth-hazy"}, "quality": "high"}))
-                .expect("json");
-        request(
-            &addr,
-            "POST",
-            "/v1/luts",
-            &[("Content-Type", "application/json")],
-            &body,
-        )
-    });
+    let _client = s.post_in_background(
+        "/v1/luts",
+        &json!({"atmosphere": {"preset": "earth-hazy"}, "quality": "high"}),
+    );
     s.wait_for_metric("skyserve_work_running", 30.0, |v| v == 1.0);
     let pid = s.child.id().to_string();
     assert!(

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Resp, Server, request};
+use common::{Resp, Server};
 use serde_json::{Value, json};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -855,17 +855,7 @@ fn earth_is_ready_soon_after_start() {
 #[test]
 fn sigterm_lets_in_flight_requests_finish_then_exits_zero() {
     let mut s = Server::quiet(&[]);
-    let addr = s.addr.clone();
-    let in_flight = std::thread::spawn(move || {
-        let body = serde_json::to_vec(&json!({"atmosphere": {"preset": "earth"}})).expect("json");
-        request(
-            &addr,
-            "POST",
-            "/v1/luts",
-            &[("Content-Type", "application/json")],
-            &body,
-        )
-    });
+    let in_flight = s.post_in_background("/v1/luts", &json!({"atmosphere": {"preset": "earth"}}));
     s.wait_for_metric("skyserve_work_running", 30.0, |v| v == 1.0);
     let pid = s.child.id().to_string();
     let killed = Command::new("kill")

@@ -285,19 +285,19 @@ pub fn in_query_terms(e: ApiError) -> ApiError {
     }
 }
 
-fn number(name: &str, v: &str) -> Result<f64, ApiError> {
+pub(super) fn number(name: &str, v: &str) -> Result<f64, ApiError> {
     v.trim()
         .parse::<f64>()
         .map_err(|_| ApiError::invalid(name, format!("must be a number, is \"{v}\"")))
 }
 
-fn whole(name: &str, v: &str) -> Result<u64, ApiError> {
+pub(super) fn whole(name: &str, v: &str) -> Result<u64, ApiError> {
     v.trim()
         .parse::<u64>()
         .map_err(|_| ApiError::invalid(name, format!("must be a whole number ≥ 0, is \"{v}\"")))
 }
 
-fn boolean(name: &str, v: &str) -> Result<bool, ApiError> {
+pub(super) fn boolean(name: &str, v: &str) -> Result<bool, ApiError> {
     match v.trim() {
         "true" | "1" => Ok(true),
         "false" | "0" => Ok(false),
@@ -308,18 +308,18 @@ fn boolean(name: &str, v: &str) -> Result<bool, ApiError> {
     }
 }
 
-/// Turns the query pairs of `GET /v1/envmap` into the request `POST /v1/envmap` takes: every
-/// parameter is optional except `sun_zenith_deg`; unknown or repeated parameters are refused.
-pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiError> {
+/// Refuses a query parameter not in `known`, or one given twice; else a lookup of a value by
+/// its name.
+pub(super) fn known_pairs<'q>(
+    pairs: &'q [(String, String)],
+    known: &[&str],
+) -> Result<impl Fn(&str) -> Option<&'q str>, ApiError> {
     let mut seen: Vec<&str> = Vec::new();
     for (k, _) in pairs {
-        if !ENVMAP_QUERY.contains(&k.as_str()) {
+        if !known.contains(&k.as_str()) {
             return Err(ApiError::invalid(
                 k.as_str(),
-                format!(
-                    "unknown query parameter; known: {}",
-                    ENVMAP_QUERY.join(", ")
-                ),
+                format!("unknown query parameter; known: {}", known.join(", ")),
             ));
         }
         if seen.contains(&k.as_str()) {
@@ -327,12 +327,18 @@ pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiErro
         }
         seen.push(k);
     }
-    let get = |name: &str| {
+    Ok(move |name: &str| {
         pairs
             .iter()
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
-    };
+    })
+}
+
+/// Turns the query pairs of `GET /v1/envmap` into the request `POST /v1/envmap` takes: every
+/// parameter is optional except `sun_zenith_deg`; unknown or repeated parameters are refused.
+pub fn envmap_query(pairs: &[(String, String)]) -> Result<EnvmapRequest, ApiError> {
+    let get = known_pairs(pairs, &ENVMAP_QUERY)?;
     let place = super::lighting::sun_place_query(&get)?;
     let zenith = match (get("sun_zenith_deg"), &place) {
         (Some(v), None) => number("sun_zenith_deg", v)?,

@@ -6,7 +6,7 @@ use super::AppState;
 use super::cache::Found;
 use super::cost;
 use super::error::ApiError;
-use super::extract::{ApiJson, envmap_query, in_query_terms};
+use super::extract::{ApiJson, boolean, envmap_query, in_query_terms, known_pairs, number, whole};
 use super::handlers::{X_SKY_CACHE, header_text};
 use super::tag::envmap_etag;
 use crate::bake::encode::Format;
@@ -29,18 +29,6 @@ fn pairs_of(query: QueryPairs) -> Result<Vec<(String, String)>, ApiError> {
         detail: format!("query string: {}", e.body_text()),
     })?;
     Ok(pairs)
-}
-
-fn number(name: &str, v: &str) -> Result<f64, ApiError> {
-    v.trim()
-        .parse::<f64>()
-        .map_err(|_| ApiError::invalid(name, format!("must be a number, is \"{v}\"")))
-}
-
-fn whole(name: &str, v: &str) -> Result<u64, ApiError> {
-    v.trim()
-        .parse::<u64>()
-        .map_err(|_| ApiError::invalid(name, format!("must be a whole number ≥ 0, is \"{v}\"")))
 }
 
 /// The sun as a place and time from a query (`latitude_deg`, `longitude_deg`, `time`,
@@ -216,16 +204,7 @@ pub async fn irradiance_get(State(s): Shared, query: QueryPairs) -> Result<Respo
     let mut convolve = false;
     if let Some(i) = pairs.iter().position(|(k, _)| k == "convolve") {
         let (_, v) = pairs.remove(i);
-        convolve = match v.trim() {
-            "true" | "1" => true,
-            "false" | "0" => false,
-            _ => {
-                return Err(ApiError::invalid(
-                    "convolve",
-                    format!("must be true or false, is \"{v}\""),
-                ));
-            }
-        };
+        convolve = boolean("convolve", &v)?;
         if pairs.iter().any(|(k, _)| k == "convolve") {
             return Err(ApiError::invalid("convolve", "given more than once"));
         }
@@ -258,25 +237,7 @@ pub async fn sun(query: QueryPairs) -> Result<Response, ApiError> {
         "temperature_c",
         "delta_t_s",
     ];
-    let mut seen: Vec<&str> = Vec::new();
-    for (k, _) in &pairs {
-        if !known.contains(&k.as_str()) {
-            return Err(ApiError::invalid(
-                k.as_str(),
-                format!("unknown query parameter; known: {}", known.join(", ")),
-            ));
-        }
-        if seen.contains(&k.as_str()) {
-            return Err(ApiError::invalid(k.as_str(), "given more than once"));
-        }
-        seen.push(k);
-    }
-    let get = |name: &str| {
-        pairs
-            .iter()
-            .find(|(k, _)| k == name)
-            .map(|(_, v)| v.as_str())
-    };
+    let get = known_pairs(&pairs, &known)?;
     let place =
         sun_place_query(&get)?.ok_or_else(|| ApiError::invalid("latitude_deg", "is required"))?;
     let defaults = SolarConditions::default();

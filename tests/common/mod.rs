@@ -64,6 +64,22 @@ impl Server {
         self.request("POST", path, &[("Content-Type", "application/json")], &text)
     }
 
+    /// `POST path` with a JSON body on its own thread (a build that holds a worker while the
+    /// test goes on); join the handle for the answer.
+    pub fn post_in_background(&self, path: &str, body: &Value) -> std::thread::JoinHandle<Resp> {
+        let (addr, path) = (self.addr.clone(), path.to_string());
+        let body = serde_json::to_vec(body).expect("json");
+        std::thread::spawn(move || {
+            request(
+                &addr,
+                "POST",
+                &path,
+                &[("Content-Type", "application/json")],
+                &body,
+            )
+        })
+    }
+
     /// One sample of `/metrics` (a metric without labels).
     pub fn metric(&self, name: &str) -> f64 {
         let text = self.get("/metrics").text();
