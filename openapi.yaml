@@ -125,7 +125,7 @@ paths:
                       properties:
                         name:
                           type: string
-                          enum: [earth, earth-hazy, rayleigh-only, earth-spectral]
+                          enum: [earth, earth-hazy, rayleigh-only, earth-spectral, earth-rgb]
                         atmosphere:
                           $ref: "#/components/schemas/AtmosphereParams"
   /v1/luts:
@@ -300,7 +300,7 @@ paths:
         - name: preset
           in: query
           description: A preset name (see `GET /v1/presets`).
-          schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], default: earth}
+          schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral, earth-rgb], default: earth}
         - name: sun_zenith_deg
           in: query
           description: Sun zenith angle, degrees, in [0, 180] (beyond 90 the sun is below the horizon). Required unless the sun is given by `latitude_deg`, `longitude_deg` and `time` (not both).
@@ -325,7 +325,7 @@ paths:
           schema: {$ref: "#/components/schemas/Quality"}
         - name: units
           in: query
-          description: Pixel units; `radiance` needs an atmosphere with exactly 3 wavelengths.
+          description: Pixel units; `radiance` shows the channels at 680, 550 and 440 nm as red, green and blue (an atmosphere's own three wavelengths when it has exactly three).
           schema: {$ref: "#/components/schemas/Units", default: luminance}
         - name: exposure
           in: query
@@ -414,7 +414,7 @@ paths:
       summary: The sky's irradiance SH, the sun as a directional light, and the horizontal irradiance (query).
       description: The scene of `GET /v1/envmap`'s query parameters (its image parameters are accepted and change nothing), plus `convolve`.
       parameters:
-        - {name: preset, in: query, schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], default: earth}}
+        - {name: preset, in: query, schema: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral, earth-rgb], default: earth}}
         - {name: sun_zenith_deg, in: query, schema: {type: number, minimum: 0, maximum: 180}, description: "Required unless latitude_deg, longitude_deg and time are given."}
         - {name: sun_azimuth_deg, in: query, schema: {type: number, default: 0}}
         - {name: altitude_m, in: query, schema: {type: number, minimum: 0, default: 0}}
@@ -865,7 +865,7 @@ components:
       additionalProperties: false
       required: [preset]
       properties:
-        preset: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral], description: "A name from `GET /v1/presets`."}
+        preset: {type: string, enum: [earth, earth-hazy, rayleigh-only, earth-spectral, earth-rgb], description: "A name from `GET /v1/presets`."}
     AtmosphereSpec:
       description: 'A preset by name, or a complete atmosphere. Default `{"preset": "earth"}`.'
       oneOf:

@@ -7,7 +7,7 @@ use skyserve::atmosphere::{AtmosphereParams, AtmosphereSpec};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{Format, encode};
 use skyserve::bake::request::EnvmapRequest;
-use skyserve::lut::{LutSet, Quality};
+use skyserve::lut::{LutOptions, LutSet, Quality};
 use skyserve::render::request::{Angles, Observer};
 use skyserve::render::request::{RadianceRequest, answer};
 use skyserve::render::units::Units;
@@ -71,7 +71,7 @@ pub fn radiance(a: RadianceArgs) -> Result<(), String> {
 /// `skyserve render`: the options of `GET /v1/envmap`, with the same defaults.
 #[derive(Args)]
 pub struct RenderArgs {
-    /// A preset name: earth, earth-hazy, rayleigh-only, earth-spectral.
+    /// A preset name: earth, earth-hazy, rayleigh-only, earth-spectral, earth-rgb.
     #[arg(long, default_value = "earth", conflicts_with = "atmosphere")]
     pub preset: String,
     /// A JSON file holding a full atmosphere object (instead of --preset).
@@ -217,6 +217,14 @@ pub struct BenchArgs {
     /// the segments' in-scatter against the reference (a few minutes).
     #[arg(long)]
     pub aerial_only: bool,
+    /// Only colour: every preset's chromaticity and luminance against the dense spectral
+    /// truth (48 wavelengths), sun 0°–102°, from the ground and from 30 km.
+    #[arg(long)]
+    pub colour_only: bool,
+    /// Choose a spectral sampling of this many wavelengths for the Earth presets: fit the
+    /// wavelengths and their XYZ weights to the dense spectra and print them.
+    #[arg(long)]
+    pub colour_fit: Option<usize>,
 }
 
 pub fn bench(a: BenchArgs) -> Result<(), String> {
@@ -245,6 +253,20 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         println!(
             "reference: {paths} Monte Carlo paths per segment (orders ≥ 2) + quadrature (order 1)"
         );
+        return Ok(());
+    }
+    if let Some(count) = a.colour_fit {
+        // The rule must hold for every quality's spectra, not only the one it was fitted on:
+        // `draft`'s coarser sun axis shapes the twilight spectrum differently.
+        let qualities = if a.quality.is_empty() {
+            vec![Quality::Draft, Quality::Balanced]
+        } else {
+            a.quality.clone()
+        };
+        return colour_fit(count, a.quick, &qualities);
+    }
+    if a.colour_only {
+        println!("{}", colour_table(a.quick));
         return Ok(());
     }
     if a.cold_maps_only {
@@ -305,6 +327,67 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     if let Some(p) = &a.markdown {
         std::fs::write(p, format!("{summary}\n{table}\n{targets}"))
             .map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// The colour table of every preset against the dense truth at `balanced`.
+fn colour_table(quick: bool) -> String {
+    use skyserve::atmosphere::preset;
+    use skyserve::bench::colour;
+    let options = LutOptions::default();
+    let scenes = colour::colour_scenes(quick);
+    let truth = colour::dense_truth(&scenes, options);
+    let mut rows = Vec::new();
+    let samplings = [
+        ("earth", "earth", "earth"),
+        ("earth-spectral", "earth", "earth-spectral"),
+        ("earth-hazy", "earth-hazy", "earth-hazy"),
+        ("rayleigh-only", "rayleigh-only", "rayleigh-only"),
+    ];
+    for (label, family, name) in samplings {
+        let Some(p) = preset(name) else { continue };
+        rows.extend(colour::measure(label, family, &p.wavelengths_nm, &scenes, &truth, options));
+    }
+    colour::markdown(&rows)
+}
+
+/// `skyserve bench --colour-fit N`.
+fn colour_fit(count: usize, quick: bool, qualities: &[Quality]) -> Result<(), String> {
+    use skyserve::bench::{colour, colour_fit};
+    let scenes = colour::colour_scenes(quick);
+    let spectra: Vec<colour::SceneSpectra> = qualities
+        .iter()
+        .flat_map(|&quality| {
+            let options = LutOptions {
+                quality,
+                ..Default::default()
+            };
+            colour::dense_spectra(&scenes, options)
+        })
+        .collect();
+    let views: usize = spectra.iter().map(|s| s.spectra.len()).sum();
+    eprintln!("{} scenes, {views} views", spectra.len());
+    for rgb in [[440.0, 550.0, 680.0]] {
+        eprintln!(
+            "hat weights at {rgb:?}: worst view {:.2} × target",
+            colour_fit::hat_score(&spectra, &rgb)
+        );
+    }
+    // The RGB wavelengths stay, first: radiance answers keep their first three channels.
+    let f = colour_fit::search(&spectra, count.clamp(3, 16), &[680.0, 550.0, 440.0])
+        .ok_or("the fit found no sampling (singular system)")?;
+    println!(
+        "wavelengths {:?}\nworst view {:.3} × target (Δxy {} / ΔY {})\nhat weights at these: {:.3} × target",
+        f.wavelengths_nm,
+        f.worst,
+        colour_fit::DXY_TARGET,
+        colour_fit::DY_TARGET,
+        colour_fit::hat_score(&spectra, &f.wavelengths_nm)
+    );
+    println!("xyz weights:");
+    for (l, w) in f.wavelengths_nm.iter().zip(&f.xyz_weights) {
+        println!("    ({l:.0}, [{:e}, {:e}, {:e}]),", w[0], w[1], w[2]);
     }
     Ok(())
 }

@@ -12,7 +12,7 @@ mod validate;
 
 pub use params::{AtmosphereParams, AtmosphereSpec, MieParams, OzoneParams, RayleighParams};
 pub use phase::{phase_mie, phase_rayleigh};
-pub use presets::{PRESET_NAMES, preset};
+pub use presets::{PRESET_NAMES, preset, preset_at};
 pub use profile::DensityProfile;
 pub use validate::ValidationError;
 

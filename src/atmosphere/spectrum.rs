@@ -153,6 +153,13 @@ pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
 
 /// [`srgb_luminance_weights`], computed.
 fn luminance_weights_of(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
+    xyz_weights_for(wavelengths_nm).iter().map(xyz_to_srgb).collect()
+}
+
+/// Per-channel weights that turn spectral radiance samples into CIE XYZ (unitless CMF
+/// integral, nm): `XYZ = Σ_i weight_i · L_i` with `weight_i = ∫ h_i(λ) · (x̄, ȳ, z̄)(λ) dλ`, the
+/// spectrum taken as piecewise linear between the samples (constant beyond the ends).
+pub fn xyz_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
     let n = wavelengths_nm.len();
     // The hats are built over the wavelengths in increasing order, then mapped back.
     let mut order: Vec<usize> = (0..n).collect();
@@ -170,15 +177,89 @@ fn luminance_weights_of(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
         }
         lambda += step;
     }
-    xyz.iter()
-        .map(|v| {
-            let mut rgb = [0.0; 3];
-            for (r, row) in rgb.iter_mut().zip(XYZ_TO_SRGB.iter()) {
-                *r = MAX_LUMINOUS_EFFICACY * (row[0] * v[0] + row[1] * v[1] + row[2] * v[2]);
+    xyz
+}
+
+/// The spectral sampling of the Earth presets: eight wavelengths (two channel groups), the
+/// three RGB wavelengths first so that radiance answers keep their first three channels.
+pub const SKY_SAMPLING_NM: [f64; 8] = [680.0, 550.0, 440.0, 400.0, 470.0, 520.0, 600.0, 640.0];
+
+/// The quadrature `XYZ ≈ Σ_i w_i L(λ_i)` for [`SKY_SAMPLING_NM`], fitted to the presets' own
+/// skies against the 48-wavelength truth (every view of every family from the ground and from
+/// 30 km, sun 0°–102°, at `draft` and `balanced`): `skyserve bench --colour-fit 8`, which also
+/// chose the five wavelengths after the RGB three. Its worst training view is 0.21 of the
+/// targets (Δxy 0.003, ΔY 1 %); the hat weights of the same wavelengths are 9.8 times the
+/// targets (docs/accuracy.md, colour).
+pub const SKY_SAMPLING_XYZ: [[f64; 3]; 8] = [
+    [1.4695490882400446e0, 7.4856576737121e-1, 1.8051740899419114e-1],
+    [2.591635999838398e1, 4.17728300762634e1, -7.784456690924871e-1],
+    [1.04573282569658e1, 7.56709951166181e-1, 4.963477592440448e1],
+    [1.1984885562265615e0, -9.765717519329996e-3, 6.268139725764584e0],
+    [5.305726205672454e0, 4.580654482095507e0, 4.2153048581345125e1],
+    [2.758770585536434e-1, 2.2073320208074684e1, 7.198000330607816e0],
+    [4.081274778881013e1, 2.9671799860903537e1, 5.42888757973536e-1],
+    [2.112189607293959e1, 7.161886393209175e0, -5.330669840786644e-1],
+];
+
+/// How a sampling's spectrum becomes colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpectralRule {
+    /// [`SKY_SAMPLING_XYZ`]: a quadrature fitted to sky spectra.
+    SkyFitted,
+    /// The spectrum piecewise linear between the samples ([`xyz_weights`]).
+    Hat,
+}
+
+impl SpectralRule {
+    pub fn of(wavelengths_nm: &[f64]) -> SpectralRule {
+        if wavelengths_nm == SKY_SAMPLING_NM {
+            SpectralRule::SkyFitted
+        } else {
+            SpectralRule::Hat
+        }
+    }
+
+    /// What the plan says about it.
+    pub fn describe(self, wavelengths: usize) -> String {
+        match self {
+            SpectralRule::SkyFitted => {
+                format!("{wavelengths} wavelengths, sky-fitted quadrature to CIE XYZ")
             }
-            rgb
-        })
-        .collect()
+            SpectralRule::Hat => {
+                format!("{wavelengths} wavelengths, piecewise-linear spectrum to CIE XYZ")
+            }
+        }
+    }
+}
+
+/// The XYZ weights the service uses for a sampling: the fitted quadrature for the Earth
+/// presets' sampling, the hat-function quadrature of [`xyz_weights`] for any other.
+pub fn xyz_weights_for(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
+    match SpectralRule::of(wavelengths_nm) {
+        SpectralRule::SkyFitted => SKY_SAMPLING_XYZ.to_vec(),
+        SpectralRule::Hat => xyz_weights(wavelengths_nm),
+    }
+}
+
+/// `683 · M · xyz`: CMF-integral XYZ to linear sRGB with Y in cd/m².
+pub fn xyz_to_srgb(xyz: &[f64; 3]) -> [f64; 3] {
+    let mut rgb = [0.0; 3];
+    for (r, row) in rgb.iter_mut().zip(XYZ_TO_SRGB.iter()) {
+        *r = MAX_LUMINOUS_EFFICACY * (row[0] * xyz[0] + row[1] * xyz[1] + row[2] * xyz[2]);
+    }
+    rgb
+}
+
+/// CIE 1931 chromaticity `(x, y) = (X, Y) / (X + Y + Z)`.
+pub fn chromaticity(xyz: &[f64; 3]) -> [f64; 2] {
+    let s = xyz[0] + xyz[1] + xyz[2];
+    [xyz[0] / s, xyz[1] / s]
+}
+
+/// The dense spectral sampling the colour of every other sampling is measured against: every
+/// 10 nm from 360 to 830 nm (48 wavelengths, twelve channel groups).
+pub fn dense_wavelengths_nm() -> Vec<f64> {
+    (0..48).map(|i| MIN_WAVELENGTH_NM + 10.0 * i as f64).collect()
 }
 
 /// The (index, weight) pairs of the hat functions that are non-zero at `lambda`.
@@ -222,5 +303,48 @@ mod tests {
         // (from ∫x̄ = ∫ȳ = ∫z̄ and the matrix); 16 samples and hat functions land within 3 %.
         assert!((rgb[0] / rgb[1] / 1.2705 - 1.0).abs() < 0.03, "{rgb:?}");
         assert!((rgb[2] / rgb[1] / 0.9586 - 1.0).abs() < 0.03, "{rgb:?}");
+    }
+
+    /// `(Δxy, ΔY relative)` of `f` sampled by a rule against its dense integral.
+    fn colour_error(f: impl Fn(f64) -> f64, rule: &[f64]) -> (f64, f64) {
+        let xyz = |w: &[f64]| {
+            let weights = xyz_weights_for(w);
+            let mut t = [0.0; 3];
+            for (wi, l) in weights.iter().zip(w) {
+                for k in 0..3 {
+                    t[k] += wi[k] * f(*l);
+                }
+            }
+            t
+        };
+        let (a, t) = (xyz(rule), xyz(&dense_wavelengths_nm()));
+        let (ca, ct) = (chromaticity(&a), chromaticity(&t));
+        ((ca[0] - ct[0]).hypot(ca[1] - ct[1]), a[1] / t[1] - 1.0)
+    }
+
+    #[test]
+    fn the_sky_quadrature_integrates_spectra_it_was_not_fitted_to() {
+        // The sun above the air, and its light after a long path through Rayleigh air
+        // (τ = 0.5 at 550 nm, the λ⁻⁴ law), are not sky spectra; the rule still gives their
+        // colour within the sky targets. A flat spectrum, far from anything the sky sends,
+        // keeps its luminance to 3 %.
+        let sun = |l: f64| solar_irradiance_astm(l);
+        let (dxy, dy) = colour_error(sun, &SKY_SAMPLING_NM);
+        assert!(dxy < 0.003 && dy.abs() < 0.01, "sun: {dxy} {dy}");
+        let reddened = |l: f64| sun(l) * (-0.5 * (550.0 / l).powi(4)).exp();
+        let (dxy, dy) = colour_error(reddened, &SKY_SAMPLING_NM);
+        assert!(dxy < 0.003 && dy.abs() < 0.01, "reddened sun: {dxy} {dy}");
+        let (_, dy) = colour_error(|_| 1.0, &SKY_SAMPLING_NM);
+        assert!(dy.abs() < 0.03, "flat: {dy}");
+    }
+
+    #[test]
+    fn only_the_sky_sampling_takes_the_fitted_rule() {
+        assert_eq!(SpectralRule::of(&SKY_SAMPLING_NM), SpectralRule::SkyFitted);
+        assert_eq!(SpectralRule::of(&[680.0, 550.0, 440.0]), SpectralRule::Hat);
+        let mut reordered = SKY_SAMPLING_NM;
+        reordered.swap(0, 1);
+        assert_eq!(SpectralRule::of(&reordered), SpectralRule::Hat);
+        assert_eq!(xyz_weights_for(&[680.0, 550.0, 440.0]), xyz_weights(&[680.0, 550.0, 440.0]));
     }
 }

@@ -39,12 +39,21 @@ pub fn equirect_direction(i: usize, j: usize, width: usize, height: usize) -> DV
     DVec3::from_array(direction_from_angles(zenith, azimuth))
 }
 
-/// Which output channel holds which wavelength for `radiance` images: the longest wavelength
-/// is red, the shortest blue (the atmosphere must have exactly three).
-fn rgb_order(wavelengths: &[f64]) -> [usize; 3] {
-    let mut idx = [0usize, 1, 2];
-    idx.sort_by(|&a, &b| wavelengths[b].total_cmp(&wavelengths[a]));
-    idx
+/// The wavelengths a `radiance` image shows as red, green and blue when the atmosphere has
+/// more than three.
+pub const IMAGE_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
+
+/// Which channels a `radiance` image shows as red, green and blue: of three wavelengths, the
+/// longest is red and the shortest blue; of more, the channels at [`IMAGE_RGB_NM`]. `None`
+/// when the atmosphere has neither.
+pub fn rgb_order(wavelengths: &[f64]) -> Option<[usize; 3]> {
+    if wavelengths.len() == 3 {
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&a, &b| wavelengths[b].total_cmp(&wavelengths[a]));
+        return Some(idx);
+    }
+    let at = |l: f64| wavelengths.iter().position(|&w| w == l);
+    Some([at(IMAGE_RGB_NM[0])?, at(IMAGE_RGB_NM[1])?, at(IMAGE_RGB_NM[2])?])
 }
 
 /// Sky-view resolution used for maps: texels per zenith half and along the azimuth.
@@ -59,12 +68,8 @@ pub const SKYVIEW_AZIMUTH: usize = 64;
 pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
     let height = (width / 2).max(1);
     let conv = UnitConverter::new(&scene.atmosphere, scene.units);
-    let n = scene.atmosphere.channels();
-    let order = if n >= 3 {
-        rgb_order(&scene.atmosphere.wavelengths_nm)
-    } else {
-        [0, 0, 0]
-    };
+    // Validation refuses radiance images that have no order; luminance does not use it.
+    let order = rgb_order(&scene.atmosphere.wavelengths_nm).unwrap_or([0, 0, 0]);
     let r = scene.observer_radius;
     let sun = scene.sun;
     let rb = lut.shell.bottom_radius;

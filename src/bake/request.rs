@@ -5,6 +5,7 @@ use super::layout::{Layout, Prefilter, ValidLayout, validate_layout};
 use crate::atmosphere::{AtmosphereSpec, ValidationError};
 use crate::render::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
 use crate::render::units::Units;
+use super::rgb_order;
 use serde::{Deserialize, Serialize};
 
 /// Default largest map width (the map is width × width/2).
@@ -138,10 +139,10 @@ impl EnvmapRequest {
                 ),
             ));
         }
-        if self.units == Units::Radiance && scene.atmosphere.channels() != 3 {
+        if self.units == Units::Radiance && rgb_order(&scene.atmosphere.wavelengths_nm).is_none() {
             return Err(ValidationError::new(
                 "units",
-                "an RGB image in radiance units needs exactly 3 wavelengths; use luminance",
+                "an RGB image in radiance units needs exactly 3 wavelengths, or channels at 680, 550 and 440 nm; use luminance",
             ));
         }
         let exposure = self.exposure.unwrap_or(default_exposure(self.units));

@@ -49,11 +49,7 @@ impl<'a> Sky<'a> {
         };
         let parts = RadianceParts { sun_disc };
         let conv = UnitConverter::new(&scene.atmosphere, scene.units);
-        let order = if scene.atmosphere.channels() >= 3 {
-            rgb_order(&scene.atmosphere.wavelengths_nm)
-        } else {
-            [0, 0, 0]
-        };
+        let order = rgb_order(&scene.atmosphere.wavelengths_nm).unwrap_or([0, 0, 0]);
         Sky {
             lut,
             r,

@@ -6,6 +6,8 @@
 //! views apart, with the reference's own noise stated next to it.
 
 pub mod aerial;
+pub mod colour;
+pub mod colour_fit;
 pub mod energy;
 pub mod plot;
 pub mod targets;

@@ -5,6 +5,7 @@ use super::orders::OrderReport;
 use super::quality::QualitySpec;
 use super::table::Grid4;
 use crate::atmosphere::Atmosphere;
+use crate::atmosphere::spectrum::SpectralRule;
 use serde::Serialize;
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -23,6 +24,15 @@ impl Plan {
     /// The leave-out rules that follow from the atmosphere and options alone.
     pub fn for_media(a: &Atmosphere, options: &LutOptions) -> Plan {
         let mut p = Plan::default();
+        let nm: Vec<String> = a.wavelengths_nm.iter().map(|l| format!("{l}")).collect();
+        p.built(
+            "spectral sampling",
+            format!(
+                "{} nm; {}",
+                nm.join(", "),
+                SpectralRule::of(&a.wavelengths_nm).describe(a.channels())
+            ),
+        );
         if a.rayleigh.is_none() {
             p.skip(
                 "rayleigh",
