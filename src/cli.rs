@@ -331,7 +331,9 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// The colour table of every preset against the dense truth at `balanced`.
+/// The colour tables: every preset's spectral representation against the dense truth (both
+/// with the truth's orders, so that only the sampling differs), then `earth` as served (its
+/// own order loop and tolerance), at `balanced`, full sets.
 fn colour_table(quick: bool) -> String {
     use skyserve::atmosphere::preset;
     use skyserve::bench::colour;
@@ -340,16 +342,55 @@ fn colour_table(quick: bool) -> String {
     let truth = colour::dense_truth(&scenes, options);
     let mut rows = Vec::new();
     let samplings = [
-        ("earth", "earth", "earth"),
-        ("earth-spectral", "earth", "earth-spectral"),
-        ("earth-hazy", "earth-hazy", "earth-hazy"),
-        ("rayleigh-only", "rayleigh-only", "rayleigh-only"),
+        ("earth (8, fitted)", "earth", "earth"),
+        ("earth-rgb (3, hat)", "earth", "earth-rgb"),
+        ("earth-spectral (16, hat)", "earth", "earth-spectral"),
+        ("earth-hazy (8, fitted)", "earth-hazy", "earth-hazy"),
+        (
+            "rayleigh-only (8, fitted)",
+            "rayleigh-only",
+            "rayleigh-only",
+        ),
     ];
+    let representation = colour::truth_options(options);
     for (label, family, name) in samplings {
         let Some(p) = preset(name) else { continue };
-        rows.extend(colour::measure(label, family, &p.wavelengths_nm, &scenes, &truth, options));
+        rows.extend(colour::measure(
+            label,
+            family,
+            &p.wavelengths_nm,
+            &scenes,
+            &truth,
+            representation,
+        ));
     }
-    colour::markdown(&rows)
+    let mut served = Vec::new();
+    for family in ["earth", "earth-hazy", "rayleigh-only"] {
+        let Some(p) = preset(family) else { continue };
+        let label = format!("{family} as served");
+        served.extend(colour::measure(
+            &label,
+            family,
+            &p.wavelengths_nm,
+            &scenes,
+            &truth,
+            options,
+        ));
+    }
+    let earth: Vec<colour::ColourRow> = rows
+        .iter()
+        .chain(&served)
+        .filter(|r| r.sampling.starts_with("earth (8") || r.sampling == "earth as served")
+        .cloned()
+        .collect();
+    format!(
+        "Spectral representation (every sampling with the truth's 20 orders):\n\n{}\n\
+         As served (each family's own order loop at the default tolerance):\n\n{}\n\
+         Every scene of the default Earth:\n\n{}",
+        colour::summary_markdown(&rows),
+        colour::summary_markdown(&served),
+        colour::markdown(&earth)
+    )
 }
 
 /// `skyserve bench --colour-fit N`.
@@ -368,12 +409,11 @@ fn colour_fit(count: usize, quick: bool, qualities: &[Quality]) -> Result<(), St
         .collect();
     let views: usize = spectra.iter().map(|s| s.spectra.len()).sum();
     eprintln!("{} scenes, {views} views", spectra.len());
-    for rgb in [[440.0, 550.0, 680.0]] {
-        eprintln!(
-            "hat weights at {rgb:?}: worst view {:.2} × target",
-            colour_fit::hat_score(&spectra, &rgb)
-        );
-    }
+    let rgb = [680.0, 550.0, 440.0];
+    eprintln!(
+        "hat weights at {rgb:?}: worst view {:.2} × target",
+        colour_fit::hat_score(&spectra, &rgb)
+    );
     // The RGB wavelengths stay, first: radiance answers keep their first three channels.
     let f = colour_fit::search(&spectra, count.clamp(3, 16), &[680.0, 550.0, 440.0])
         .ok_or("the fit found no sampling (singular system)")?;

@@ -15,6 +15,11 @@ use skyserve::reference::{self, ReferenceOptions};
 use skyserve::render::units::{UnitConverter, Units};
 use std::sync::{Arc, Mutex, OnceLock};
 
+/// How many wavelengths a preset has.
+fn channels_of(name: &str) -> usize {
+    preset(name).map_or(0, |p| p.wavelengths_nm.len())
+}
+
 fn dir(zenith_deg: f64, azimuth_deg: f64) -> DVec3 {
     DVec3::from_array(direction_from_angles(
         zenith_deg.to_radians(),
@@ -363,7 +368,9 @@ fn the_endpoints_agree_with_each_other() {
     let header: Value = serde_json::from_slice(&vol.body[4..4 + n]).expect("header");
     assert_eq!(header["size"], json!([1, 1, 8]));
     let channels = header["channels"].as_array().expect("channels").len();
-    assert_eq!(channels, 6);
+    // In-scatter then transmittance, per wavelength.
+    let k = channels_of("earth");
+    assert_eq!(channels, 2 * k);
     let data: Vec<f32> = vol.body[4 + n..]
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes(b.try_into().expect("f32")))
@@ -376,14 +383,14 @@ fn the_endpoints_agree_with_each_other() {
     for c in 0..3 {
         let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
         let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
-        let (dl, dt) = (last[c] as f64 / l - 1.0, last[3 + c] as f64 / t - 1.0);
+        let (dl, dt) = (last[c] as f64 / l - 1.0, last[k + c] as f64 / t - 1.0);
         assert!(dl.abs() < 5e-3, "in-scatter {c}: {dl:+e}");
         assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");
     }
     // Slices deepen and so do their light and their loss.
-    for k in 1..8 {
-        assert!(data[k * channels] >= data[(k - 1) * channels]);
-        assert!(data[k * channels + 3] <= data[(k - 1) * channels + 3]);
+    for i in 1..8 {
+        assert!(data[i * channels] >= data[(i - 1) * channels]);
+        assert!(data[i * channels + k] <= data[(i - 1) * channels + k]);
     }
 }
 
@@ -401,6 +408,7 @@ fn a_cold_volume_is_answered_from_the_cameras_scene_set() {
     body["far_m"] = json!(20_000);
     let vol = s.post("/v1/aerial-volume", &body);
     assert_eq!(vol.status, 200, "{}", vol.text());
+    let k = channels_of("rayleigh-only");
     let plan = vol.header("x-sky-plan").unwrap_or_default().to_string();
     assert!(plan.contains("sky view"), "not a scene plan: {plan}");
     let n = u32::from_le_bytes(vol.body[..4].try_into().expect("length")) as usize;
@@ -415,8 +423,8 @@ fn a_cold_volume_is_answered_from_the_cameras_scene_set() {
         let l = seg["segments"][0]["inscatter"][c].as_f64().expect("L");
         let t = seg["segments"][0]["transmittance"][c].as_f64().expect("T");
         let (dl, dt) = (
-            data[3 * 6 + c] as f64 / l - 1.0,
-            data[3 * 6 + 3 + c] as f64 / t - 1.0,
+            data[3 * 2 * k + c] as f64 / l - 1.0,
+            data[3 * 2 * k + k + c] as f64 / t - 1.0,
         );
         assert!(dl.abs() < 0.05, "in-scatter {c}: {dl:+}");
         assert!(dt.abs() < 2e-3, "transmittance {c}: {dt:+e}");

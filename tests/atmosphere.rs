@@ -4,7 +4,7 @@ use skyserve::atmosphere::{Atmosphere, AtmosphereParams, AtmosphereSpec, preset}
 use skyserve::render::request::RadianceRequest;
 
 fn earth() -> AtmosphereParams {
-    preset("earth").expect("earth preset")
+    preset("earth-rgb").expect("earth-rgb preset")
 }
 
 /// Applies `f` to Earth's parameters and expects a rejection naming `field`.
@@ -108,7 +108,7 @@ fn request_angles_are_checked() {
 #[test]
 fn the_same_atmosphere_has_the_same_key() {
     let a = Atmosphere::from_spec(&AtmosphereSpec::Preset {
-        preset: "earth".into(),
+        preset: "earth-rgb".into(),
     })
     .unwrap();
     // The full object, written differently (integers, exponents) is the same Earth.

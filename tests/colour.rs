@@ -74,6 +74,13 @@ fn three_wavelengths_could_not_hold_the_twilight_colour() {
     let scenes = [scene("earth", 0.0, 96.0)];
     let truth = dense_truth(&scenes, options);
     let options = truth_options(options);
-    let rgb = measure("rgb", "earth", &[680.0, 550.0, 440.0], &scenes, &truth, options);
+    let rgb = measure(
+        "rgb",
+        "earth",
+        &[680.0, 550.0, 440.0],
+        &scenes,
+        &truth,
+        options,
+    );
     assert!(rgb[0].max_dxy > 0.03, "{:?}", rgb[0]);
 }

@@ -39,7 +39,7 @@ fn sun_at(zenith_deg: f64) -> DVec3 {
 
 /// Earth's Rayleigh ×k on the plane-parallel planet, no ozone, no aerosol.
 fn rayleigh(k: f64, albedo: f64) -> AtmosphereParams {
-    let mut p = preset("earth").expect("earth");
+    let mut p = preset("earth-rgb").expect("earth-rgb");
     p.ozone = None;
     p.mie = None;
     for v in &mut p.rayleigh.as_mut().unwrap().scattering_per_m {

@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use glam::DVec3;
-use skyserve::atmosphere::{Atmosphere, AtmosphereParams, preset};
+use skyserve::atmosphere::{Atmosphere, AtmosphereParams, preset, preset_at};
 use skyserve::geometry::horizon_cosine;
 use skyserve::lut::{LutOptions, LutSet, Quality};
 use skyserve::render::units::{UnitConverter, Units};
@@ -43,7 +43,7 @@ struct Case {
 }
 
 fn earth() -> AtmosphereParams {
-    preset("earth").expect("earth")
+    preset("earth-rgb").expect("earth-rgb")
 }
 
 fn scaled(k: f64) -> Case {
@@ -345,7 +345,11 @@ fn stiff_cases() -> Vec<(&'static str, AtmosphereParams)> {
     m.scattering_per_m = m.extinction_per_m.clone();
     conservative.ground_albedo = vec![1.0; 3];
     vec![
-        ("earth-hazy", preset("earth-hazy").unwrap()),
+        // The three RGB wavelengths, as these bounds were set with.
+        (
+            "earth-hazy",
+            preset_at("earth-hazy", &[680.0, 550.0, 440.0]).unwrap(),
+        ),
         ("mie ×50", haze50),
         ("conservative, albedo 1", conservative),
     ]

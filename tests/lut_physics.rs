@@ -3,7 +3,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use glam::DVec3;
-use skyserve::atmosphere::{Atmosphere, AtmosphereParams, phase_mie, phase_rayleigh, preset};
+use skyserve::atmosphere::{
+    Atmosphere, AtmosphereParams, phase_mie, phase_rayleigh, preset, preset_at,
+};
 use skyserve::geometry::direction_from_angles;
 use skyserve::lut::medium::transmittance_of;
 use skyserve::lut::{LutOptions, LutSet, Quality};
@@ -34,7 +36,7 @@ const NO_SUN: RadianceParts = RadianceParts { sun_disc: false };
 
 #[test]
 fn empty_atmosphere_is_transparent_and_dark() {
-    let mut p = preset("earth").unwrap();
+    let mut p = preset("earth-rgb").unwrap();
     p.rayleigh = None;
     p.mie = None;
     p.ozone = None;
@@ -66,7 +68,7 @@ fn empty_atmosphere_is_transparent_and_dark() {
 
 /// Rayleigh-only Earth with its coefficients scaled by `k` and a black ground.
 fn rayleigh_scaled(k: f64) -> AtmosphereParams {
-    let mut p = preset("rayleigh-only").unwrap();
+    let mut p = preset_at("rayleigh-only", &[680.0, 550.0, 440.0]).unwrap();
     for b in &mut p.rayleigh.as_mut().unwrap().scattering_per_m {
         *b *= k;
     }
@@ -120,7 +122,7 @@ fn thin_single_scattering_at_the_zenith_matches_the_closed_form() {
         );
     }
     // The same for a thin Mie-only layer with its forward peak.
-    let mut m = preset("earth").unwrap();
+    let mut m = preset("earth-rgb").unwrap();
     m.rayleigh = None;
     m.ozone = None;
     m.ground_albedo = vec![0.0; 3];
@@ -146,7 +148,7 @@ fn thin_single_scattering_at_the_zenith_matches_the_closed_form() {
 
 #[test]
 fn orders_shrink_and_thin_skies_stop_early() {
-    let lut = build(&preset("earth").unwrap(), Quality::Draft, None);
+    let lut = build(&preset("earth-rgb").unwrap(), Quality::Draft, None);
     let norms = &lut.orders.order_norms;
     assert!(norms.len() >= 3, "{norms:?}");
     for w in norms.windows(2) {
@@ -161,7 +163,7 @@ fn orders_shrink_and_thin_skies_stop_early() {
     );
     // The early stop changes no radiance by more than the tolerance: against a loop run to
     // 1e-6 (every order computed, no early tail), views from the zenith to below the horizon.
-    let a = Arc::new(Atmosphere::new(&preset("earth").unwrap()).expect("valid"));
+    let a = Arc::new(Atmosphere::new(&preset("earth-rgb").unwrap()).expect("valid"));
     let exact = LutSet::build(
         a,
         LutOptions {
@@ -206,7 +208,7 @@ fn orders_shrink_and_thin_skies_stop_early() {
 
 #[test]
 fn single_scattering_only_is_below_all_orders() {
-    let p = preset("earth").unwrap();
+    let p = preset("earth-rgb").unwrap();
     let one = build(&p, Quality::Draft, Some(1));
     let all = build(&p, Quality::Draft, None);
     assert_eq!(one.orders.orders_computed, 1);
@@ -229,7 +231,7 @@ fn single_scattering_only_is_below_all_orders() {
 
 #[test]
 fn radiance_is_non_negative_finite_and_symmetric_about_the_sun_plane() {
-    let p = preset("earth").unwrap();
+    let p = preset("earth-rgb").unwrap();
     let lut = build(&p, Quality::Draft, None);
     for alt in [0.0, 2000.0, 30_000.0, 400_000.0] {
         let r = p.bottom_radius_m + alt;
@@ -255,7 +257,7 @@ fn radiance_is_non_negative_finite_and_symmetric_about_the_sun_plane() {
 
 #[test]
 fn the_sun_disc_is_the_transmitted_solar_radiance() {
-    let p = preset("earth").unwrap();
+    let p = preset("earth-rgb").unwrap();
     let lut = build(&p, Quality::Draft, None);
     let sun = dir(30.0, 90.0);
     let with = radiance(
@@ -281,7 +283,7 @@ fn the_sun_disc_is_the_transmitted_solar_radiance() {
 
 #[test]
 fn space_observers_see_the_lit_planet_and_black_space() {
-    let p = preset("earth").unwrap();
+    let p = preset("earth-rgb").unwrap();
     let lut = build(&p, Quality::Draft, None);
     let r = 10.0 * p.bottom_radius_m;
     let sun = dir(0.0, 0.0);
@@ -299,7 +301,7 @@ fn spectral_mode_agrees_with_rgb_mode_in_luminance() {
     use skyserve::render::units::{UnitConverter, Units};
     // 16 wavelengths integrated against the CIE functions vs the three RGB samples: the same
     // sky, so luminance agrees to the accuracy of the 3-sample approximation (a few per cent).
-    let rgb = build(&preset("earth").unwrap(), Quality::Draft, None);
+    let rgb = build(&preset("earth-rgb").unwrap(), Quality::Draft, None);
     let spec = build(&preset("earth-spectral").unwrap(), Quality::Draft, None);
     assert_eq!(spec.groups.len(), 4);
     let sun = dir(40.0, 90.0);

@@ -18,7 +18,8 @@ fn earth_with_albedo(server: &Server, albedo: f64) -> Value {
         .find(|p| p["name"] == "earth")
         .expect("earth")["atmosphere"]
         .clone();
-    earth["ground_albedo"] = json!([albedo, albedo, albedo]);
+    let n = earth["wavelengths_nm"].as_array().map_or(0, Vec::len);
+    earth["ground_albedo"] = json!(vec![albedo; n]);
     earth
 }
 
@@ -210,7 +211,8 @@ fn radiance_answers_with_cache_hit_or_miss() {
     assert_eq!(rows.len(), 4);
     for row in rows {
         let row = row.as_array().expect("row");
-        assert_eq!(row.len(), 3);
+        // The Earth's eight wavelengths, the RGB three first.
+        assert_eq!(row.len(), 8);
         assert!(
             row.iter()
                 .all(|v| v.as_f64().is_some_and(|x| x.is_finite() && x > 0.0)),

@@ -7,8 +7,13 @@ use super::spectrum::{
 };
 
 /// Every preset name, in the order `GET /v1/presets` lists them.
-pub const PRESET_NAMES: [&str; 5] =
-    ["earth", "earth-hazy", "rayleigh-only", "earth-spectral", "earth-rgb"];
+pub const PRESET_NAMES: [&str; 5] = [
+    "earth",
+    "earth-hazy",
+    "rayleigh-only",
+    "earth-spectral",
+    "earth-rgb",
+];
 
 /// Koschmieder's law: meteorological visibility V relates to the sea-level extinction by
 /// `V = ln(50) / βe ≈ 3.912 / βe` (2 % contrast threshold).

@@ -153,7 +153,10 @@ pub fn srgb_luminance_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
 
 /// [`srgb_luminance_weights`], computed.
 fn luminance_weights_of(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
-    xyz_weights_for(wavelengths_nm).iter().map(xyz_to_srgb).collect()
+    xyz_weights_for(wavelengths_nm)
+        .iter()
+        .map(xyz_to_srgb)
+        .collect()
 }
 
 /// Per-channel weights that turn spectral radiance samples into CIE XYZ (unitless CMF
@@ -191,14 +194,42 @@ pub const SKY_SAMPLING_NM: [f64; 8] = [680.0, 550.0, 440.0, 400.0, 470.0, 520.0,
 /// targets (Δxy 0.003, ΔY 1 %); the hat weights of the same wavelengths are 9.8 times the
 /// targets (docs/accuracy.md, colour).
 pub const SKY_SAMPLING_XYZ: [[f64; 3]; 8] = [
-    [1.4695490882400446e0, 7.4856576737121e-1, 1.8051740899419114e-1],
-    [2.591635999838398e1, 4.17728300762634e1, -7.784456690924871e-1],
+    [
+        1.4695490882400446e0,
+        7.4856576737121e-1,
+        1.8051740899419114e-1,
+    ],
+    [
+        2.591635999838398e1,
+        4.17728300762634e1,
+        -7.784456690924871e-1,
+    ],
     [1.04573282569658e1, 7.56709951166181e-1, 4.963477592440448e1],
-    [1.1984885562265615e0, -9.765717519329996e-3, 6.268139725764584e0],
-    [5.305726205672454e0, 4.580654482095507e0, 4.2153048581345125e1],
-    [2.758770585536434e-1, 2.2073320208074684e1, 7.198000330607816e0],
-    [4.081274778881013e1, 2.9671799860903537e1, 5.42888757973536e-1],
-    [2.112189607293959e1, 7.161886393209175e0, -5.330669840786644e-1],
+    [
+        1.1984885562265615e0,
+        -9.765717519329996e-3,
+        6.268139725764584e0,
+    ],
+    [
+        5.305726205672454e0,
+        4.580654482095507e0,
+        4.2153048581345125e1,
+    ],
+    [
+        2.758770585536434e-1,
+        2.2073320208074684e1,
+        7.198000330607816e0,
+    ],
+    [
+        4.081274778881013e1,
+        2.9671799860903537e1,
+        5.42888757973536e-1,
+    ],
+    [
+        2.112189607293959e1,
+        7.161886393209175e0,
+        -5.330669840786644e-1,
+    ],
 ];
 
 /// How a sampling's spectrum becomes colour.
@@ -259,7 +290,9 @@ pub fn chromaticity(xyz: &[f64; 3]) -> [f64; 2] {
 /// The dense spectral sampling the colour of every other sampling is measured against: every
 /// 10 nm from 360 to 830 nm (48 wavelengths, twelve channel groups).
 pub fn dense_wavelengths_nm() -> Vec<f64> {
-    (0..48).map(|i| MIN_WAVELENGTH_NM + 10.0 * i as f64).collect()
+    (0..48)
+        .map(|i| MIN_WAVELENGTH_NM + 10.0 * i as f64)
+        .collect()
 }
 
 /// The (index, weight) pairs of the hat functions that are non-zero at `lambda`.
@@ -345,6 +378,9 @@ mod tests {
         let mut reordered = SKY_SAMPLING_NM;
         reordered.swap(0, 1);
         assert_eq!(SpectralRule::of(&reordered), SpectralRule::Hat);
-        assert_eq!(xyz_weights_for(&[680.0, 550.0, 440.0]), xyz_weights(&[680.0, 550.0, 440.0]));
+        assert_eq!(
+            xyz_weights_for(&[680.0, 550.0, 440.0]),
+            xyz_weights(&[680.0, 550.0, 440.0])
+        );
     }
 }

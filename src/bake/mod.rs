@@ -53,7 +53,11 @@ pub fn rgb_order(wavelengths: &[f64]) -> Option<[usize; 3]> {
         return Some(idx);
     }
     let at = |l: f64| wavelengths.iter().position(|&w| w == l);
-    Some([at(IMAGE_RGB_NM[0])?, at(IMAGE_RGB_NM[1])?, at(IMAGE_RGB_NM[2])?])
+    Some([
+        at(IMAGE_RGB_NM[0])?,
+        at(IMAGE_RGB_NM[1])?,
+        at(IMAGE_RGB_NM[2])?,
+    ])
 }
 
 /// Sky-view resolution used for maps: texels per zenith half and along the azimuth.

@@ -2,10 +2,10 @@
 
 use super::encode::{ExrCompression, ExrOptions, Format, default_exposure};
 use super::layout::{Layout, Prefilter, ValidLayout, validate_layout};
+use super::rgb_order;
 use crate::atmosphere::{AtmosphereSpec, ValidationError};
 use crate::render::request::{Angles, KnownFields, NoUnknownFields, Scene, SceneRequest};
 use crate::render::units::Units;
-use super::rgb_order;
 use serde::{Deserialize, Serialize};
 
 /// Default largest map width (the map is width × width/2).

@@ -46,7 +46,9 @@ pub fn colour_scenes(quick: bool) -> Vec<BenchScene> {
     } else {
         (
             &["earth", "earth-hazy", "rayleigh-only"],
-            &[0.0, 30.0, 45.0, 60.0, 80.0, 85.0, 90.0, 93.0, 96.0, 99.0, 102.0],
+            &[
+                0.0, 30.0, 45.0, 60.0, 80.0, 85.0, 90.0, 93.0, 96.0, 99.0, 102.0,
+            ],
         )
     };
     let mut v = Vec::new();
@@ -111,7 +113,7 @@ fn spectra_of(
 }
 
 /// `XYZ = Σ_i w_i L_i`.
-fn to_xyz(weights: &[[f64; 3]], spectrum: &[f64]) -> [f64; 3] {
+pub fn to_xyz(weights: &[[f64; 3]], spectrum: &[f64]) -> [f64; 3] {
     let mut xyz = [0.0; 3];
     for (w, l) in weights.iter().zip(spectrum) {
         for k in 0..3 {
@@ -148,6 +150,8 @@ fn families(scenes: &[BenchScene]) -> Vec<&'static str> {
 pub struct ColourRow {
     pub sampling: String,
     pub scene: String,
+    pub altitude_m: f64,
+    pub sun_zenith_deg: f64,
     /// CIE 1931 xy distance, over the scored views.
     pub max_dxy: f64,
     pub rms_dxy: f64,
@@ -159,7 +163,12 @@ pub struct ColourRow {
 
 /// Compares two XYZ lists view by view; views dimmer than [`SCORE_FLOOR`] of the truth's
 /// brightest are left out.
-pub fn compare(sampling: &str, scene: &BenchScene, xyz: &[[f64; 3]], truth: &[[f64; 3]]) -> ColourRow {
+pub fn compare(
+    sampling: &str,
+    scene: &BenchScene,
+    xyz: &[[f64; 3]],
+    truth: &[[f64; 3]],
+) -> ColourRow {
     let brightest = truth.iter().map(|t| t[1]).fold(0.0, f64::max);
     let (mut dxy, mut dy) = (Vec::new(), Vec::new());
     for (a, t) in xyz.iter().zip(truth) {
@@ -174,6 +183,8 @@ pub fn compare(sampling: &str, scene: &BenchScene, xyz: &[[f64; 3]], truth: &[[f
     ColourRow {
         sampling: sampling.to_string(),
         scene: scene.name(),
+        altitude_m: scene.altitude_m,
+        sun_zenith_deg: scene.sun_zenith_deg,
         max_dxy,
         rms_dxy,
         max_dy,
@@ -246,4 +257,42 @@ pub fn dense_spectra(scenes: &[BenchScene], options: LutOptions) -> Vec<SceneSpe
             s
         })
         .collect()
+}
+
+/// Sun zenith bands of the summary: day, sunset and civil twilight, nautical twilight.
+const BANDS: [(f64, f64, &str); 3] = [
+    (0.0, 80.0, "sun 0°–80°"),
+    (80.5, 96.0, "sun 85°–96°"),
+    (96.5, 102.0, "sun 99°–102°"),
+];
+
+/// One line per (sampling, observer altitude): the worst scene of each sun band, as
+/// `Δxy max / ΔY max %`.
+pub fn summary_markdown(rows: &[ColourRow]) -> String {
+    let mut s = String::from("| sampling | observer |");
+    for b in BANDS {
+        s += &format!(" {} Δxy / ΔY % |", b.2);
+    }
+    s += "\n|---|---|---:|---:|---:|\n";
+    let mut keys: Vec<(String, f64)> = rows
+        .iter()
+        .map(|r| (r.sampling.clone(), r.altitude_m))
+        .collect();
+    keys.dedup();
+    for (sampling, altitude) in keys {
+        s += &format!("| {sampling} | {} km |", altitude / 1000.0);
+        for (lo, hi, _) in BANDS {
+            let band = rows.iter().filter(|r| {
+                r.sampling == sampling
+                    && r.altitude_m == altitude
+                    && (lo..=hi).contains(&r.sun_zenith_deg)
+            });
+            let (dxy, dy) = band.fold((0.0f64, 0.0f64), |(a, b), r| {
+                (a.max(r.max_dxy), b.max(r.max_dy))
+            });
+            s += &format!(" {dxy:.4} / {:.2} |", 100.0 * dy);
+        }
+        s += "\n";
+    }
+    s
 }

@@ -84,12 +84,14 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
         }
         a.swap(c, p);
         b.swap(c, p);
-        for r in c + 1..n {
-            let f = a[r][c] / a[c][c];
-            for k in c..n {
-                a[r][k] -= f * a[c][k];
+        let (top, below) = a.split_at_mut(c + 1);
+        let pivot = &top[c];
+        for (r, row) in below.iter_mut().enumerate() {
+            let f = row[c] / pivot[c];
+            for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *x -= f * p;
             }
-            b[r] -= f * b[c];
+            b[c + 1 + r] -= f * b[c];
         }
     }
     let mut x = vec![0.0; n];
@@ -104,7 +106,12 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
 const PRIOR: f64 = 1e-3;
 
 /// Weighted least squares of the relative XYZ over the samples, `u` per sample.
-fn least_squares(idx: &[usize], set: &[Sample], u: &[f64], hat: &[[f64; 3]]) -> Option<Vec<[f64; 3]>> {
+fn least_squares(
+    idx: &[usize],
+    set: &[Sample],
+    u: &[f64],
+    hat: &[[f64; 3]],
+) -> Option<Vec<[f64; 3]>> {
     let k = idx.len();
     let mut out = vec![[0.0; 3]; k];
     for c in 0..3 {

@@ -38,7 +38,7 @@ fn dir_mu(mu: f64, azimuth: f64) -> DVec3 {
 }
 
 fn plane_parallel(k_rayleigh: f64, haze_tau: f64, albedo: f64) -> AtmosphereParams {
-    let mut p = preset("earth").expect("earth");
+    let mut p = preset("earth-rgb").expect("earth-rgb");
     p.ozone = None;
     p.mie = (haze_tau > 0.0).then(|| MieParams {
         scattering_per_m: vec![haze_tau / 1200.0; 3],

@@ -12,6 +12,7 @@ pub mod energy;
 pub mod plot;
 pub mod targets;
 
+use crate::atmosphere::spectrum::xyz_weights_for;
 use crate::atmosphere::{Atmosphere, AtmosphereSpec};
 use crate::bake::bake_equirect;
 use crate::geometry::{direction_from_angles, horizon_cosine};
@@ -107,6 +108,10 @@ pub struct BenchRow {
     /// RMS of the reference's relative standard error over the views scored.
     pub reference_noise_rel: f64,
     pub views_scored: usize,
+    /// Colour against the dense spectral truth (48 wavelengths, `balanced` full set): the
+    /// largest CIE xy distance and relative luminance difference over the views.
+    pub colour_max_dxy: f64,
+    pub colour_max_dy: f64,
 }
 
 /// How hard to work.
@@ -212,6 +217,9 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
         };
         let atm = Arc::new(atm);
         let fam_scenes: Vec<&BenchScene> = scenes.iter().filter(|s| s.family == family).collect();
+        let owned: Vec<BenchScene> = fam_scenes.iter().map(|s| (*s).clone()).collect();
+        let truth = colour::dense_truth(&owned, LutOptions::default());
+        progress(done, total, &format!("dense spectral truth {family}"));
         let refs: Vec<SceneReference> = fam_scenes
             .iter()
             .map(|s| {
@@ -229,13 +237,15 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
             let t0 = Instant::now();
             let lut = LutSet::build_domain(atm.clone(), options, Domain::Full);
             let precompute_ms = t0.elapsed().as_secs_f64() * 1e3;
-            for (scene, sref) in fam_scenes.iter().zip(&refs) {
+            for ((scene, sref), (_, xyz)) in fam_scenes.iter().zip(&refs).zip(&truth) {
+                let sref = (sref, xyz.as_slice());
                 rows.push(score(&lut, scene, sref, &views, precompute_ms, "full"));
                 done += 1;
                 progress(done, total, &format!("{} {}", quality.name(), scene.name()));
             }
             // The scene plan: one cold build per scene.
-            for (scene, sref) in fam_scenes.iter().zip(&refs) {
+            for ((scene, sref), (_, xyz)) in fam_scenes.iter().zip(&refs).zip(&truth) {
+                let sref = (sref, xyz.as_slice());
                 let domain = Domain::Scene {
                     observer_radius: atm.bottom_radius + scene.altitude_m,
                     mu_s: sun_dir(scene).y,
@@ -266,7 +276,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
 fn score(
     lut: &LutSet,
     scene: &BenchScene,
-    sref: &SceneReference,
+    (sref, truth): (&SceneReference, &[[f64; 3]]),
     views: &[DVec3],
     precompute_ms: f64,
     domain: &str,
@@ -325,6 +335,15 @@ fn score(
     let (sky_rms, sky_max) = rms_max(&sky);
     let (g_rms, g_max) = rms_max(&ground);
     let (noise_rms, _) = rms_max(&noise);
+    let weights = xyz_weights_for(&atm.wavelengths_nm);
+    let xyz: Vec<[f64; 3]> = views
+        .iter()
+        .map(|&v| {
+            radiance_groups(lut, r, v, sun, parts, &mut groups);
+            colour::to_xyz(&weights, &crate::render::spread(&groups, n))
+        })
+        .collect();
+    let colour = colour::compare("", scene, &xyz, truth);
     BenchRow {
         quality: lut.options.quality.name().to_string(),
         scene: scene.name(),
@@ -344,17 +363,19 @@ fn score(
         ground_max_rel_err: g_max,
         reference_noise_rel: noise_rms,
         views_scored: all.len(),
+        colour_max_dxy: colour.max_dxy,
+        colour_max_dy: colour.max_dy,
     }
 }
 
 /// The report as a Markdown table, one line per (quality, scene).
 pub fn markdown_table(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "| quality | domain | scene | precompute ms | query µs/view | bake 1024×512 ms | LUT MiB | orders | sky RMS % | sky max % | ground RMS % | ground max % | ref noise % |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| quality | domain | scene | precompute ms | query µs/view | bake 1024×512 ms | LUT MiB | orders | sky RMS % | sky max % | ground RMS % | ground max % | ref noise % | colour Δxy max | colour ΔY max % |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s += &format!(
-            "| {} | {} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {}{} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {}{} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} |\n",
             r.quality,
             r.domain,
             r.scene,
@@ -369,6 +390,8 @@ pub fn markdown_table(rows: &[BenchRow]) -> String {
             100.0 * r.ground_rms_rel_err,
             100.0 * r.ground_max_rel_err,
             100.0 * r.reference_noise_rel,
+            r.colour_max_dxy,
+            100.0 * r.colour_max_dy,
         );
     }
     s

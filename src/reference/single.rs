@@ -214,17 +214,18 @@ mod tests {
     #[test]
     fn disc_average_matches_brute_force() {
         let atm = Atmosphere::from_spec(&AtmosphereSpec::Preset {
-            preset: "earth".into(),
+            preset: "earth-rgb".into(),
         })
-        .expect("earth");
+        .expect("earth-rgb");
         let m = Media::new(&atm, 1e-7);
-        let mut out = vec![0.0; 3];
+        let n = atm.channels();
+        let mut out = vec![0.0; n];
         // Sun low but whole (2° and 10° elevation) from the ground: smooth, 1e-5.
         for elevation in [2.0f64, 10.0] {
             let th = (90.0 - elevation).to_radians();
             sun_disc(&m, m.bottom, th.cos(), th.sin(), false, &mut out);
             let brute = brute_disc(&m, m.bottom, th, 24, 48);
-            for c in 0..3 {
+            for c in 0..n {
                 let rel = (out[c] / brute[c] - 1.0).abs();
                 assert!(
                     rel < 1e-5,
@@ -240,7 +241,7 @@ mod tests {
         let th = std::f64::consts::FRAC_PI_2 + dip.asin() + 0.3 * m.sun_radius;
         sun_disc(&m, r, th.cos(), th.sin(), false, &mut out);
         let brute = brute_disc(&m, r, th, 300, 300);
-        for c in 0..3 {
+        for c in 0..n {
             let rel = (out[c] / brute[c] - 1.0).abs();
             assert!(rel < 5e-3, "half set: {} vs {}", out[c], brute[c]);
             assert!(out[c] > 0.0);

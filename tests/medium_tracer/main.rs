@@ -72,7 +72,10 @@ fn a_path_tracer_of_the_medium_answer_sees_the_same_sky_and_segments() {
             &json!({"atmosphere": atmosphere, "altitudes_m": [0]}),
         );
         assert_eq!(r.status, 200, "{}", r.text());
-        let m = Medium::from_answer(&r.json());
+        let mut m = Medium::from_answer(&r.json());
+        // The RGB three (680, 550, 440 nm, the first channels of every Earth preset) keep the
+        // file's run time; the other five wavelengths are the same code.
+        m.channels = m.channels.min(3);
         let h0 = 10.0;
         let sun = dir(sun_zenith, 90.0);
         let scene = Scene {
