@@ -7,6 +7,12 @@
 //! geometric series is `L^(n) · q / (1 − q)`: with the default cap that tail is added
 //! (an Aitken-style acceleration, so a slow, stiff series is not cut short), and when the cap
 //! is reached first the answer says `converged: false` with the remaining error it estimates.
+//! The tail of the radiance is taken per texel, with each texel's own ratio of its last two
+//! orders: `δ_n` is a sum over the grid that daylight dominates, and texels in twilight or at a
+//! haze's horizon converge more slowly than it (their ratio is larger), so a tail from the
+//! summed ratio left them short (sun 102° from the ground: 1.2 % in luminance, 0.004 in xy
+//! against twenty orders; docs/accuracy.md, colour). Skies with a forward-lobe grid keep the
+//! lane's tail (see the loop).
 //!
 //! With the tail added the loop may also stop before `δ_n` itself is below the tolerance:
 //! what the tail gets wrong is the change of the ratio, so when
@@ -119,6 +125,21 @@ fn field_norm(
 }
 
 /// Per-channel sums of a table (the lanes of [`Table4::sum`]).
+/// Largest per-texel ratio the tail trusts: `q / (1 − q)` = 9 at most.
+const TEXEL_Q_MAX: f32 = 0.9;
+
+/// The geometric tail `q / (1 − q)` of one texel from its last two orders, per lane, never
+/// from less than the lane's ratio `lane_q` (alone where the previous order is next to nothing).
+fn texel_tail(cur: Vec4, prev: Vec4, lane_q: Vec4) -> Vec4 {
+    // A lane with no tail of its own (its series not geometric) gets none per texel either.
+    let ok = prev.cmpgt(Vec4::splat(1e-30)) & cur.cmpge(Vec4::ZERO) & lane_q.cmpgt(Vec4::ZERO);
+    let texel_q = (cur / prev.max(Vec4::splat(1e-30))).min(Vec4::splat(TEXEL_Q_MAX));
+    // Never less than the lane's: where a texel converges faster than the sum (by day, near
+    // the sun) the lane's tail is what served before, and thick skies' lanes run above the cap.
+    let q = Vec4::select(ok, texel_q.max(lane_q), lane_q);
+    q / (Vec4::ONE - q)
+}
+
 fn lane_sums(t: &Table4) -> [f64; 4] {
     let mut s = [0.0f64; 4];
     for v in &t.data {
@@ -316,8 +337,23 @@ pub fn compute(
                         0.0
                     }
                 }));
+                // Per texel where the last two orders are both there: the grid's sum is mostly
+                // daylight, and twilight texels and a haze's horizon converge more slowly
+                // than it says (their own ratio is larger); the lane's tail elsewhere.
+                let lane_q = lane_tail / (Vec4::ONE + lane_tail);
+                let cur = order_field.as_ref().unwrap_or(&order);
                 let mut t = order.clone();
-                t.data.iter_mut().for_each(|v| *v *= lane_tail);
+                // Not with a forward-lobe grid: there the lobe's light feeds the smooth grid
+                // order by order, so a texel's ratio does not measure the series (a haze's
+                // ground views came out 6 % high by day and 70 % in twilight).
+                match &prev {
+                    Some((p, _)) if p.data.len() == t.data.len() && !forward_lobe => {
+                        for ((v, c), pv) in t.data.iter_mut().zip(&cur.data).zip(&p.data) {
+                            *v *= texel_tail(*c, *pv, lane_q);
+                        }
+                    }
+                    _ => t.data.iter_mut().for_each(|v| *v *= lane_tail),
+                }
                 multiple.add_assign(&t);
                 if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
                     let mut t = jl.clone();
