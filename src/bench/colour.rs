@@ -126,16 +126,23 @@ pub fn to_xyz(weights: &[[f64; 3]], spectrum: &[f64]) -> [f64; 3] {
 /// The dense truth of `scenes`: per scene, the XYZ of every bench view, with
 /// [`TRUTH_ORDERS`] orders.
 pub fn dense_truth(scenes: &[BenchScene], options: LutOptions) -> Vec<(BenchScene, Vec<[f64; 3]>)> {
-    let dense = dense_wavelengths_nm();
-    let weights = xyz_weights_for(&dense);
-    families(scenes)
+    let weights = xyz_weights_for(&dense_wavelengths_nm());
+    dense_of_every_view(scenes, options)
         .into_iter()
-        .filter_map(|f| spectra_of(f, &dense, scenes, truth_options(options)))
-        .flatten()
         .map(|s| {
             let xyz = s.spectra.iter().map(|l| to_xyz(&weights, l)).collect();
             (s.scene, xyz)
         })
+        .collect()
+}
+
+/// The dense spectra of every bench view of `scenes`, with the truth's orders.
+fn dense_of_every_view(scenes: &[BenchScene], options: LutOptions) -> Vec<SceneSpectra> {
+    let dense = dense_wavelengths_nm();
+    families(scenes)
+        .into_iter()
+        .filter_map(|f| spectra_of(f, &dense, scenes, truth_options(options)))
+        .flatten()
         .collect()
 }
 
@@ -240,12 +247,9 @@ pub fn markdown(rows: &[ColourRow]) -> String {
 /// The spectra the fit learns from: the dense spectra of `scenes` (as [`dense_truth`]
 /// computes them), bright views only.
 pub fn dense_spectra(scenes: &[BenchScene], options: LutOptions) -> Vec<SceneSpectra> {
-    let dense = dense_wavelengths_nm();
-    let weights = xyz_weights_for(&dense);
-    families(scenes)
+    let weights = xyz_weights_for(&dense_wavelengths_nm());
+    dense_of_every_view(scenes, options)
         .into_iter()
-        .filter_map(|f| spectra_of(f, &dense, scenes, truth_options(options)))
-        .flatten()
         .map(|mut s| {
             let y: Vec<f64> = s.spectra.iter().map(|l| to_xyz(&weights, l)[1]).collect();
             let brightest = y.iter().cloned().fold(0.0, f64::max);

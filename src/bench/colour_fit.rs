@@ -11,7 +11,7 @@
 //! colour matching functions and not a fit to these skies alone. The wavelengths are chosen
 //! greedily and then improved one swap at a time.
 
-use super::colour::SceneSpectra;
+use super::colour::{SceneSpectra, to_xyz};
 use crate::atmosphere::spectrum::{chromaticity, dense_wavelengths_nm, xyz_weights};
 
 /// The targets a view is held to: chromaticity distance and relative luminance.
@@ -39,17 +39,9 @@ fn samples(spectra: &[SceneSpectra]) -> Vec<Sample> {
     spectra
         .iter()
         .flat_map(|s| s.spectra.iter())
-        .map(|l| {
-            let mut xyz = [0.0; 3];
-            for (wi, li) in w.iter().zip(l) {
-                for k in 0..3 {
-                    xyz[k] += wi[k] * li;
-                }
-            }
-            Sample {
-                dense: l.clone(),
-                xyz,
-            }
+        .map(|l| Sample {
+            dense: l.clone(),
+            xyz: to_xyz(&w, l),
         })
         .filter(|s| s.xyz[1] > 0.0)
         .collect()
