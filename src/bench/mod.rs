@@ -108,8 +108,10 @@ pub struct BenchRow {
     /// RMS of the reference's relative standard error over the views scored.
     pub reference_noise_rel: f64,
     pub views_scored: usize,
-    /// Colour against the dense spectral truth (48 wavelengths, `balanced` full set): the
-    /// largest CIE xy distance and relative luminance difference over the views.
+    /// Colour against the dense spectral truth (48 wavelengths, `balanced` full set, twenty
+    /// orders): the largest CIE xy distance and relative luminance difference over the views.
+    /// At other qualities and in scene plans it holds their table error too (at `draft` in
+    /// twilight, mostly that).
     pub colour_max_dxy: f64,
     pub colour_max_dy: f64,
 }
