@@ -395,6 +395,7 @@ fn colour_table(quick: bool) -> String {
 
 /// `skyserve bench --colour-fit N`.
 fn colour_fit(count: usize, quick: bool, qualities: &[Quality]) -> Result<(), String> {
+    use skyserve::atmosphere::spectrum::RGB_NM;
     use skyserve::bench::{colour, colour_fit};
     let scenes = colour::colour_scenes(quick);
     let spectra: Vec<colour::SceneSpectra> = qualities
@@ -409,13 +410,13 @@ fn colour_fit(count: usize, quick: bool, qualities: &[Quality]) -> Result<(), St
         .collect();
     let views: usize = spectra.iter().map(|s| s.spectra.len()).sum();
     eprintln!("{} scenes, {views} views", spectra.len());
-    let rgb = [680.0, 550.0, 440.0];
+    let rgb = RGB_NM;
     eprintln!(
         "hat weights at {rgb:?}: worst view {:.2} × target",
         colour_fit::hat_score(&spectra, &rgb)
     );
     // The RGB wavelengths stay, first: radiance answers keep their first three channels.
-    let f = colour_fit::search(&spectra, count.clamp(3, 16), &[680.0, 550.0, 440.0])
+    let f = colour_fit::search(&spectra, count.clamp(3, 16), &RGB_NM)
         .ok_or("the fit found no sampling (singular system)")?;
     println!(
         "wavelengths {:?}\nworst view {:.3} × target (Δxy {} / ΔY {})\nhat weights at these: {:.3} × target",

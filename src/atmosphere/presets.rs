@@ -2,7 +2,7 @@
 
 use super::params::{AtmosphereParams, MieParams, OzoneParams, RayleighParams};
 use super::spectrum::{
-    OZONE_COLUMN_PER_M2, SKY_SAMPLING_NM, ozone_cross_section, rayleigh_scattering_earth,
+    OZONE_COLUMN_PER_M2, RGB_NM, SKY_SAMPLING_NM, ozone_cross_section, rayleigh_scattering_earth,
     solar_irradiance_astm,
 };
 
@@ -19,8 +19,6 @@ pub const PRESET_NAMES: [&str; 5] = [
 /// `V = ln(50) / βe ≈ 3.912 / βe` (2 % contrast threshold).
 const KOSCHMIEDER: f64 = 3.912;
 
-const EARTH_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
-
 /// Earth's parameters at the given wavelengths (docs/design.md §3), with the Mie
 /// extinction and scattering set to the given values (m⁻¹) and the asymmetry `mie_g`.
 fn earth_at(
@@ -34,7 +32,7 @@ fn earth_at(
     let per = |rgb: [f64; 3], f: &dyn Fn(f64) -> f64| {
         wavelengths_nm
             .iter()
-            .map(|&l| match EARTH_RGB_NM.iter().position(|&c| c == l) {
+            .map(|&l| match RGB_NM.iter().position(|&c| c == l) {
                 Some(i) => rgb[i],
                 None => f(l),
             })
@@ -109,7 +107,7 @@ fn preset_sampled(name: &str, at: Option<&[f64]>) -> Option<AtmosphereParams> {
         "earth-rgb" => {
             // The default Earth at the three RGB wavelengths alone (one channel group): half
             // the build time, the colour of a piecewise-linear spectrum through three samples.
-            Some(earth_at(&EARTH_RGB_NM, earth_ext, earth_sca, 0.8))
+            Some(earth_at(&RGB_NM, earth_ext, earth_sca, 0.8))
         }
         "earth-spectral" => {
             // 16 wavelengths, 390–765 nm in 25 nm steps: four channel groups of four.

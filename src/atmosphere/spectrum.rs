@@ -183,6 +183,10 @@ pub fn xyz_weights(wavelengths_nm: &[f64]) -> Vec<[f64; 3]> {
     xyz
 }
 
+/// The three RGB wavelengths of the Earth presets (`earth-rgb` has them alone; the others put
+/// them first), and the channels a `radiance` image shows as red, green and blue.
+pub const RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
+
 /// The spectral sampling of the Earth presets: eight wavelengths (two channel groups), the
 /// three RGB wavelengths first so that radiance answers keep their first three channels.
 pub const SKY_SAMPLING_NM: [f64; 8] = [680.0, 550.0, 440.0, 400.0, 470.0, 520.0, 600.0, 640.0];

@@ -9,6 +9,7 @@ pub mod request;
 pub mod sh;
 pub mod sky;
 
+use crate::atmosphere::spectrum::RGB_NM;
 use crate::geometry::direction_from_angles;
 use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
@@ -39,12 +40,8 @@ pub fn equirect_direction(i: usize, j: usize, width: usize, height: usize) -> DV
     DVec3::from_array(direction_from_angles(zenith, azimuth))
 }
 
-/// The wavelengths a `radiance` image shows as red, green and blue when the atmosphere has
-/// more than three.
-pub const IMAGE_RGB_NM: [f64; 3] = [680.0, 550.0, 440.0];
-
 /// Which channels a `radiance` image shows as red, green and blue: of three wavelengths, the
-/// longest is red and the shortest blue; of more, the channels at [`IMAGE_RGB_NM`]. `None`
+/// longest is red and the shortest blue; of more, the channels at [`RGB_NM`]. `None`
 /// when the atmosphere has neither.
 pub fn rgb_order(wavelengths: &[f64]) -> Option<[usize; 3]> {
     if wavelengths.len() == 3 {
@@ -53,11 +50,7 @@ pub fn rgb_order(wavelengths: &[f64]) -> Option<[usize; 3]> {
         return Some(idx);
     }
     let at = |l: f64| wavelengths.iter().position(|&w| w == l);
-    Some([
-        at(IMAGE_RGB_NM[0])?,
-        at(IMAGE_RGB_NM[1])?,
-        at(IMAGE_RGB_NM[2])?,
-    ])
+    Some([at(RGB_NM[0])?, at(RGB_NM[1])?, at(RGB_NM[2])?])
 }
 
 /// Sky-view resolution used for maps: texels per zenith half and along the azimuth.

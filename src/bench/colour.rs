@@ -8,7 +8,7 @@
 //! is the spectral representation alone, not the tables' error (which `bench::run` scores
 //! against the Monte Carlo reference).
 
-use super::{BenchScene, rms_max, sun_dir, view_grid};
+use super::{BenchScene, SCORE_FLOOR, rms_max, sun_dir, view_grid};
 use crate::atmosphere::spectrum::{chromaticity, dense_wavelengths_nm, xyz_weights_for};
 use crate::atmosphere::{Atmosphere, preset_at};
 use crate::lut::{Domain, LutOptions, LutSet};
@@ -34,10 +34,6 @@ pub fn truth_options(options: LutOptions) -> LutOptions {
         ..options
     }
 }
-
-/// Views dimmer than this fraction of the scene's brightest view are not scored (the night
-/// side, black space), as in the luminance bench.
-const SCORE_FLOOR: f64 = 1e-4;
 
 /// The colour scenes: every Earth family, from the ground and from 30 km, sun 0°–102°.
 pub fn colour_scenes(quick: bool) -> Vec<BenchScene> {
@@ -66,17 +62,17 @@ pub fn colour_scenes(quick: bool) -> Vec<BenchScene> {
     v
 }
 
-/// The spectra of one scene's scored views.
+/// The spectra of one scene's views.
 pub struct SceneSpectra {
     pub scene: BenchScene,
-    /// One spectral radiance per scored view, at the atmosphere's wavelengths.
+    /// One spectral radiance per view (every bench view, or the scored ones where the
+    /// function that made it says so), at the atmosphere's wavelengths.
     pub spectra: Vec<Vec<f64>>,
 }
 
 /// Spectral radiance of every bench view of every scene of `family`, with the family's air
-/// sampled at `wavelengths_nm`, from one full-domain table set. `scored` picks the views (the
-/// same views must be compared between samplings); `None` keeps those brighter than
-/// [`SCORE_FLOOR`] in luminance of the spectra themselves.
+/// sampled at `wavelengths_nm`, from one full-domain table set. Every view is kept, so that
+/// two samplings compare view by view; the scoring leaves out the dim ones.
 fn spectra_of(
     family: &str,
     wavelengths_nm: &[f64],
