@@ -9,9 +9,10 @@ use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, preset};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{ExrCompression, ExrOptions, encode_exr, encode_exr_with, encode_hdr};
+use skyserve::lut::coords::Rays;
 use skyserve::lut::medium::{GroupCoefficients, Media};
 use skyserve::lut::multiple::{
-    Directions, Field, GroundIrradiance, OrderContext, density, scattering,
+    Directions, Field, GroundIrradiance, GroupOrder, OrderContext, density, scattering,
 };
 use skyserve::lut::transmittance::ColumnTable;
 use skyserve::lut::{LutOptions, LutSet, Quality, mu_s_min};
@@ -42,33 +43,41 @@ fn bench(c: &mut Criterion) {
         b.iter(|| ColumnTable::build(shell, &media, 256, 64, spec.transmittance_steps))
     });
 
-    let g: GroupCoefficients = GroupCoefficients::groups(&atm)[0];
+    let groups = GroupCoefficients::groups(&atm);
     let directions = Directions::new(spec.directions.0, spec.directions.1);
     let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
+    let rays = Rays::new(&shell, &spec.multiple);
     let ctx = OrderContext {
         shell: &shell,
         media: &media,
-        group: &g,
         columns: &draft.columns,
         grid: spec.multiple,
+        rays: &rays,
         steps: spec.multiple_steps,
         directions: &directions,
         hemisphere: &hemisphere,
         lobe: None,
     };
-    let gl = &draft.groups[0];
-    let field = Field::Single {
-        rayleigh: gl.single.rayleigh.as_ref(),
-        mie: gl.single.mie.as_ref(),
-        g: atm.mie_g,
-    };
-    let ground = GroundIrradiance::Direct(&gl.sun, g.solar_irradiance);
     c.bench_function(
-        "one scattering order (density + integral, balanced grid)",
+        "one scattering order, every channel group (density + integral, balanced grid)",
         |b| {
             b.iter(|| {
-                let j = density(&ctx, &field, &ground);
-                scattering(&ctx, &j.smooth)
+                let parts: Vec<GroupOrder> = groups
+                    .iter()
+                    .zip(&draft.groups)
+                    .map(|(g, gl)| GroupOrder {
+                        group: g,
+                        field: Field::Single {
+                            rayleigh: gl.single.rayleigh.as_ref(),
+                            mie: gl.single.mie.as_ref(),
+                            g: atm.mie_g,
+                        },
+                        ground: GroundIrradiance::Direct(&gl.sun, g.solar_irradiance),
+                    })
+                    .collect();
+                let j = density(&ctx, &parts);
+                let pairs: Vec<_> = groups.iter().zip(&j).map(|(g, j)| (g, &j.smooth)).collect();
+                scattering(&ctx, &pairs)
             })
         },
     );

@@ -35,6 +35,32 @@ pub fn cell_mu_s(shell: &Shell, grid: &Grid4, imu_s: usize) -> f64 {
     shell.mu_s_from_unit(Grid4::unit(imu_s, grid.mu_s), grid.sun_axis)
 }
 
+/// `(r, μ, ground)` of every (r, μ) texel of a grid, for loops that visit them per cell or
+/// per order (the even view axis's inverse is a bisection, [`cell_mu`]).
+pub struct Rays {
+    mu: usize,
+    cells: Vec<(f64, f64, bool)>,
+}
+
+impl Rays {
+    pub fn new(shell: &Shell, grid: &Grid4) -> Rays {
+        let mut cells = Vec::with_capacity(grid.r * grid.mu);
+        for ir in 0..grid.r {
+            let r = cell_r(shell, grid, ir);
+            for imu in 0..grid.mu {
+                let (mu, ground) = cell_mu(shell, grid, r, imu);
+                cells.push((r, mu, ground));
+            }
+        }
+        Rays { mu: grid.mu, cells }
+    }
+
+    #[inline]
+    pub fn at(&self, ir: usize, imu: usize) -> (f64, f64, bool) {
+        self.cells[ir * self.mu + imu]
+    }
+}
+
 /// μs of every sun texel of the grid, for loops that visit them per ray (the even axis's
 /// inverse is a bisection, too dear to run per ray).
 pub fn mu_s_cells(shell: &Shell, grid: &Grid4) -> Vec<f64> {

@@ -9,9 +9,9 @@
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
 //! sharp features (docs/design.md §5, the cost model).
 
-use super::coords::{Lookup, MIN_RAY_LENGTH, cell_mu, cell_mu_s, cell_nu, cell_r, mu_s_cells};
+use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, cell_mu_s, cell_nu, cell_r, mu_s_cells};
 pub use super::directions::{Directions, SUBSAMPLES};
-use super::medium::{GroupCoefficients, Media, segment_escape, transmittance_of};
+use super::medium::{Columns, GroupCoefficients, Media, segment_escape, transmittance_of};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::table::{Grid4, Table2, Table4};
@@ -63,6 +63,12 @@ impl Opacity<'_> {
     /// zero-length ray over (so a ground texel's L / A is its limit, not 0/0).
     #[inline]
     pub fn at(&self, r: f64, mu: f64, ground: bool) -> Vec4 {
+        self.of(self.columns_of(r, mu, ground))
+    }
+
+    /// The column densities [`Opacity::at`] takes A over: the same for every channel group.
+    #[inline]
+    pub fn columns_of(&self, r: f64, mu: f64, ground: bool) -> Columns {
         let r = r.clamp(self.shell.bottom_radius, self.shell.top_radius);
         let cols = if ground {
             self.columns.to_ground(r, mu)
@@ -70,24 +76,28 @@ impl Opacity<'_> {
             self.columns.to_top(r, mu)
         };
         let local = self.media.densities(r - self.shell.bottom_radius) * MIN_RAY_LENGTH as f32;
-        let tau = self.group.optical_depth(cols.max(local));
+        cols.max(local)
+    }
+
+    /// A of this group over the columns `cols` ([`Opacity::columns_of`]).
+    #[inline]
+    pub fn of(&self, cols: Columns) -> Vec4 {
+        let tau = self.group.optical_depth(cols);
         (tau * segment_escape(tau, transmittance_of(tau))).max(Vec4::splat(1e-30))
     }
 }
 
 /// `L / A` of a radiance table on its own grid ([`Opacity`]): what [`Field::Order`] reads.
-pub fn per_opacity(opacity: &Opacity, l: &Table4) -> Table4 {
+pub fn per_opacity(opacity: &Opacity, rays: &Rays, l: &Table4) -> Table4 {
     let grid = l.grid;
-    let shell = opacity.shell;
     let mut t = l.clone();
     let row = grid.row_len();
     t.data
         .par_chunks_mut(row * grid.mu)
         .enumerate()
         .for_each(|(ir, plane)| {
-            let r = cell_r(shell, &grid, ir);
             for (imu, cells) in plane.chunks_mut(row).enumerate() {
-                let (mu, ground) = cell_mu(shell, &grid, r, imu);
+                let (r, mu, ground) = rays.at(ir, imu);
                 let inv = Vec4::ONE / opacity.at(r, mu, ground);
                 for v in cells {
                     *v *= inv;
@@ -97,7 +107,51 @@ pub fn per_opacity(opacity: &Opacity, l: &Table4) -> Table4 {
     t
 }
 
+/// One point and direction as every channel group's [`Field`] reads it: the table
+/// coordinates and, for fields stored per unit opacity, the ray's columns. Made once and
+/// shared by the groups, which differ only in the tables they read.
+pub struct Probe {
+    pub r: f64,
+    pub mu: f64,
+    pub ground: bool,
+    pub mu_s: f64,
+    pub nu: f64,
+    pub at: Lookup,
+    /// [`Opacity::columns_of`] of the ray, when a field needs it.
+    pub opacity_columns: Option<Columns>,
+}
+
+impl Probe {
+    /// The probe of the view (μ, ν) at radius r with the sun at μs; `opacity` (any group's:
+    /// the columns are the same for all) when a field is stored per unit opacity.
+    #[inline]
+    pub fn new(
+        shell: &Shell,
+        (r, mu, ground): (f64, f64, bool),
+        (mu_s, nu): (f64, f64),
+        opacity: Option<&Opacity>,
+    ) -> Probe {
+        Probe {
+            r,
+            mu,
+            ground,
+            mu_s,
+            nu,
+            at: Lookup::new(shell, r, mu, ground, mu_s, nu),
+            opacity_columns: opacity.map(|o| o.columns_of(r, mu, ground)),
+        }
+    }
+}
+
 impl Field<'_> {
+    /// The opacity a field is stored per unit of, if any.
+    pub fn opacity(&self) -> Option<&Opacity<'_>> {
+        match self {
+            Field::Order { opacity, .. } => opacity.as_ref(),
+            Field::Single { .. } => None,
+        }
+    }
+
     /// `L^(n)(x, ω)` at radius r for the view (μ, ν) with the sun at μs; `ground` says which
     /// side of the horizon the ray is on (decided by the caller from the exact ray).
     #[inline]
@@ -110,15 +164,21 @@ impl Field<'_> {
         mu_s: f64,
         nu: f64,
     ) -> Vec4 {
-        let at = Lookup::new(shell, r, mu, ground, mu_s, nu);
+        let p = Probe::new(shell, (r, mu, ground), (mu_s, nu), self.opacity());
+        self.radiance_at(shell, &p)
+    }
+
+    /// [`Field::radiance`] at a probe made for it (or for another group's field).
+    #[inline]
+    pub fn radiance_at(&self, shell: &Shell, p: &Probe) -> Vec4 {
         match self {
             Field::Single { rayleigh, mie, g } => {
                 let mut l = Vec4::ZERO;
                 if let Some(t) = rayleigh {
-                    l += at.sample(t) * phase_rayleigh(nu) as f32;
+                    l += p.at.sample(t) * phase_rayleigh(p.nu) as f32;
                 }
                 if let Some(t) = mie {
-                    l += at.sample(t) * phase_mie(nu, *g) as f32;
+                    l += p.at.sample(t) * phase_mie(p.nu, *g) as f32;
                 }
                 l
             }
@@ -127,12 +187,15 @@ impl Field<'_> {
                 lobe,
                 opacity,
             } => {
-                let mut l = at.sample(smooth);
+                let mut l = p.at.sample(smooth);
                 if let Some(o) = opacity {
-                    l *= o.at(r, mu, ground);
+                    let cols = p
+                        .opacity_columns
+                        .unwrap_or_else(|| o.columns_of(p.r, p.mu, p.ground));
+                    l *= o.of(cols);
                 }
                 if let Some(t) = lobe {
-                    l += sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu);
+                    l += sunframe::sample_radiance(t, shell, p.r, p.mu, p.ground, p.mu_s, p.nu);
                 }
                 l
             }
@@ -206,13 +269,15 @@ pub(super) fn local_view(mu: f64, mu_s: f64, nu: f64) -> Vec3 {
     Vec3::new(x as f32, y as f32, mu as f32)
 }
 
-/// Everything an order needs from the rest of the build.
+/// Everything an order needs from the rest of the build, shared by the channel groups that
+/// run their orders together (the same grid: [`super::orders`]).
 pub struct OrderContext<'a> {
     pub shell: &'a Shell,
     pub media: &'a Media,
-    pub group: &'a GroupCoefficients,
     pub columns: &'a ColumnTable,
     pub grid: Grid4,
+    /// The grid's (r, μ) texels.
+    pub rays: &'a Rays,
     pub steps: usize,
     pub directions: &'a Directions,
     /// Upper-hemisphere directions of the irradiance integral.
@@ -231,23 +296,35 @@ pub struct Density {
     pub lobe: Option<Table4>,
 }
 
+/// One channel group's part in an order's density: its coefficients, the field of the order
+/// before and the ground's irradiance of the order before that.
+pub struct GroupOrder<'a> {
+    pub group: &'a GroupCoefficients,
+    pub field: Field<'a>,
+    pub ground: GroundIrradiance<'a>,
+}
+
 /// Scattering density `J^(n)` on the coarse grid from the field `L^(n−1)` and the ground
-/// irradiance `E^(n−2)`.
-pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrradiance) -> Density {
+/// irradiance `E^(n−2)`, for each group of `parts`. The groups share every direction's
+/// geometry, the phase functions' weights and the ground's columns; each group's sums run in
+/// the same order as they would alone, so its densities do not depend on its company.
+pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
     let grid = ctx.grid;
     let shell = ctx.shell;
     let rb = shell.bottom_radius;
-    let g = ctx.group;
+    let ng = parts.len();
     let mie_g = ctx.media.mie_g;
     let has_mie = ctx.media.mie.is_some();
-    let albedo_over_pi = g.ground_albedo / PI as f32;
     if has_mie {
-        super::medium::count_mie_work(grid.cells());
+        super::medium::count_mie_work(grid.cells() * ng);
     }
     let lobe = ctx.lobe;
+    // The columns a field per unit opacity needs are the same for every group.
+    let opacity = parts.iter().find_map(|p| p.field.opacity());
+    let n_dirs = ctx.directions.dirs.len();
     // One task per (r, μs): the incident field there is shared by every (μ, ν) cell (and
     // every (γ, ψ) cell of the lobe, whose grid has the same r and μs texels).
-    let blocks: Vec<(Vec<Vec4>, Vec<Vec4>)> = (0..grid.r * grid.mu_s)
+    let blocks: Vec<Vec<(Vec<Vec4>, Vec<Vec4>)>> = (0..grid.r * grid.mu_s)
         .into_par_iter()
         .map(|pair| {
             let ir = pair / grid.mu_s;
@@ -255,124 +332,160 @@ pub fn density(ctx: &OrderContext, field: &Field, ground_irradiance: &GroundIrra
             let r = cell_r(shell, &grid, ir);
             let mu_s = cell_mu_s(shell, &grid, imu_s);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
-            // Incident radiance L^(n−1)(x, ω') for every quadrature direction.
-            let incident_at = |w: Vec3| {
-                let mu_p = w.z as f64;
-                let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
-                let ground = ray_hits_sphere(r, mu_p, rb);
-                let mut l = field.radiance(shell, r, mu_p, ground, mu_s, nu_p);
-                if ground {
-                    let d = distance_to_inner_sphere(r, mu_p, rb);
-                    let mu_s_g = mu_s_at(r, mu_s, nu_p, d, rb);
-                    let t = transmittance_of(g.optical_depth(ctx.columns.to_ground(r, mu_p)));
-                    l += t * albedo_over_pi * ground_irradiance.at(rb, mu_s_g);
-                }
-                (l, lobe::weight(nu_p))
-            };
-            // Per cell: the light near the sun and the rest, apart by the lobe's weight (its
-            // split, [`lobe::weight`]; without a lobe only their sum is used).
-            let incident: Vec<(Vec3, f32, Vec4, Vec4)> = ctx
-                .directions
-                .dirs
-                .iter()
-                .zip(&ctx.directions.subs)
-                .map(|(&(w, dw), subs)| {
-                    let (mut near, mut rest) = (Vec4::ZERO, Vec4::ZERO);
-                    for &(ws, k) in subs {
-                        let (l, w) = incident_at(ws);
-                        near += l * (k * w);
-                        rest += l * (k * (1.0 - w));
+            // Per group and cell: the light near the sun and the rest, apart by the lobe's
+            // weight (its split, [`lobe::weight`]; without a lobe only their sum is used).
+            let mut incident = vec![(Vec4::ZERO, Vec4::ZERO); ng * n_dirs];
+            for (i, subs) in ctx.directions.subs.iter().enumerate() {
+                for &(ws, k) in subs {
+                    // Incident radiance L^(n−1)(x, ω') along the sub-direction ws.
+                    let mu_p = ws.z as f64;
+                    let nu_p = sin_s * ws.x as f64 + mu_s * mu_p;
+                    let ground = ray_hits_sphere(r, mu_p, rb);
+                    let probe = Probe::new(shell, (r, mu_p, ground), (mu_s, nu_p), opacity);
+                    let ground_hit = ground.then(|| {
+                        let d = distance_to_inner_sphere(r, mu_p, rb);
+                        (
+                            ctx.columns.to_ground(r, mu_p),
+                            mu_s_at(r, mu_s, nu_p, d, rb),
+                        )
+                    });
+                    let w = lobe::weight(nu_p);
+                    for (part, slot) in parts.iter().zip(incident.chunks_mut(n_dirs)) {
+                        let mut l = part.field.radiance_at(shell, &probe);
+                        if let Some((cols, mu_s_g)) = ground_hit {
+                            let g = part.group;
+                            let t = transmittance_of(g.optical_depth(cols));
+                            let albedo_over_pi = g.ground_albedo / PI as f32;
+                            l += t * albedo_over_pi * part.ground.at(rb, mu_s_g);
+                        }
+                        let (near, rest) = &mut slot[i];
+                        *near += l * (k * w);
+                        *rest += l * (k * (1.0 - w));
                     }
-                    (w, dw, near, rest)
+                }
+            }
+            let dens = ctx.media.densities(r - rb);
+            // Per group: β_R, β_M and 1 / (β_R + β_M) (the smooth part is stored per unit
+            // scattering coefficient, [`scattering`]).
+            let betas: Vec<(Vec4, Vec4, Vec4)> = parts
+                .iter()
+                .map(|p| {
+                    let (beta_r, beta_m) = p.group.scattering(dens);
+                    let per_beta = Vec4::ONE / (beta_r + beta_m).max(Vec4::splat(1e-30));
+                    (beta_r, beta_m, per_beta)
                 })
                 .collect();
-            let dens = ctx.media.densities(r - rb);
-            let (beta_r, beta_m) = g.scattering(dens);
-            // The smooth part is stored per unit scattering coefficient ([`scattering`]).
-            let per_beta = Vec4::ONE / (beta_r + beta_m).max(Vec4::splat(1e-30));
             let mie_gf = mie_g as f32;
-            let mut out = vec![Vec4::ZERO; grid.mu * grid.nu];
+            let mut out: Vec<Vec<Vec4>> = vec![vec![Vec4::ZERO; grid.mu * grid.nu]; ng];
+            // The phase functions' weights of every direction, for one cell at a time.
+            let mut phase = vec![(0.0f32, 0.0f32); n_dirs];
             for imu in 0..grid.mu {
-                let (mu, _) = cell_mu(shell, &grid, r, imu);
+                let (_, mu, _) = ctx.rays.at(ir, imu);
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
                     let view = local_view(mu, mu_s, nu);
-                    let (mut sum_r, mut sum_m) = (Vec4::ZERO, Vec4::ZERO);
                     let (mut norm_r, mut norm_m) = (0.0f32, 0.0f32);
-                    for &(w, dw, near, rest) in &incident {
-                        let l = near + rest;
+                    for (p, &(w, dw)) in phase.iter_mut().zip(&ctx.directions.dirs) {
                         let c = view.dot(w);
                         let pr = (1.0 + c * c) * dw;
-                        sum_r += l * pr;
                         norm_r += pr;
-                        if has_mie {
-                            let pm = phase_mie_f32(c, mie_gf) * dw;
-                            // With a lobe grid the Mie light from near the sun goes there.
-                            sum_m += if lobe.is_some() { rest } else { l } * pm;
-                            norm_m += pm;
+                        let pm = if has_mie {
+                            phase_mie_f32(c, mie_gf) * dw
+                        } else {
+                            0.0
+                        };
+                        norm_m += pm;
+                        *p = (pr, pm);
+                    }
+                    for ((slot, o), &(beta_r, beta_m, per_beta)) in
+                        incident.chunks(n_dirs).zip(out.iter_mut()).zip(&betas)
+                    {
+                        let (mut sum_r, mut sum_m) = (Vec4::ZERO, Vec4::ZERO);
+                        for (&(near, rest), &(pr, pm)) in slot.iter().zip(&phase) {
+                            let l = near + rest;
+                            sum_r += l * pr;
+                            if has_mie {
+                                // With a lobe grid the Mie light from near the sun goes there.
+                                sum_m += if lobe.is_some() { rest } else { l } * pm;
+                            }
                         }
+                        // Normalising the discrete phase weights keeps ∮ p dω = 1 exactly, so
+                        // a conservative atmosphere conserves energy and a sharp Mie peak that
+                        // falls between quadrature directions is not lost.
+                        let mut j = beta_r * (sum_r / norm_r.max(1e-30));
+                        if has_mie && norm_m > 0.0 {
+                            j += beta_m * (sum_m / norm_m);
+                        }
+                        o[imu * grid.nu + inu] = j * per_beta;
                     }
-                    // Normalising the discrete phase weights keeps ∮ p dω = 1 exactly, so a
-                    // conservative atmosphere conserves energy and a sharp Mie peak that falls
-                    // between quadrature directions is not lost.
-                    let mut j = beta_r * (sum_r / norm_r.max(1e-30));
-                    if has_mie && norm_m > 0.0 {
-                        j += beta_m * (sum_m / norm_m);
-                    }
-                    out[imu * grid.nu + inu] = j * per_beta;
                 }
             }
             // The lobe: β_M ∮ w p_M L dω' over the sun-centred cells of this (r, μs).
-            let mut lobe_out = Vec::new();
+            let mut lobe_out: Vec<Vec<Vec4>> = vec![Vec::new(); ng];
             if let Some(lg) = lobe {
                 let half = lg.half_mu();
-                lobe_out = vec![Vec4::ZERO; half * lg.nu];
+                for o in &mut lobe_out {
+                    *o = vec![Vec4::ZERO; half * lg.nu];
+                }
                 for ig in 0..half {
                     let gamma = sunframe::gamma_of(ig, half);
                     for ipsi in 0..lg.nu {
                         let psi = sunframe::psi_of(ipsi, lg.nu);
                         let (mu, nu) = sunframe::view_from(gamma, psi, mu_s);
                         let view = local_view(mu, mu_s, nu);
-                        let (mut sum, mut norm) = (Vec4::ZERO, 0.0f32);
-                        for &(w, dw, near, _) in &incident {
+                        let mut norm = 0.0f32;
+                        for (p, &(w, dw)) in phase.iter_mut().zip(&ctx.directions.dirs) {
                             let pm = phase_mie_f32(view.dot(w), mie_gf) * dw;
-                            sum += near * pm;
                             norm += pm;
+                            p.1 = pm;
                         }
-                        lobe_out[ig * lg.nu + ipsi] = beta_m * (sum / norm.max(1e-30));
+                        for ((slot, o), &(_, beta_m, _)) in
+                            incident.chunks(n_dirs).zip(lobe_out.iter_mut()).zip(&betas)
+                        {
+                            let mut sum = Vec4::ZERO;
+                            for (&(near, _), &(_, pm)) in slot.iter().zip(&phase) {
+                                sum += near * pm;
+                            }
+                            o[ig * lg.nu + ipsi] = beta_m * (sum / norm.max(1e-30));
+                        }
                     }
                 }
             }
-            (out, lobe_out)
+            out.into_iter().zip(lobe_out).collect()
         })
         .collect();
-    let mut t = Table4::zeros(grid);
-    let mut lobe_t = lobe.map(Table4::zeros);
-    for (pair, (block, lobe_block)) in blocks.iter().enumerate() {
-        let ir = pair / grid.mu_s;
-        let imu_s = pair % grid.mu_s;
-        for imu in 0..grid.mu {
-            for inu in 0..grid.nu {
-                t.data[grid.index(ir, imu, imu_s, inu)] = block[imu * grid.nu + inu];
-            }
-        }
-        // The lobe's density is smooth across the horizon: the same in both halves.
-        if let Some(lt) = &mut lobe_t {
-            let lg = lt.grid;
-            let half = lg.half_mu();
-            for ig in 0..half {
-                for ipsi in 0..lg.nu {
-                    let j = lobe_block[ig * lg.nu + ipsi];
-                    lt.data[lg.index(ir, ig, imu_s, ipsi)] = j;
-                    lt.data[lg.index(ir, ig + half, imu_s, ipsi)] = j;
+    (0..ng)
+        .map(|k| {
+            let mut t = Table4::zeros(grid);
+            let mut lobe_t = lobe.map(Table4::zeros);
+            for (pair, groups) in blocks.iter().enumerate() {
+                let (block, lobe_block) = &groups[k];
+                let ir = pair / grid.mu_s;
+                let imu_s = pair % grid.mu_s;
+                for imu in 0..grid.mu {
+                    for inu in 0..grid.nu {
+                        t.data[grid.index(ir, imu, imu_s, inu)] = block[imu * grid.nu + inu];
+                    }
+                }
+                // The lobe's density is smooth across the horizon: the same in both halves.
+                if let Some(lt) = &mut lobe_t {
+                    let lg = lt.grid;
+                    let half = lg.half_mu();
+                    for ig in 0..half {
+                        for ipsi in 0..lg.nu {
+                            let j = lobe_block[ig * lg.nu + ipsi];
+                            lt.data[lg.index(ir, ig, imu_s, ipsi)] = j;
+                            lt.data[lg.index(ir, ig + half, imu_s, ipsi)] = j;
+                        }
+                    }
                 }
             }
-        }
-    }
-    Density {
-        smooth: t,
-        lobe: lobe_t,
-    }
+            Density {
+                smooth: t,
+                lobe: lobe_t,
+            }
+        })
+        .collect()
 }
 
 /// Cornette–Shanks without its constant factor (the weights are normalised afterwards).
@@ -391,32 +504,37 @@ fn phase_mie_f32(c: f32, g: f32) -> f32 {
 /// texels 250 m and 1 km high in a 1.2 km Mie layer, stood for an exponential by its chord.
 /// Measured against Rayleigh and Mie kept apart (two tables): the same errors to ±0.1 %,
 /// 12 % more build time.
-pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
+///
+/// Each group of `parts` (its coefficients and its density) gets its own table; the rays,
+/// their segments and every segment's table coordinates are made once for all of them.
+pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -> Vec<Table4> {
     let grid = ctx.grid;
     let shell = ctx.shell;
     let row_len = grid.row_len();
+    let ng = parts.len();
     let mu_s_cells = mu_s_cells(shell, &grid);
-    let mut t = Table4::zeros(grid);
-    t.data.par_chunks_mut(row_len).enumerate().for_each_init(
+    // `[row][group][μs, ν]`, split into one table per group at the end.
+    let mut all = vec![Vec4::ZERO; grid.cells() * ng];
+    all.par_chunks_mut(row_len * ng).enumerate().for_each_init(
         || {
             (
                 Vec::<Segment>::new(),
-                Vec::<Vec4>::new(),
+                vec![Vec::<Vec4>::new(); ng],
                 Vec::<Lookup>::new(),
             )
         },
         |(segs, weights, points), (row, out)| {
             let ir = row / grid.mu;
             let imu = row % grid.mu;
-            let r = cell_r(shell, &grid, ir);
-            let (mu, ground) = cell_mu(shell, &grid, r, imu);
+            let (r, mu, ground) = ctx.rays.at(ir, imu);
             let d = ray_length(shell, r, mu, ground);
             segments(ctx.media, r, mu, d, ctx.steps, segs);
-            segment_weights(ctx.group, segs, weights);
-            // Each segment's weight times its scattering column, β_R N_R + β_M N_M.
-            let g = ctx.group;
-            for (w, s) in weights.iter_mut().zip(segs.iter()) {
-                *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
+            for ((g, _), w) in parts.iter().zip(weights.iter_mut()) {
+                segment_weights(g, segs, w);
+                // Each segment's weight times its scattering column, β_R N_R + β_M N_M.
+                for (w, s) in w.iter_mut().zip(segs.iter()) {
+                    *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
+                }
             }
             // (r, μ) of each segment is fixed for the row: map it once.
             points.clear();
@@ -427,30 +545,44 @@ pub fn scattering(ctx: &OrderContext, density: &Table4) -> Table4 {
             for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
-                    let mut sum = Vec4::ZERO;
-                    for ((s, w), p) in segs.iter().zip(weights.iter()).zip(points.iter()) {
+                    let cell = imu_s * grid.nu + inu;
+                    for (si, (s, p)) in segs.iter().zip(points.iter()).enumerate() {
                         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
                         let at = Lookup {
                             x_mu_s: shell.units_from_mu_s(mu_s_y),
                             x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
                             ..*p
                         };
-                        sum += *w * at.sample(density);
+                        for (k, (_, density)) in parts.iter().enumerate() {
+                            out[k * row_len + cell] += weights[k][si] * at.sample(density);
+                        }
                     }
-                    out[imu_s * grid.nu + inu] = sum;
                 }
             }
         },
     );
-    t
+    (0..ng)
+        .map(|k| {
+            let mut t = Table4::zeros(grid);
+            for (chunk, row) in t.data.chunks_mut(row_len).zip(all.chunks(row_len * ng)) {
+                chunk.copy_from_slice(&row[k * row_len..(k + 1) * row_len]);
+            }
+            t
+        })
+        .collect()
 }
 
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:
 /// `E^(n)(r, μs) = Σ_{ω'·z > 0} L^(n)(r, ω') cos θ' dω'`.
-pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> IrradianceTable {
+pub fn irradiance(
+    ctx: &OrderContext,
+    fields: &[&Field],
+    like: &IrradianceTable,
+) -> Vec<IrradianceTable> {
     let shell = ctx.shell;
-    let mut out = like.clone();
-    let nx = out.table.nx;
+    let nx = like.table.nx;
+    let ng = fields.len();
+    let opacity = fields.iter().find_map(|f| f.opacity());
     // Normalise the cosine weights so that a uniform field of radiance 1 gives exactly π:
     // the midpoint rule alone is off by ~1 %, which every ground bounce would add again.
     let cos_sum: f32 = ctx
@@ -461,22 +593,30 @@ pub fn irradiance(ctx: &OrderContext, field: &Field, like: &IrradianceTable) -> 
         .map(|((_, dw), subs)| subs.iter().map(|(w, k)| w.z * dw * k).sum::<f32>())
         .sum();
     let norm = (PI as f32) / cos_sum.max(1e-30);
-    let cells: Vec<Vec4> = (0..out.table.data.len())
+    let cells: Vec<Vec<Vec4>> = (0..like.table.data.len())
         .into_par_iter()
         .map(|i| {
             let (r, mu_s) = like.cell(i % nx, i / nx);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
-            let mut e = Vec4::ZERO;
+            let mut e = vec![Vec4::ZERO; ng];
             for (&(_, dw), subs) in ctx.hemisphere.dirs.iter().zip(&ctx.hemisphere.subs) {
                 for &(w, k) in subs {
                     let mu_p = w.z as f64;
                     let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
-                    e += field.radiance(shell, r, mu_p, false, mu_s, nu_p) * (w.z * dw * k);
+                    let probe = Probe::new(shell, (r, mu_p, false), (mu_s, nu_p), opacity);
+                    for (e, f) in e.iter_mut().zip(fields) {
+                        *e += f.radiance_at(shell, &probe) * (w.z * dw * k);
+                    }
                 }
             }
-            e * norm
+            e.into_iter().map(|e| e * norm).collect()
         })
         .collect();
-    out.table.data = cells;
-    out
+    (0..ng)
+        .map(|k| {
+            let mut out = like.clone();
+            out.table.data = cells.iter().map(|c| c[k]).collect();
+            out
+        })
+        .collect()
 }

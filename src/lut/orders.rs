@@ -20,11 +20,11 @@
 //! moves as much as the last one did) the remaining orders are already accounted for. A clear
 //! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
 
-use super::coords::{cell_mu, cell_nu, cell_r, mu_s_cells};
+use super::coords::{Rays, cell_nu, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
-    Directions, Field, GroundIrradiance, IrradianceTable, Opacity, OrderContext, density,
-    irradiance, per_opacity, scattering,
+    Directions, Field, GroundIrradiance, GroupOrder, IrradianceTable, Opacity, OrderContext, Probe,
+    density, irradiance, per_opacity, scattering,
 };
 use super::options::{DEFAULT_MAX_ORDERS, LutOptions};
 use super::quality::QualitySpec;
@@ -99,24 +99,31 @@ pub struct Orders {
     pub report: OrderReport,
 }
 
-/// L1 norm over the coarse grid's cells of a radiance field `l(r, μ, ground, μs, ν)`: the
-/// order-1 term of the convergence measure (and the lobe's share of the others).
-fn field_norm(
+/// L1 norm over the coarse grid's cells of each of the radiance fields `fields`
+/// `l_k(r, μ, ground, μs, ν)`: the order-1 term of the convergence measure (and the lobe's
+/// share of the others). `fields(probe, out)` writes every field's value at one cell.
+fn field_norms(
     shell: &Shell,
     grid: &Grid4,
-    l: &(dyn Fn(f64, f64, bool, f64, f64) -> glam::Vec4 + Sync),
-) -> f64 {
-    let mut sum = 0.0;
+    rays: &Rays,
+    count: usize,
+    fields: &(dyn Fn(&Probe, &mut [Vec4]) + Sync),
+    opacity: Option<&Opacity>,
+) -> Vec<f64> {
+    let mut sum = vec![0.0; count];
+    let mut v = vec![Vec4::ZERO; count];
     let mu_s_cells = mu_s_cells(shell, grid);
     for ir in 0..grid.r {
-        let r = cell_r(shell, grid, ir);
         for imu in 0..grid.mu {
-            let (mu, ground) = cell_mu(shell, grid, r, imu);
+            let (r, mu, ground) = rays.at(ir, imu);
             for &mu_s in &mu_s_cells {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(grid, inu, mu, mu_s);
-                    let v = l(r, mu, ground, mu_s, nu);
-                    sum += (v.x + v.y + v.z + v.w) as f64;
+                    let probe = Probe::new(shell, (r, mu, ground), (mu_s, nu), opacity);
+                    fields(&probe, &mut v);
+                    for (s, v) in sum.iter_mut().zip(&v) {
+                        *s += (v.x + v.y + v.z + v.w) as f64;
+                    }
                 }
             }
         }
@@ -161,14 +168,122 @@ pub struct OrderInputs<'a> {
     pub spec: &'a QualitySpec,
 }
 
-/// The order loop for one channel group `g` with transmittance to the sun `sun`; `ss` is the
-/// order-1 field (full-resolution single scattering, or a scene's coarse one).
-pub fn compute(
-    inputs: &OrderInputs,
-    g: &GroupCoefficients,
-    sun: &SunTransmittance,
-    ss: &single::SingleScattering,
-) -> Orders {
+/// One channel group's input to the order loop: its coefficients, its transmittance to the
+/// sun and its order-1 field (full-resolution single scattering, or a scene's coarse one).
+#[derive(Clone, Copy)]
+pub struct GroupInput<'a> {
+    pub coefficients: &'a GroupCoefficients,
+    pub sun: &'a SunTransmittance,
+    pub order1: &'a single::SingleScattering,
+}
+
+/// The order loop for every channel group of `groups`, one [`Orders`] each in their order.
+///
+/// Groups on the same grid (with or without a forward lobe) run their orders together, so
+/// that the geometry of each integral is made once for all of them ([`density`],
+/// [`scattering`], [`irradiance`]); each group still stops on its own convergence, and its
+/// tables are what it would get alone, to the bit.
+pub fn compute(inputs: &OrderInputs, groups: &[GroupInput]) -> Vec<Orders> {
+    let OrderInputs {
+        shell,
+        media,
+        columns,
+        options,
+        spec,
+    } = *inputs;
+    let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
+    let no_scattering = media.rayleigh.is_none() && media.mie.is_none();
+    if cap == 1 || no_scattering {
+        let (irr_r, irr_mu_s) = spec.irradiance;
+        return groups
+            .iter()
+            .map(|_| Orders {
+                multiple: None,
+                lobe_density: None,
+                irradiance: IrradianceTable::zeros(
+                    *shell,
+                    irr_r,
+                    irr_mu_s,
+                    spec.irradiance_mu_s_range,
+                ),
+                report: OrderReport {
+                    orders_computed: if no_scattering { 0 } else { 1 },
+                    method: ORDER_LOOP,
+                    converged: true,
+                    ..Default::default()
+                },
+            })
+            .collect();
+    }
+    let lobes: Vec<bool> = groups
+        .iter()
+        .map(|g| lobe::strength(shell, media, g.coefficients, columns) > lobe::LOBE_MIN)
+        .collect();
+    let mut out: Vec<Option<Orders>> = groups.iter().map(|_| None).collect();
+    for forward_lobe in [false, true] {
+        let members: Vec<usize> = (0..groups.len())
+            .filter(|&k| lobes[k] == forward_lobe)
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        let class: Vec<GroupInput> = members.iter().map(|&k| groups[k]).collect();
+        for (k, orders) in members
+            .into_iter()
+            .zip(compute_class(inputs, &class, forward_lobe))
+        {
+            out[k] = Some(orders);
+        }
+    }
+    out.into_iter().flatten().collect()
+}
+
+/// Where one group's order loop stands.
+struct GroupLoop<'a> {
+    input: GroupInput<'a>,
+    opacity: Option<Opacity<'a>>,
+    total_irradiance: IrradianceTable,
+    /// E^(n−1).
+    e_prev1: IrradianceTable,
+    /// E^(n−2); `None` = the direct sun.
+    e_prev2: Option<IrradianceTable>,
+    /// L^(n−1) for n ≥ 3 (per unit opacity where the loop reads it so), and its lobe.
+    prev: Option<(Table4, Option<Table4>)>,
+    multiple: Table4,
+    lobe_density: Option<Table4>,
+    report: OrderReport,
+    total_norm: f64,
+    prev_norm: f64,
+    prev_ratio: f64,
+    prev_lanes: [f64; 4],
+    done: bool,
+}
+
+/// What an order made for one group, between its integrals and its bookkeeping.
+struct OrderStep {
+    order: Table4,
+    /// The lobe's density of this order, when the plan keeps one.
+    lobe_j: Option<Table4>,
+    order_lobe: Option<Table4>,
+    /// `L^(n)` as the next order and the ground read it (per unit opacity), when it differs
+    /// from `order`.
+    order_field: Option<Table4>,
+    norm: f64,
+    q: f64,
+    tail_error: f64,
+}
+
+/// Order 1 as the density and the ground read it.
+fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
+    Field::Single {
+        rayleigh: ss.rayleigh.as_ref(),
+        mie: ss.mie.as_ref(),
+        g: media.mie_g,
+    }
+}
+
+/// The order loop of groups that share one grid (`forward_lobe` decides which).
+fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool) -> Vec<Orders> {
     let OrderInputs {
         shell,
         media,
@@ -179,140 +294,242 @@ pub fn compute(
     let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
     let extrapolate = options.max_orders.is_none();
     let (irr_r, irr_mu_s) = spec.irradiance;
-    let mut total_irradiance =
-        IrradianceTable::zeros(*shell, irr_r, irr_mu_s, spec.irradiance_mu_s_range);
-    let no_scattering = media.rayleigh.is_none() && media.mie.is_none();
-    if cap == 1 || no_scattering {
-        return Orders {
-            multiple: None,
-            lobe_density: None,
-            irradiance: total_irradiance,
-            report: OrderReport {
-                orders_computed: if no_scattering { 0 } else { 1 },
-                method: ORDER_LOOP,
-                converged: true,
-                ..Default::default()
-            },
-        };
-    }
+    let zeros = IrradianceTable::zeros(*shell, irr_r, irr_mu_s, spec.irradiance_mu_s_range);
     let directions = Directions::new(spec.directions.0, spec.directions.1);
     let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
-    let forward_lobe = lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN;
     let grid = spec.multiple_grid(forward_lobe);
+    let rays = Rays::new(shell, &grid);
     let ctx = OrderContext {
         hemisphere: &hemisphere,
         shell,
         media,
-        group: g,
         columns,
         grid,
+        rays: &rays,
         steps: spec.multiple_steps,
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };
-    // A hazy sky (one with a forward-lobe grid) reads its orders as they are: per unit
-    // opacity, its horizon seen from 10 m came out 3–4 % higher than the reference
-    // (docs/accuracy.md, "Energy").
-    let opacity = (!forward_lobe).then_some(Opacity {
-        shell,
-        media,
-        group: g,
-        columns,
-    });
     // Order 1, the input of the order-2 density and of E^(1).
-    let field1 = Field::Single {
-        rayleigh: ss.rayleigh.as_ref(),
-        mie: ss.mie.as_ref(),
-        g: media.mie_g,
-    };
-    let mut total_norm = field_norm(shell, &grid, &|r, mu, ground, mu_s, nu| {
-        field1.radiance(shell, r, mu, ground, mu_s, nu)
-    });
-    let mut e_prev1 = irradiance(&ctx, &field1, &total_irradiance); // E^(1)
-    let mut e_prev2: Option<IrradianceTable> = None; // E^(n−2); None = the direct sun
-    let mut prev: Option<(Table4, Option<Table4>)> = None; // L^(n−1) for n ≥ 3
-    let mut multiple = Table4::zeros(grid);
-    let mut lobe_density = ctx.lobe.map(Table4::zeros);
-    let mut report = OrderReport {
-        method: ORDER_LOOP,
-        order_norms: vec![total_norm],
-        ..Default::default()
-    };
-    let mut prev_norm = 0.0;
-    let mut prev_ratio = 0.0;
-    let mut prev_lanes = [0.0f64; 4];
+    let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
+    let norms1 = field_norms(
+        shell,
+        &grid,
+        &rays,
+        groups.len(),
+        &|p, out| {
+            for (o, f) in out.iter_mut().zip(&fields1) {
+                *o = f.radiance_at(shell, p);
+            }
+        },
+        None,
+    );
+    let e1 = irradiance(&ctx, &fields1.iter().collect::<Vec<_>>(), &zeros);
+    let mut state: Vec<GroupLoop> = groups
+        .iter()
+        .zip(norms1)
+        .zip(e1)
+        .map(|((&input, total_norm), e_prev1)| GroupLoop {
+            input,
+            // A hazy sky (one with a forward-lobe grid) reads its orders as they are: per
+            // unit opacity, its horizon seen from 10 m came out 3–4 % higher than the
+            // reference (docs/accuracy.md, "Energy").
+            opacity: (!forward_lobe).then_some(Opacity {
+                shell,
+                media,
+                group: input.coefficients,
+                columns,
+            }),
+            total_irradiance: zeros.clone(),
+            e_prev1,
+            e_prev2: None,
+            prev: None,
+            multiple: Table4::zeros(grid),
+            lobe_density: ctx.lobe.map(Table4::zeros),
+            report: OrderReport {
+                method: ORDER_LOOP,
+                order_norms: vec![total_norm],
+                ..Default::default()
+            },
+            total_norm,
+            prev_norm: 0.0,
+            prev_ratio: 0.0,
+            prev_lanes: [0.0; 4],
+            done: false,
+        })
+        .collect();
     for n in 2..=cap {
-        let ground = match &e_prev2 {
-            None => GroundIrradiance::Direct(sun, g.solar_irradiance),
-            Some(e) => GroundIrradiance::Table(e),
-        };
-        let field = match &prev {
-            None => Field::Single {
-                rayleigh: ss.rayleigh.as_ref(),
-                mie: ss.mie.as_ref(),
-                g: media.mie_g,
-            },
-            Some((smooth, lobe)) => Field::Order {
-                smooth,
-                lobe: lobe.as_ref(),
-                opacity,
-            },
-        };
-        let j = density(&ctx, &field, &ground);
-        let order = scattering(&ctx, &j.smooth);
+        let active: Vec<usize> = (0..state.len()).filter(|&k| !state[k].done).collect();
+        if active.is_empty() {
+            break;
+        }
+        let parts: Vec<GroupOrder> = active
+            .iter()
+            .map(|&k| {
+                let st = &state[k];
+                let g = st.input.coefficients;
+                GroupOrder {
+                    group: g,
+                    field: match &st.prev {
+                        None => field1(st.input.order1, media),
+                        Some((smooth, lobe)) => Field::Order {
+                            smooth,
+                            lobe: lobe.as_ref(),
+                            opacity: st.opacity,
+                        },
+                    },
+                    ground: match &st.e_prev2 {
+                        None => GroundIrradiance::Direct(st.input.sun, g.solar_irradiance),
+                        Some(e) => GroundIrradiance::Table(e),
+                    },
+                }
+            })
+            .collect();
+        let densities = density(&ctx, &parts);
+        drop(parts);
+        let orders = scattering(
+            &ctx,
+            &active
+                .iter()
+                .zip(&densities)
+                .map(|(&k, j)| (state[k].input.coefficients, &j.smooth))
+                .collect::<Vec<_>>(),
+        );
+        let steps: Vec<OrderStep> = active
+            .iter()
+            .zip(densities)
+            .zip(orders)
+            .map(|((&k, j), order)| state[k].account(&ctx, n, extrapolate, j, order))
+            .collect();
+        // E^(n) of every active group, from L^(n) as the next order reads it.
+        let fields: Vec<Field> = active
+            .iter()
+            .zip(&steps)
+            .map(|(&k, st)| Field::Order {
+                smooth: st.order_field.as_ref().unwrap_or(&st.order),
+                lobe: st.order_lobe.as_ref(),
+                opacity: state[k].opacity,
+            })
+            .collect();
+        let e_n = irradiance(&ctx, &fields.iter().collect::<Vec<_>>(), &zeros);
+        drop(fields);
+        for ((&k, st), e_n) in active.iter().zip(steps).zip(e_n) {
+            state[k].finish_order(
+                n,
+                cap,
+                extrapolate,
+                options.tolerance,
+                forward_lobe,
+                st,
+                e_n,
+            );
+        }
+    }
+    state.into_iter().map(GroupLoop::into_orders).collect()
+}
+
+impl GroupLoop<'_> {
+    /// Adds order n (its density `j`, its radiance `order`) to the sums and measures it.
+    fn account(
+        &mut self,
+        ctx: &OrderContext,
+        n: u32,
+        extrapolate: bool,
+        j: super::multiple::Density,
+        order: Table4,
+    ) -> OrderStep {
+        let (shell, media, grid) = (ctx.shell, ctx.media, ctx.grid);
+        let g = self.input.coefficients;
         let order_lobe = j
             .lobe
             .as_ref()
-            .map(|jl| lobe::scattering(shell, media, g, jl.grid, spec.multiple_steps, jl));
+            .map(|jl| lobe::scattering(shell, media, g, jl.grid, ctx.steps, jl));
         // L^(n) exists, so the ground light of order n−1 it implies is counted too.
-        total_irradiance.table.add_assign(&e_prev1.table);
-        multiple.add_assign(&order);
-        if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
+        self.total_irradiance.table.add_assign(&self.e_prev1.table);
+        self.multiple.add_assign(&order);
+        if let (Some(sum), Some(jl)) = (&mut self.lobe_density, &j.lobe) {
             sum.add_assign(jl);
         }
         // The lobe's radiance counted on the Bruneton cells, as order 1 is.
         let norm = order.sum()
             + order_lobe.as_ref().map_or(0.0, |t| {
-                field_norm(shell, &grid, &|r, mu, ground, mu_s, nu| {
-                    sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu)
-                })
+                field_norms(
+                    shell,
+                    &grid,
+                    ctx.rays,
+                    1,
+                    &|p, out| {
+                        out[0] =
+                            sunframe::sample_radiance(t, shell, p.r, p.mu, p.ground, p.mu_s, p.nu)
+                    },
+                    None,
+                )[0]
             });
-        total_norm += norm;
+        self.total_norm += norm;
+        let report = &mut self.report;
         report.order_norms.push(norm);
         report.orders_computed = n;
-        report.last_order_rel = if total_norm > 0.0 {
-            norm / total_norm
+        report.last_order_rel = if self.total_norm > 0.0 {
+            norm / self.total_norm
         } else {
             0.0
         };
-        report.ratio = if n >= 3 && prev_norm > 0.0 {
-            norm / prev_norm
+        report.ratio = if n >= 3 && self.prev_norm > 0.0 {
+            norm / self.prev_norm
         } else {
             0.0
         };
-        prev_norm = norm;
+        self.prev_norm = norm;
         let q = report.ratio;
         let tail_error = if extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
-            report.last_order_rel * (q - prev_ratio).abs() / ((1.0 - q) * (1.0 - q))
+            report.last_order_rel * (q - self.prev_ratio).abs() / ((1.0 - q) * (1.0 - q))
         } else {
             f64::INFINITY
         };
-        prev_ratio = q;
+        self.prev_ratio = q;
         // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
-        let order_field = opacity.as_ref().map(|o| per_opacity(o, &order));
-        let e_n = irradiance(
-            &ctx,
-            &Field::Order {
-                smooth: order_field.as_ref().unwrap_or(&order),
-                lobe: order_lobe.as_ref(),
-                opacity,
-            },
-            &total_irradiance,
-        );
+        let order_field = self
+            .opacity
+            .as_ref()
+            .map(|o| per_opacity(o, ctx.rays, &order));
+        OrderStep {
+            order,
+            lobe_j: j.lobe,
+            order_lobe,
+            order_field,
+            norm,
+            q,
+            tail_error,
+        }
+    }
+
+    /// Decides after order n (with its ground irradiance `e_n`) whether the series has
+    /// converged; if so adds the geometric tail and stops, else moves on to order n + 1.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_order(
+        &mut self,
+        n: u32,
+        cap: u32,
+        extrapolate: bool,
+        tolerance: f64,
+        forward_lobe: bool,
+        st: OrderStep,
+        e_n: IrradianceTable,
+    ) {
+        let OrderStep {
+            order,
+            lobe_j,
+            order_lobe,
+            order_field,
+            norm,
+            q,
+            tail_error,
+        } = st;
+        let report = &mut self.report;
         // A quarter of the tolerance: the ratio still grows from order to order (Earth:
         // 0.27, 0.30, 0.32, 0.33 …), so a tail from q_n falls a little short.
-        let by_tail = tail_error < 0.25 * options.tolerance;
-        let done = report.last_order_rel < options.tolerance || norm == 0.0 || by_tail;
+        let by_tail = tail_error < 0.25 * tolerance;
+        let done = report.last_order_rel < tolerance || norm == 0.0 || by_tail;
         if done || n == cap {
             report.converged = done;
             let tail = if q > 0.0 && q < 0.999 {
@@ -325,6 +542,7 @@ pub fn compute(
                 // near plane-parallel planet: the blue's ratio is closer to 1 than the
                 // summed one, and one shared tail left it far short and the green over).
                 let lanes = lane_sums(&order);
+                let prev_lanes = self.prev_lanes;
                 let lane_tail = Vec4::from_array(std::array::from_fn(|c| {
                     let q = if prev_lanes[c] > 0.0 {
                         lanes[c] / prev_lanes[c]
@@ -346,7 +564,7 @@ pub fn compute(
                 // Not with a forward-lobe grid: there the lobe's light feeds the smooth grid
                 // order by order, so a texel's ratio does not measure the series (a haze's
                 // ground views came out 6 % high by day and 70 % in twilight).
-                match &prev {
+                match &self.prev {
                     Some((p, _)) if p.data.len() == t.data.len() && !forward_lobe => {
                         for ((v, c), pv) in t.data.iter_mut().zip(&cur.data).zip(&p.data) {
                             *v *= texel_tail(*c, *pv, lane_q);
@@ -354,18 +572,18 @@ pub fn compute(
                     }
                     _ => t.data.iter_mut().for_each(|v| *v *= lane_tail),
                 }
-                multiple.add_assign(&t);
-                if let (Some(sum), Some(jl)) = (&mut lobe_density, &j.lobe) {
+                self.multiple.add_assign(&t);
+                if let (Some(sum), Some(jl)) = (&mut self.lobe_density, &lobe_j) {
                     let mut t = jl.clone();
                     t.data.iter_mut().for_each(|v| *v *= lane_tail);
                     sum.add_assign(&t);
                 }
                 // The ground has seen E^(1..n−1); its remainder is E^(n) · (1 + q/(1−q)).
-                let mut e_tail = e_n.clone();
+                let mut e_tail = e_n;
                 for v in &mut e_tail.table.data {
                     *v *= Vec4::ONE + lane_tail;
                 }
-                total_irradiance.table.add_assign(&e_tail.table);
+                self.total_irradiance.table.add_assign(&e_tail.table);
                 report.tail_rel = report.last_order_rel * tail;
             }
             report.estimated_remaining_rel = if by_tail {
@@ -378,18 +596,23 @@ pub fn compute(
             } else {
                 f64::INFINITY
             };
-            break;
+            self.done = true;
+            return;
         }
-        prev_lanes = lane_sums(&order);
-        e_prev2 = Some(e_prev1);
-        e_prev1 = e_n;
-        prev = Some((order_field.unwrap_or(order), order_lobe));
+        self.prev_lanes = lane_sums(&order);
+        self.e_prev2 = Some(std::mem::replace(&mut self.e_prev1, e_n));
+        self.prev = Some((order_field.unwrap_or(order), order_lobe));
     }
-    total_irradiance.table = total_irradiance.table.into_log();
-    Orders {
-        multiple: Some(super::coords::into_log_table(shell, multiple)),
-        lobe_density,
-        irradiance: total_irradiance,
-        report,
+
+    fn into_orders(self) -> Orders {
+        let shell = self.total_irradiance.shell;
+        let mut total_irradiance = self.total_irradiance;
+        total_irradiance.table = total_irradiance.table.into_log();
+        Orders {
+            multiple: Some(super::coords::into_log_table(&shell, self.multiple)),
+            lobe_density: self.lobe_density,
+            irradiance: total_irradiance,
+            report: self.report,
+        }
     }
 }

@@ -4,7 +4,7 @@
 //! `S_j(r, μ, μs, ν) = E_sun · βs_j · ∫₀^d T(x→y) d_j(y) T(y→sun) dy`,
 //! radiance `L^(1) = S_R · p_R(ν) + S_M · p_M(ν)`.
 
-use super::coords::{cell_mu, cell_mu_s, cell_nu, cell_r};
+use super::coords::{cell_mu, cell_nu, cell_r};
 use super::medium::{GroupCoefficients, Media};
 use super::segments::{Segment, segment_weights, segments};
 use super::table::{Grid4, Table4};
@@ -50,9 +50,6 @@ pub fn ray_length(shell: &Shell, r: f64, mu: f64, ground: bool) -> f64 {
     super::coords::integrated_length(shell, r, mu, ground)
 }
 
-/// The Rayleigh and Mie texels of one (r, μ) row.
-type RowPair = (Vec<Vec4>, Vec<Vec4>);
-
 /// Computes single scattering over `grid`, `steps` segments per ray.
 pub fn build(
     shell: &Shell,
@@ -62,81 +59,109 @@ pub fn build(
     grid: Grid4,
     steps: usize,
 ) -> SingleScattering {
+    let mut v = build_groups(shell, media, &[(g, sun)], grid, steps);
+    v.pop().unwrap_or_else(SingleScattering::none)
+}
+
+/// [`build`] for several channel groups at once: the rays, their segments and the sun's
+/// zenith cosine at each segment are the same for every group, so they are made once. Each
+/// group's sums run in the same order as [`build`]'s, so its texels are the same to the bit.
+pub fn build_groups(
+    shell: &Shell,
+    media: &Media,
+    groups: &[(&GroupCoefficients, &SunTransmittance)],
+    grid: Grid4,
+    steps: usize,
+) -> Vec<SingleScattering> {
     let want_r = media.rayleigh.is_some();
     let want_m = media.mie.is_some();
     if !want_r && !want_m {
-        return SingleScattering {
-            rayleigh: None,
-            mie: None,
-        };
+        return groups.iter().map(|_| SingleScattering::none()).collect();
     }
+    let ng = groups.len();
     let row_len = grid.row_len();
     if want_m {
-        super::medium::count_mie_work(grid.cells());
+        super::medium::count_mie_work(grid.cells() * ng);
     }
-    // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell.
-    let rows: Vec<RowPair> = (0..grid.r * grid.mu)
+    let mu_s_cells = super::coords::mu_s_cells(shell, &grid);
+    // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell. A row's
+    // texels are `[group][Rayleigh, Mie][μs, ν]`.
+    let rows: Vec<Vec<Vec4>> = (0..grid.r * grid.mu)
         .into_par_iter()
         .map_init(
-            || (Vec::<Segment>::new(), Vec::<Vec4>::new(), Vec::new()),
-            |(segs, weights, suns), row| {
+            || {
+                (
+                    Vec::<Segment>::new(),
+                    vec![Vec::<Vec4>::new(); ng],
+                    (0..ng).map(|_| Vec::new()).collect::<Vec<Vec<_>>>(),
+                    Vec::new(),
+                )
+            },
+            |(segs, weights, suns, probes), row| {
                 let ir = row / grid.mu;
                 let imu = row % grid.mu;
                 let r = cell_r(shell, &grid, ir);
                 let (mu, ground) = cell_mu(shell, &grid, r, imu);
                 let d = ray_length(shell, r, mu, ground);
                 segments(media, r, mu, d, steps, segs);
-                segment_weights(g, segs, weights);
-                suns.clear();
-                suns.extend(segs.iter().map(|s| sun.at_radius(s.r_mid)));
-                let mut out_r = if want_r {
-                    vec![Vec4::ZERO; row_len]
-                } else {
-                    Vec::new()
-                };
-                let mut out_m = if want_m {
-                    vec![Vec4::ZERO; row_len]
-                } else {
-                    Vec::new()
-                };
-                for imu_s in 0..grid.mu_s {
-                    let mu_s = cell_mu_s(shell, &grid, imu_s);
+                for (k, (g, sun)) in groups.iter().enumerate() {
+                    segment_weights(g, segs, &mut weights[k]);
+                    suns[k].clear();
+                    suns[k].extend(segs.iter().map(|s| sun.at_radius(s.r_mid)));
+                }
+                let mut out = vec![Vec4::ZERO; 2 * ng * row_len];
+                for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                     for inu in 0..grid.nu {
                         let nu = cell_nu(&grid, inu, mu, mu_s);
-                        let mut sum_r = Vec4::ZERO;
-                        let mut sum_m = Vec4::ZERO;
-                        for ((s, w), sun_y) in segs.iter().zip(weights.iter()).zip(suns.iter()) {
-                            let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-                            let t_sun = sun_y.at(mu_s_y);
-                            if t_sun == Vec4::ZERO {
-                                continue;
+                        // The sun's geometry at each segment, shared by the groups.
+                        probes.clear();
+                        probes.extend(
+                            segs.iter().zip(&suns[0]).map(|(s, sun_y)| {
+                                sun_y.probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
+                            }),
+                        );
+                        let cell = imu_s * grid.nu + inu;
+                        for (k, (g, _)) in groups.iter().enumerate() {
+                            let mut sum_r = Vec4::ZERO;
+                            let mut sum_m = Vec4::ZERO;
+                            for (((s, w), sun_y), p) in segs
+                                .iter()
+                                .zip(&weights[k])
+                                .zip(&suns[k])
+                                .zip(probes.iter())
+                            {
+                                let Some(p) = *p else { continue };
+                                let t_sun = sun_y.at_probe(p);
+                                if t_sun == Vec4::ZERO {
+                                    continue;
+                                }
+                                let wt = *w * t_sun;
+                                sum_r += wt * s.columns.x;
+                                sum_m += wt * s.columns.y;
                             }
-                            let wt = *w * t_sun;
-                            sum_r += wt * s.columns.x;
-                            sum_m += wt * s.columns.y;
-                        }
-                        let k = imu_s * grid.nu + inu;
-                        if want_r {
-                            out_r[k] = sum_r * g.rayleigh_scattering * g.solar_irradiance;
-                        }
-                        if want_m {
-                            out_m[k] = sum_m * g.mie_scattering * g.solar_irradiance;
+                            let base = 2 * k * row_len;
+                            out[base + cell] = sum_r * g.rayleigh_scattering * g.solar_irradiance;
+                            out[base + row_len + cell] =
+                                sum_m * g.mie_scattering * g.solar_irradiance;
                         }
                     }
                 }
-                (out_r, out_m)
+                out
             },
         )
         .collect();
-    let gather = |pick: fn(&RowPair) -> &Vec<Vec4>| {
+    let gather = |k: usize, part: usize| {
         let mut t = Table4::zeros(grid);
+        let at = (2 * k + part) * row_len;
         for (chunk, row) in t.data.chunks_mut(row_len).zip(&rows) {
-            chunk.copy_from_slice(pick(row));
+            chunk.copy_from_slice(&row[at..at + row_len]);
         }
         t
     };
-    SingleScattering {
-        rayleigh: want_r.then(|| gather(|r| &r.0)),
-        mie: want_m.then(|| gather(|r| &r.1)),
-    }
+    (0..ng)
+        .map(|k| SingleScattering {
+            rayleigh: want_r.then(|| gather(k, 0)),
+            mie: want_m.then(|| gather(k, 1)),
+        })
+        .collect()
 }

@@ -214,6 +214,15 @@ impl SunAtRadius<'_> {
     /// `T(x→sun)` times the visible fraction of the disc, as [`SunTransmittance::at`].
     #[inline]
     pub fn at(&self, mu_s: f64) -> Vec4 {
+        self.probe(mu_s).map_or(Vec4::ZERO, |p| self.at_probe(p))
+    }
+
+    /// What [`SunAtRadius::at`] needs of the sun zenith cosine μs before it reads the table:
+    /// where μs falls on the table's axis and the visible fraction of the disc (`None` once
+    /// the sun is set). It depends on the geometry alone, so every channel group at this
+    /// radius shares it.
+    #[inline]
+    pub fn probe(&self, mu_s: f64) -> Option<SunProbe> {
         let x = mu_s - self.cos_h;
         let w = self.half_width;
         let f = if w <= 0.0 {
@@ -223,12 +232,25 @@ impl SunAtRadius<'_> {
             t * t * (3.0 - 2.0 * t)
         };
         if f <= 0.0 {
-            return Vec4::ZERO;
+            return None;
         }
-        let shell = &self.sun.shell;
-        self.sun
-            .table
-            .sample(shell.unit_from_mu_sky_rho(self.r, self.rho, mu_s), self.x_r)
-            * f as f32
+        let x_mu = self.sun.shell.unit_from_mu_sky_rho(self.r, self.rho, mu_s);
+        Some(SunProbe {
+            x_mu,
+            visible: f as f32,
+        })
     }
+
+    /// [`SunAtRadius::at`] from a [`SunProbe`] made at this radius.
+    #[inline]
+    pub fn at_probe(&self, p: SunProbe) -> Vec4 {
+        self.sun.table.sample(p.x_mu, self.x_r) * p.visible
+    }
+}
+
+/// The geometry of one sun direction at one radius ([`SunAtRadius::probe`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SunProbe {
+    x_mu: f64,
+    visible: f32,
 }

@@ -1,7 +1,7 @@
 //! The full domain (every altitude, every sun), and the transmittance table alone.
 
 use super::multiple::{multiple_grid, record_lobe};
-use super::{Assembly, Made, domain_shell, order_loop_group};
+use super::{Assembly, Made, domain_shell, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::lut::multiple::IrradianceTable;
 use crate::lut::single::{self, SingleScattering};
@@ -77,27 +77,21 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
         ..Default::default()
     };
     let (spec, shell) = (a.spec, a.shell);
-    let mut groups = Vec::new();
-    let mut order_reports = Vec::new();
-    for (coefficients, sun) in a.group_suns() {
-        let t2 = Instant::now();
-        let ss = single::build(
-            &shell,
-            &a.media,
-            &coefficients,
-            &sun,
-            spec.single,
-            spec.single_steps,
-        );
-        // Stored as ln(L/d) for geometric interpolation (twilight, horizon).
-        let ss = ss.into_log(&shell);
-        timing.single += t2.elapsed().as_secs_f64() * 1e3;
-        let t1 = Instant::now();
-        let (group, report) = order_loop_group(&a.order_inputs(), (coefficients, sun), ss, None);
-        timing.orders += t1.elapsed().as_secs_f64() * 1e3;
-        order_reports.push(report);
-        groups.push(group);
-    }
+    let suns = a.group_suns();
+    let t2 = Instant::now();
+    let pairs: Vec<_> = suns.iter().map(|(c, s)| (c, s)).collect();
+    let singles = single::build_groups(&shell, &a.media, &pairs, spec.single, spec.single_steps);
+    // Stored as ln(L/d) for geometric interpolation (twilight, horizon).
+    let singles: Vec<_> = singles.into_iter().map(|ss| ss.into_log(&shell)).collect();
+    timing.single += t2.elapsed().as_secs_f64() * 1e3;
+    let t1 = Instant::now();
+    let inputs: Vec<_> = suns
+        .into_iter()
+        .zip(singles)
+        .map(|(pair, ss)| (pair, ss, None))
+        .collect();
+    let (groups, order_reports) = order_loop_groups(&a.order_inputs(), inputs);
+    timing.orders += t1.elapsed().as_secs_f64() * 1e3;
     let orders = OrderReport::merge(&order_reports);
     a.plan
         .record_orders(&orders, &spec, multiple_grid(&groups, &spec));

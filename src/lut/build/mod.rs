@@ -249,28 +249,47 @@ impl Assembly {
     }
 }
 
-/// Runs the order loop of one group, from `order1` (or from the stored `single` when `None`),
-/// and assembles the group's tables.
-fn order_loop_group(
+/// Runs the order loop of every group, each from its `order1` (or from its stored `single`
+/// when `None`), and assembles the groups' tables; the groups run their orders together
+/// ([`orders::compute`]).
+fn order_loop_groups(
     inputs: &OrderInputs,
-    (coefficients, sun): (GroupCoefficients, SunTransmittance),
-    single: SingleScattering,
-    order1: Option<&SingleScattering>,
-) -> (GroupLut, OrderReport) {
-    let orders = orders::compute(inputs, &coefficients, &sun, order1.unwrap_or(&single));
-    let report = orders.report.clone();
-    (
-        GroupLut {
-            coefficients,
-            sun,
-            single,
-            multiple: orders.multiple,
-            irradiance: orders.irradiance,
-            lobe_density: orders.lobe_density,
-            transfer: None,
-        },
-        report,
-    )
+    groups: Vec<(
+        (GroupCoefficients, SunTransmittance),
+        SingleScattering,
+        Option<SingleScattering>,
+    )>,
+) -> (Vec<GroupLut>, Vec<OrderReport>) {
+    let orders = orders::compute(
+        inputs,
+        &groups
+            .iter()
+            .map(|((coefficients, sun), single, order1)| orders::GroupInput {
+                coefficients,
+                sun,
+                order1: order1.as_ref().unwrap_or(single),
+            })
+            .collect::<Vec<_>>(),
+    );
+    groups
+        .into_iter()
+        .zip(orders)
+        .map(|(((coefficients, sun), single, _), orders)| {
+            let report = orders.report.clone();
+            (
+                GroupLut {
+                    coefficients,
+                    sun,
+                    single,
+                    multiple: orders.multiple,
+                    irradiance: orders.irradiance,
+                    lobe_density: orders.lobe_density,
+                    transfer: None,
+                },
+                report,
+            )
+        })
+        .unzip()
 }
 
 /// Lowest sun zenith cosine the tables cover: 18° below the horizon (astronomical twilight,

@@ -1,7 +1,7 @@
 //! One observer: one sun (a scene, [`crate::lut::scene`]) or every sun (an altitude set).
 
 use super::multiple::{multiple_grid, record_lobe, transfer_groups, transfer_series};
-use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_group};
+use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
@@ -79,7 +79,7 @@ pub(super) fn scene(
     };
     let t1 = Instant::now();
     let suns = a.group_suns();
-    let mut groups = Vec::new();
+    let groups;
     let orders;
     if let Some(found) = transfer_series(&mut a, &suns) {
         orders = found.0;
@@ -87,18 +87,15 @@ pub(super) fn scene(
     } else {
         thick_sky_grid(&mut a, &suns);
         let spec = a.spec;
-        let mut order_reports = Vec::new();
-        for (coefficients, sun) in suns {
-            let ss = scene::coarse_single(&shell, &a.media, &coefficients, &sun, &spec);
-            let (group, report) = order_loop_group(
-                &a.order_inputs(),
-                (coefficients, sun),
-                SingleScattering::none(),
-                Some(&ss),
-            );
-            order_reports.push(report);
-            groups.push(group);
-        }
+        let inputs: Vec<_> = suns
+            .into_iter()
+            .map(|(coefficients, sun)| {
+                let ss = scene::coarse_single(&shell, &a.media, &coefficients, &sun, &spec);
+                ((coefficients, sun), SingleScattering::none(), Some(ss))
+            })
+            .collect();
+        let order_reports;
+        (groups, order_reports) = order_loop_groups(&a.order_inputs(), inputs);
         orders = OrderReport::merge(&order_reports);
         a.plan
             .record_orders(&orders, &spec, multiple_grid(&groups, &spec));
