@@ -91,10 +91,8 @@ pub(super) fn transfer_series(
     }
     let (shell, media) = (&a.shell, &a.media);
     let mu_s_range = a.spec.irradiance_mu_s_range;
-    let built: Vec<transfer::Transfer> = suns
-        .iter()
-        .map(|(c, sun)| transfer::build(shell, media, c, sun, &ts, mu_s_range))
-        .collect();
+    let pairs: Vec<_> = suns.iter().map(|(c, sun)| (c, sun)).collect();
+    let built = transfer::build(shell, media, &pairs, &ts, mu_s_range);
     let f_max = built.iter().map(|t| t.f_max).fold(0.0, f32::max);
     if f_max > transfer::F_MAX {
         a.plan.skip(
@@ -107,16 +105,8 @@ pub(super) fn transfer_series(
         );
         return None;
     }
-    let out = suns
-        .iter()
-        .zip(built)
-        .map(|((c, sun), t)| {
-            (
-                transfer::ground_irradiance(shell, media, c, sun, &t, &ts),
-                t,
-            )
-        })
-        .collect();
+    let irradiance = transfer::ground_irradiance(shell, media, &pairs, &built, &ts);
+    let out = irradiance.into_iter().zip(built).collect();
     a.plan.built(
         "multiple scattering",
         format!(

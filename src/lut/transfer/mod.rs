@@ -147,16 +147,18 @@ impl Transfer {
     }
 }
 
-/// Builds the moments over (r, μs) for one channel group.
+/// Builds the moments over (r, μs) for each channel group of `groups` (its coefficients and
+/// transmittance to the sun): the rings, the rays' segments and the sun's geometry along
+/// them are made once for all groups, and each group's sums run in the same order as alone.
 pub fn build(
     shell: &Shell,
     media: &Media,
-    g: &GroupCoefficients,
-    sun: &SunTransmittance,
+    groups: &[(&GroupCoefficients, &SunTransmittance)],
     spec: &TransferSpec,
     mu_s_range: (f64, f64),
-) -> Transfer {
-    let mut out = Transfer {
+) -> Vec<Transfer> {
+    let ng = groups.len();
+    let template = Transfer {
         shell: *shell,
         n_r: spec.r,
         n_mu_s: spec.mu_s,
@@ -169,14 +171,13 @@ pub fn build(
         },
         f_max: 0.0,
     };
-    let e_sun = g.solar_irradiance;
-    let live = Vec4::select(e_sun.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
     let rb = shell.bottom_radius;
-    // One task per r: every μs texel there shares the rays of its quadrature.
-    let rows: Vec<Vec<(Texel, Vec4)>> = (0..spec.r)
+    // One task per r: every μs texel there shares the rays of its quadrature. Per r, per
+    // group, per μs: the texel and the transfer fraction.
+    let rows: Vec<Vec<Vec<(Texel, Vec4)>>> = (0..spec.r)
         .into_par_iter()
         .map(|ir| {
-            let (r, _) = out.cell(0, ir);
+            let (r, _) = template.cell(0, ir);
             let rings = Rings::new(
                 spec.directions.0,
                 spec.directions.1,
@@ -185,79 +186,111 @@ pub fn build(
             );
             // Normalised so that the weights integrate a constant exactly.
             let to_sphere = 4.0 * PI as f32 / rings.total();
-            let mut moments = vec![[Vec4::ZERO; 7]; spec.mu_s];
-            let mut f = Vec4::ZERO;
+            // `[μs][group]`.
+            let mut moments = vec![[Vec4::ZERO; 7]; spec.mu_s * ng];
+            let mut f = vec![Vec4::ZERO; ng];
+            let (mut probes, mut l1) = (Vec::new(), vec![Vec4::ZERO; ng]);
             for &ring in &rings.rings {
-                let ray = TracedRay::new(shell, media, g, sun, r, ring.0, spec.steps);
-                f += ray.transfer * (2.0 * ring.1 as f32 * PI as f32 / rings.total());
-                for (imu_s, m) in moments.iter_mut().enumerate() {
-                    let (_, mu_s) = out.cell(imu_s, ir);
+                let ray = TracedRay::new(shell, media, groups, r, ring.0, spec.steps);
+                for (f, rg) in f.iter_mut().zip(&ray.groups) {
+                    *f += rg.transfer * (2.0 * ring.1 as f32 * PI as f32 / rings.total());
+                }
+                for (imu_s, ms) in moments.chunks_mut(ng).enumerate() {
+                    let (_, mu_s) = template.cell(imu_s, ir);
                     let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
                     for (w, dw) in rings.cells(ring) {
                         let nu = sin_s * w.x as f64 + mu_s * ring.0;
-                        let l = ray.single(sun, g, media.mie_g, mu_s, nu) * (dw * to_sphere);
-                        m[0] += l;
-                        m[1] += l * w.x;
-                        m[2] += l * w.z;
-                        m[3] += l * (w.x * w.x);
-                        m[4] += l * (w.y * w.y);
-                        m[5] += l * (w.z * w.z);
-                        m[6] += l * (w.x * w.z);
+                        ray.single(media.mie_g, (mu_s, nu), &mut probes, &mut l1);
+                        for (m, l) in ms.iter_mut().zip(&l1) {
+                            let l = *l * (dw * to_sphere);
+                            m[0] += l;
+                            m[1] += l * w.x;
+                            m[2] += l * w.z;
+                            m[3] += l * (w.x * w.x);
+                            m[4] += l * (w.y * w.y);
+                            m[5] += l * (w.z * w.z);
+                            m[6] += l * (w.x * w.z);
+                        }
                     }
                 }
             }
-            moments
-                .iter()
-                .map(|m| {
-                    let l0 = m[0] * e_sun;
-                    let inv = Vec4::ONE / m[0].max(Vec4::splat(1e-37));
-                    // f < 1 in any medium that absorbs or leaks at the top; the clamp only
-                    // keeps a pathological texel finite (the plan rejects f > F_MAX anyway).
-                    let tail = f / (Vec4::ONE - f).max(Vec4::splat(1e-3));
-                    let ln_l = (l0 / (4.0 * PI as f32)).max(Vec4::splat(1e-37));
-                    let texel = [
-                        Vec4::new(ln_l.x.ln(), ln_l.y.ln(), ln_l.z.ln(), ln_l.w.ln()),
-                        m[1] * inv,
-                        m[2] * inv,
-                        m[3] * inv,
-                        m[4] * inv,
-                        m[5] * inv,
-                        m[6] * inv,
-                        tail,
-                    ];
-                    (texel, f)
+            (0..ng)
+                .map(|k| {
+                    let (e_sun, f) = (groups[k].0.solar_irradiance, f[k]);
+                    moments
+                        .iter()
+                        .skip(k)
+                        .step_by(ng)
+                        .map(|m| texel_of(m, e_sun, f))
+                        .collect()
                 })
                 .collect()
         })
         .collect();
-    let texels = rows.into_iter().flatten();
-    for (texel, f) in texels {
-        for k in 0..g.lanes {
-            out.f_max = out.f_max.max(f[k]);
-        }
-        out.texels.push(texel);
-    }
-    // Padding lanes: exp(0) = 1 must not leak into them.
-    if g.lanes < 4 {
-        for t in &mut out.texels {
-            t[LN_L0] = Vec4::select(live.cmpgt(Vec4::ZERO), t[LN_L0], Vec4::splat(-100.0));
-        }
-    }
-    out
+    (0..ng)
+        .map(|k| {
+            let g = groups[k].0;
+            let mut out = Transfer {
+                texels: Vec::with_capacity(spec.r * spec.mu_s),
+                ..template.clone()
+            };
+            for (texel, f) in rows.iter().flat_map(|row| row[k].iter()) {
+                for lane in 0..g.lanes {
+                    out.f_max = out.f_max.max(f[lane]);
+                }
+                out.texels.push(*texel);
+            }
+            // Padding lanes: exp(0) = 1 must not leak into them.
+            if g.lanes < 4 {
+                let live =
+                    Vec4::select(g.solar_irradiance.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
+                for t in &mut out.texels {
+                    t[LN_L0] = Vec4::select(live.cmpgt(Vec4::ZERO), t[LN_L0], Vec4::splat(-100.0));
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+/// One texel of the table from its moments `m` (per unit solar irradiance), the solar
+/// irradiance and the transfer fraction f, and f itself.
+fn texel_of(m: &[Vec4; 7], e_sun: Vec4, f: Vec4) -> (Texel, Vec4) {
+    let l0 = m[0] * e_sun;
+    let inv = Vec4::ONE / m[0].max(Vec4::splat(1e-37));
+    // f < 1 in any medium that absorbs or leaks at the top; the clamp only keeps a
+    // pathological texel finite (the plan rejects f > F_MAX anyway).
+    let tail = f / (Vec4::ONE - f).max(Vec4::splat(1e-3));
+    let ln_l = (l0 / (4.0 * PI as f32)).max(Vec4::splat(1e-37));
+    let texel = [
+        Vec4::new(ln_l.x.ln(), ln_l.y.ln(), ln_l.z.ln(), ln_l.w.ln()),
+        m[1] * inv,
+        m[2] * inv,
+        m[3] * inv,
+        m[4] * inv,
+        m[5] * inv,
+        m[6] * inv,
+        tail,
+    ];
+    (texel, f)
 }
 
 /// Sky irradiance on the ground, orders ≥ 1 (single scattering exact, the rest from the
 /// moments), for the ground bounce of ground views: `E(μs) = ∫_{up} L(ω) cos θ dω`, over the
-/// μs texels of the transfer table.
+/// μs texels of the transfer table; one table per group of `groups`, whose tables are
+/// `transfers`, from rays traced once for all of them.
 pub fn ground_irradiance(
     shell: &Shell,
     media: &Media,
-    g: &GroupCoefficients,
-    sun: &SunTransmittance,
-    transfer: &Transfer,
+    groups: &[(&GroupCoefficients, &SunTransmittance)],
+    transfers: &[Transfer],
     spec: &TransferSpec,
-) -> IrradianceTable {
+) -> Vec<IrradianceTable> {
     let rb = shell.bottom_radius;
+    let ng = groups.len();
+    let Some(first) = transfers.first() else {
+        return Vec::new();
+    };
     let rings = Rings::new(
         (spec.directions.0 / 2).max(4),
         spec.directions.1,
@@ -267,7 +300,7 @@ pub fn ground_irradiance(
     let rays: Vec<TracedRay> = rings
         .rings
         .iter()
-        .map(|&(mu, _)| TracedRay::new(shell, media, g, sun, rb, mu, spec.steps))
+        .map(|&(mu, _)| TracedRay::new(shell, media, groups, rb, mu, spec.steps))
         .collect();
     // Normalised so that a uniform radiance of 1 gives exactly π.
     let cos_sum: f32 = rings
@@ -277,18 +310,18 @@ pub fn ground_irradiance(
         .map(|(w, dw)| w.z * dw)
         .sum();
     let norm = PI as f32 / cos_sum.max(1e-30);
-    let n = transfer.n_mu_s;
-    let mut out = IrradianceTable::zeros(*shell, 1, n, transfer.mu_s_range);
-    out.table.data = (0..n)
+    let n = first.n_mu_s;
+    let cells: Vec<Vec<Vec4>> = (0..n)
         .into_par_iter()
         .map(|i| {
-            let (_, mu_s) = transfer.cell(i, 0);
+            let (_, mu_s) = first.cell(i, 0);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
-            let mut e = Vec4::ZERO;
+            let mut e = vec![Vec4::ZERO; ng];
+            let (mut probes, mut l1) = (Vec::new(), vec![Vec4::ZERO; ng]);
             for (&ring, ray) in rings.rings.iter().zip(&rays) {
                 for (w, dw) in rings.cells(ring) {
                     let nu = sin_s * w.x as f64 + mu_s * ring.0;
-                    let l1 = ray.single(sun, g, media.mie_g, mu_s, nu);
+                    ray.single(media.mie_g, (mu_s, nu), &mut probes, &mut l1);
                     let view = Ray {
                         r: rb,
                         mu: ring.0,
@@ -296,18 +329,28 @@ pub fn ground_irradiance(
                         nu,
                         ground: ray.ground,
                     };
-                    let lm = gather(transfer, g, &view, &ray.segs, &ray.weights);
-                    e += (l1 * g.solar_irradiance + lm) * (w.z * dw);
+                    for (((e, l1), rg), t) in e.iter_mut().zip(&l1).zip(&ray.groups).zip(transfers)
+                    {
+                        let lm = gather(t, rg.g, &view, &ray.segs, &rg.weights);
+                        *e += (*l1 * rg.g.solar_irradiance + lm) * (w.z * dw);
+                    }
                 }
             }
-            e * norm
+            e.into_iter().map(|e| e * norm).collect()
         })
         .collect();
-    // Interpolated geometrically, as the order loop's: in twilight the sky's light on the
-    // ground falls by orders of magnitude across the sun axis, and a straight line between
-    // two texels overestimates it (ground views in twilight, docs/accuracy.md).
-    out.table = out.table.into_log();
-    out
+    (0..ng)
+        .map(|k| {
+            let mut out = IrradianceTable::zeros(*shell, 1, n, first.mu_s_range);
+            out.table.data = cells.iter().map(|c| c[k]).collect();
+            // Interpolated geometrically, as the order loop's: in twilight the sky's light
+            // on the ground falls by orders of magnitude across the sun axis, and a straight
+            // line between two texels overestimates it (ground views in twilight,
+            // docs/accuracy.md).
+            out.table = out.table.into_log();
+            out
+        })
+        .collect()
 }
 
 /// Segments between two evaluations of the source in [`gather`]: the source of orders ≥ 2

@@ -6,7 +6,7 @@ use crate::geometry::param::Shell;
 use crate::geometry::{mu_s_at, safe_sqrt};
 use crate::lut::medium::{GroupCoefficients, Media};
 use crate::lut::segments::{Segment, cut_ray, segment_weights, total_transmittance};
-use crate::lut::transmittance::{SunAtRadius, SunTransmittance};
+use crate::lut::transmittance::{SunAtRadius, SunProbe, SunTransmittance};
 use glam::{Vec3, Vec4};
 use std::f64::consts::PI;
 
@@ -71,12 +71,21 @@ impl Rings {
 }
 
 /// One ray from radius r at zenith cosine μ, cut into segments once for every direction of
-/// its ring and every sun: the sun only changes ν and the sun angle along it.
+/// its ring, every sun and every channel group: the sun only changes ν and the sun angle
+/// along it, a group only the weights.
 pub(super) struct TracedRay<'a> {
     pub(super) r: f64,
     pub(super) d: f64,
     pub(super) ground: bool,
     pub(super) segs: Vec<Segment>,
+    /// Per channel group, in the order given.
+    pub(super) groups: Vec<RayGroup<'a>>,
+}
+
+/// One channel group's view of a [`TracedRay`].
+pub(super) struct RayGroup<'a> {
+    pub(super) g: &'a GroupCoefficients,
+    pub(super) sun: &'a SunTransmittance,
     pub(super) weights: Vec<Vec4>,
     /// Per segment: σs Δs (Rayleigh, Mie) times the segment weight, and the sun's
     /// transmittance there, r fixed.
@@ -92,70 +101,95 @@ impl<'a> TracedRay<'a> {
     pub(super) fn new(
         shell: &Shell,
         media: &Media,
-        g: &GroupCoefficients,
-        sun: &'a SunTransmittance,
+        groups: &[(&'a GroupCoefficients, &'a SunTransmittance)],
         r: f64,
         mu: f64,
         steps: usize,
     ) -> TracedRay<'a> {
         let (ground, d, segs) = cut_ray(shell, media, r, mu, steps);
-        let mut weights = Vec::with_capacity(segs.len());
-        segment_weights(g, &segs, &mut weights);
-        let mut transfer = Vec4::ZERO;
-        let terms = segs
+        let groups = groups
             .iter()
-            .zip(&weights)
-            .map(|(s, wt)| {
-                let (s_r, s_m) = (
-                    *wt * g.rayleigh_scattering * s.columns.x,
-                    *wt * g.mie_scattering * s.columns.y,
-                );
-                transfer += s_r + s_m;
-                (s_r, s_m, sun.at_radius(s.r_mid))
+            .map(|&(g, sun)| {
+                let mut weights = Vec::with_capacity(segs.len());
+                segment_weights(g, &segs, &mut weights);
+                let mut transfer = Vec4::ZERO;
+                let terms = segs
+                    .iter()
+                    .zip(&weights)
+                    .map(|(s, wt)| {
+                        let (s_r, s_m) = (
+                            *wt * g.rayleigh_scattering * s.columns.x,
+                            *wt * g.mie_scattering * s.columns.y,
+                        );
+                        transfer += s_r + s_m;
+                        (s_r, s_m, sun.at_radius(s.r_mid))
+                    })
+                    .collect();
+                let t_ground = if ground {
+                    total_transmittance(g, &segs)
+                } else {
+                    Vec4::ZERO
+                };
+                // The ground reflects an ambient radiance of 1 as a radiance a (it receives π).
+                transfer += t_ground * g.ground_albedo;
+                RayGroup {
+                    g,
+                    sun,
+                    weights,
+                    terms,
+                    t_ground,
+                    transfer,
+                }
             })
             .collect();
-        let t_ground = if ground {
-            total_transmittance(g, &segs)
-        } else {
-            Vec4::ZERO
-        };
-        // The ground reflects an ambient radiance of 1 as a radiance a (it receives π).
-        transfer += t_ground * g.ground_albedo;
         TracedRay {
             r,
             d,
             ground,
             segs,
-            weights,
-            terms,
-            t_ground,
-            transfer,
+            groups,
         }
     }
 
     /// Single scattering `L₁` per unit solar irradiance along this ray with the sun at μs and
-    /// `ν = ω·sun`, the directly lit ground included.
+    /// `ν = ω·sun`, the directly lit ground included, for every group (`out[k]`). The phase
+    /// functions and the sun's geometry at each segment are the same for all groups;
+    /// `probes` is scratch space.
     pub(super) fn single(
         &self,
-        sun: &SunTransmittance,
-        g: &GroupCoefficients,
         mie_g: f64,
-        mu_s: f64,
-        nu: f64,
-    ) -> Vec4 {
+        (mu_s, nu): (f64, f64),
+        probes: &mut Vec<Option<SunProbe>>,
+        out: &mut [Vec4],
+    ) {
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, mie_g) as f32;
-        let mut l1 = Vec4::ZERO;
-        for (s, (s_r, s_m, t_sun)) in self.segs.iter().zip(&self.terms) {
-            let mu_s_y = mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid);
-            l1 += t_sun.at(mu_s_y) * (*s_r * p_r + *s_m * p_m);
+        let Some(first) = self.groups.first() else {
+            return;
+        };
+        probes.clear();
+        probes.extend(
+            self.segs
+                .iter()
+                .zip(&first.terms)
+                .map(|(s, (_, _, t))| t.probe(mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid))),
+        );
+        let rb = first.sun.shell.bottom_radius;
+        let mu_s_g = self.ground.then(|| mu_s_at(self.r, mu_s, nu, self.d, rb));
+        for (o, rg) in out.iter_mut().zip(&self.groups) {
+            let mut l1 = Vec4::ZERO;
+            for ((s_r, s_m, t_sun), p) in rg.terms.iter().zip(probes.iter()) {
+                // A set sun adds nothing (the single-group sum added a zero there).
+                if let Some(p) = p {
+                    l1 += t_sun.at_probe(*p) * (*s_r * p_r + *s_m * p_m);
+                }
+            }
+            if let Some(mu_s_g) = mu_s_g {
+                l1 += rg.t_ground * rg.g.ground_albedo / PI as f32
+                    * rg.sun.direct_irradiance_factor(rb, mu_s_g);
+            }
+            *o = l1;
         }
-        if self.ground {
-            let mu_s_g = mu_s_at(self.r, mu_s, nu, self.d, sun.shell.bottom_radius);
-            l1 += self.t_ground * g.ground_albedo / PI as f32
-                * sun.direct_irradiance_factor(sun.shell.bottom_radius, mu_s_g);
-        }
-        l1
     }
 }
 
