@@ -18,7 +18,7 @@ use super::segments::{Segment, cut_ray, segment_weights};
 use super::single::{self, SingleScattering};
 use super::skyview::{Components, Shape, SkyView, Viewpoint};
 use super::table::Table4;
-use super::transmittance::{ColumnTable, SunAtRadius, SunTransmittance};
+use super::transmittance::{ColumnTable, SunAtRadius, SunProbe, SunTransmittance};
 use crate::geometry::param::Shell;
 use crate::geometry::{Ray, distance_to_inner_sphere, mu_s_at};
 use glam::{DVec3, Vec4};
@@ -96,13 +96,30 @@ impl<'a> Row<'a> {
         }
     }
 
+    /// The sun's geometry at each segment of this row for the view ν ([`SunProbe`]), the
+    /// same for every group: into `probes`.
+    fn probes(&self, r: f64, mu_s: f64, nu: f64, probes: &mut Vec<Option<SunProbe>>) {
+        probes.clear();
+        if let Some((_, suns)) = self.groups.first() {
+            probes.extend(
+                self.segs
+                    .iter()
+                    .zip(suns)
+                    .map(|(s, sun)| sun.probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))),
+            );
+        }
+    }
+
     /// Single-scattering components (Rayleigh, Mie; no phase) of group `k` along the view
-    /// ν of this row, by direct integration with the exact sun.
-    fn single(&self, k: usize, g: &GroupCoefficients, r: f64, mu_s: f64, nu: f64) -> (Vec4, Vec4) {
+    /// of this row whose sun geometry is `probes` ([`Row::probes`]), by direct integration
+    /// with the exact sun.
+    fn single(&self, k: usize, g: &GroupCoefficients, probes: &[Option<SunProbe>]) -> (Vec4, Vec4) {
         let (weights, suns) = &self.groups[k];
         let (mut sr, mut sm) = (Vec4::ZERO, Vec4::ZERO);
-        for ((s, w), sun) in self.segs.iter().zip(weights).zip(suns) {
-            let wt = *w * sun.at(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+        for (((s, w), sun), p) in self.segs.iter().zip(weights).zip(suns).zip(probes) {
+            // A set sun adds nothing (`SunAtRadius::at` is 0 there).
+            let t = p.map_or(Vec4::ZERO, |p| sun.at_probe(p));
+            let wt = *w * t;
             sr += wt * s.columns.x;
             sm += wt * s.columns.y;
         }
@@ -194,9 +211,11 @@ impl SceneTables<'_> {
             let d = distance_to_inner_sphere(r, mu, rb);
             (self.columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
         });
+        let mut probes = Vec::with_capacity(row.segs.len());
+        row.probes(r, mu_s, nu, &mut probes);
         for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
             let g = sg.coefficients;
-            let (sr, sm) = row.single(k, g, r, mu_s, nu);
+            let (sr, sm) = row.single(k, g, &probes);
             let (segs, weights) = (&row.segs, &row.groups[k].0);
             let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
             // The forward lobe, gathered along the same segments.
