@@ -210,7 +210,8 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', value_parser = quality_parser())]
     pub quality: Vec<Quality>,
     /// Only the cold-map targets (scene plan + bake + EXR encode against the full set), no
-    /// reference: about half a minute.
+    /// reference: about a minute (earth at four suns; earth-rgb, rayleigh-only and earth-hazy
+    /// at 45°).
     #[arg(long)]
     pub cold_maps_only: bool,
     /// Only the medium for ray tracers: segments per second, the froxel volume's time, and
@@ -280,7 +281,8 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     bar.set_message("cold maps (the cold-map targets)");
     let (runs, full_runs) = if a.quick { (5, 1) } else { (7, 3) };
     let mut cold = bench::targets::cold_maps("earth", &[0.0, 45.0, 80.0, 96.0], runs, full_runs);
-    for preset in ["rayleigh-only", "earth-hazy"] {
+    // `earth-rgb` is `earth` at three wavelengths: the cost of the eight-wavelength default.
+    for preset in ["earth-rgb", "rayleigh-only", "earth-hazy"] {
         cold.extend(bench::targets::cold_maps(preset, &[45.0], runs, full_runs));
     }
     bar.set_message("thick skies: energy balance");
