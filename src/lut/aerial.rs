@@ -13,6 +13,7 @@
 use super::lobe::gather_segments;
 use super::medium::Media;
 use super::segments::{Segment, segment_weights, segments, total_transmittance};
+use super::transmittance::SunProbe;
 use super::{LutSet, coords, transfer};
 use crate::atmosphere::{DensityProfile, phase_mie, phase_rayleigh};
 use crate::geometry::{
@@ -83,6 +84,8 @@ pub struct SegmentEnd {
 pub struct SegmentScratch {
     segs: Vec<Segment>,
     weights: Vec<Vec4>,
+    probes: Vec<Option<SunProbe>>,
+    nodes: transfer::Nodes,
 }
 
 impl LutSet {
@@ -138,9 +141,28 @@ impl LutSet {
         } else {
             r.min(r_y)
         };
-        let SegmentScratch { segs, weights } = scratch;
+        let SegmentScratch {
+            segs,
+            weights,
+            probes,
+            nodes,
+        } = scratch;
         let n = pieces(self, (r - r_low) + (r_y - r_low), d);
         segments(&self.media, r, mu, d, n, segs);
+        // The sun's geometry at each piece and the transfer series' nodes: the same for
+        // every group.
+        probes.clear();
+        if let Some(g0) = self.groups.first() {
+            // (`at_radius` takes ρ(r) once for the horizon and both table coordinates.)
+            probes.extend(segs.iter().map(|s| {
+                g0.sun
+                    .at_radius(s.r_mid)
+                    .probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
+            }));
+        }
+        if self.groups.iter().any(|g| g.transfer.is_some()) {
+            nodes.of(&ray, segs);
+        }
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;
         // The view continued from the end point, for the orders stored as radiance.
@@ -160,17 +182,15 @@ impl LutSet {
             let t = total_transmittance(c, segs);
             // Single scattering with the exact sun at each piece.
             let (mut s_r, mut s_m) = (Vec4::ZERO, Vec4::ZERO);
-            for (s, w) in segs.iter().zip(weights.iter()) {
-                // (`at_radius` takes ρ(r) once for the horizon and both table coordinates.)
-                let sun_at = g.sun.at_radius(s.r_mid);
-                let wt = *w * sun_at.at(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+            for ((s, w), p) in segs.iter().zip(weights.iter()).zip(probes.iter()) {
+                let wt = *w * p.map_or(Vec4::ZERO, |p| g.sun.at_probe(p));
                 s_r += wt * s.columns.x;
                 s_m += wt * s.columns.y;
             }
             let mut l = (s_r * c.rayleigh_scattering * p_r + s_m * c.mie_scattering * p_m)
                 * c.solar_irradiance;
             if let Some(tr) = &g.transfer {
-                l += transfer::gather(tr, c, &ray, segs, weights);
+                l += transfer::gather(tr, c, nodes, segs, weights);
             }
             if let Some(lobe) = &g.lobe_density {
                 l += gather_segments(shell, lobe, &ray, segs, weights);

@@ -42,6 +42,8 @@ pub struct ColumnScratch {
     segs: Vec<Segment>,
     weights: Vec<Vec4>,
     ends: Vec<SliceEnd>,
+    /// The transfer series' nodes of each slice, shared by the groups.
+    nodes: Vec<transfer::Nodes>,
     segment: SegmentScratch,
 }
 
@@ -93,8 +95,17 @@ impl LutSet {
             segs,
             weights,
             ends,
+            nodes,
             ..
         } = scratch;
+        if self.groups.iter().any(|g| g.transfer.is_some()) {
+            nodes.resize_with(ends.len(), Default::default);
+            let mut start = 0;
+            for (e, n) in ends.iter().zip(nodes.iter_mut()) {
+                n.of(&ray, &segs[start..e.end]);
+                start = e.end;
+            }
+        }
         let near = coords::Lookup::new(
             &self.shell,
             r,
@@ -105,6 +116,18 @@ impl LutSet {
         );
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;
+        // The sun's geometry at each piece, the same for every group.
+        let probes: Vec<_> = match self.groups.first() {
+            Some(g0) => segs
+                .iter()
+                .map(|s| {
+                    g0.sun
+                        .at_radius(s.r_mid)
+                        .probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         for (gi, g) in self.groups.iter().enumerate() {
             let c = &g.coefficients;
             segment_weights(c, segs, weights);
@@ -113,14 +136,13 @@ impl LutSet {
             let mut start = 0;
             for (k, e) in ends.iter().enumerate() {
                 let (slice, w) = (&segs[start..e.end], &weights[start..e.end]);
-                for (s, w) in slice.iter().zip(w) {
-                    let sun_at = g.sun.at_radius(s.r_mid);
-                    let wt = *w * sun_at.at(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid));
+                for ((s, w), p) in slice.iter().zip(w).zip(&probes[start..e.end]) {
+                    let wt = *w * p.map_or(Vec4::ZERO, |p| g.sun.at_probe(p));
                     s_r += wt * s.columns.x;
                     s_m += wt * s.columns.y;
                 }
                 if let Some(tr) = &g.transfer {
-                    rest += transfer::gather(tr, c, &ray, slice, w);
+                    rest += transfer::gather(tr, c, &nodes[k], slice, w);
                 }
                 if let Some(lobe) = &g.lobe_density {
                     rest += gather_segments(&self.shell, lobe, &ray, slice, w);

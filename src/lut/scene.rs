@@ -213,6 +213,10 @@ impl SceneTables<'_> {
         });
         let mut probes = Vec::with_capacity(row.segs.len());
         row.probes(r, mu_s, nu, &mut probes);
+        let mut nodes = super::transfer::Nodes::default();
+        if self.groups.iter().any(|g| g.transfer.is_some()) {
+            nodes.of(&ray, &row.segs);
+        }
         for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
             let g = sg.coefficients;
             let (sr, sm) = row.single(k, g, &probes);
@@ -223,7 +227,7 @@ impl SceneTables<'_> {
                 rest += gather_segments(shell, t, &ray, segs, weights);
             }
             if let Some(t) = sg.transfer {
-                rest += super::transfer::gather(t, g, &ray, segs, weights);
+                rest += super::transfer::gather(t, g, &nodes, segs, weights);
             }
             if let Some((cols, mu_s_g)) = ground_hit {
                 rest += sg.ground_light(cols, mu_s_g, self.direct_sun);

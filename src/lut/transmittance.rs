@@ -237,6 +237,7 @@ impl SunAtRadius<'_> {
         let x_mu = self.sun.shell.unit_from_mu_sky_rho(self.r, self.rho, mu_s);
         Some(SunProbe {
             x_mu,
+            x_r: self.x_r,
             visible: f as f32,
         })
     }
@@ -244,13 +245,24 @@ impl SunAtRadius<'_> {
     /// [`SunAtRadius::at`] from a [`SunProbe`] made at this radius.
     #[inline]
     pub fn at_probe(&self, p: SunProbe) -> Vec4 {
-        self.sun.table.sample(p.x_mu, self.x_r) * p.visible
+        self.sun.at_probe(p)
     }
 }
 
-/// The geometry of one sun direction at one radius ([`SunAtRadius::probe`]).
+/// The geometry of one sun direction at one point ([`SunAtRadius::probe`]): the same for
+/// every channel group's [`SunTransmittance`] of one set, which share the shell.
 #[derive(Clone, Copy, Debug)]
 pub struct SunProbe {
     x_mu: f64,
+    x_r: f64,
     visible: f32,
+}
+
+impl SunTransmittance {
+    /// `T(x→sun)` times the visible fraction of the disc at a probe made by any group's
+    /// [`SunAtRadius`] of the same set.
+    #[inline]
+    pub fn at_probe(&self, p: SunProbe) -> Vec4 {
+        self.table.sample(p.x_mu, p.x_r) * p.visible
+    }
 }

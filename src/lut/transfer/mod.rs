@@ -129,8 +129,13 @@ impl Transfer {
     /// The source of orders ≥ 2 at (r, μs) toward the view (μ, ν) of the point's own frame.
     #[inline]
     pub fn source(&self, r: f64, mu: f64, mu_s: f64, nu: f64) -> Source {
+        self.source_toward(r, mu_s, local_view(mu, mu_s, nu))
+    }
+
+    /// [`Transfer::source`] toward `v`, the view in the local frame ([`local_view`]).
+    #[inline]
+    fn source_toward(&self, r: f64, mu_s: f64, v: glam::Vec3) -> Source {
         let t = self.texel(r, mu_s);
-        let v = local_view(mu, mu_s, nu);
         let l = t[LN_L0]; // L₀ / 4π
         // v·m and vᵀMv per unit L₀.
         let vm = t[1] * v.x + t[2] * v.z;
@@ -318,6 +323,7 @@ pub fn ground_irradiance(
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
             let mut e = vec![Vec4::ZERO; ng];
             let (mut probes, mut l1) = (Vec::new(), vec![Vec4::ZERO; ng]);
+            let mut nodes = Nodes::default();
             for (&ring, ray) in rings.rings.iter().zip(&rays) {
                 for (w, dw) in rings.cells(ring) {
                     let nu = sin_s * w.x as f64 + mu_s * ring.0;
@@ -329,9 +335,10 @@ pub fn ground_irradiance(
                         nu,
                         ground: ray.ground,
                     };
+                    nodes.of(&view, &ray.segs);
                     for (((e, l1), rg), t) in e.iter_mut().zip(&l1).zip(&ray.groups).zip(transfers)
                     {
-                        let lm = gather(t, rg.g, &view, &ray.segs, &rg.weights);
+                        let lm = gather(t, rg.g, &nodes, &ray.segs, &rg.weights);
                         *e += (*l1 * rg.g.solar_irradiance + lm) * (w.z * dw);
                     }
                 }
@@ -358,37 +365,69 @@ pub fn ground_irradiance(
 /// is interpolated between every eighth segment.
 const GATHER_STRIDE: usize = 8;
 
-/// Orders ≥ 2 along the segments of one view `ray`: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`.
+/// Where [`gather`] evaluates the source along one view: every [`GATHER_STRIDE`]th segment
+/// and the last, with the point's radius, its sun zenith cosine and the view in its local
+/// frame. The same for every channel group, so made once per view.
+#[derive(Default)]
+pub struct Nodes {
+    at: Vec<(usize, f64, f64, glam::Vec3)>,
+}
+
+impl Nodes {
+    /// The nodes of the view `ray` cut into `segs` (into `self`, reusing its space).
+    pub fn of(&mut self, ray: &Ray, segs: &[Segment]) -> &Nodes {
+        self.at.clear();
+        let n = segs.len();
+        if n == 0 {
+            return self;
+        }
+        let (r, mu_s, nu) = (ray.r, ray.mu_s, ray.nu);
+        let mut push = |i: usize| {
+            let s = &segs[i];
+            let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+            self.at
+                .push((i, s.r_mid, mu_s_y, local_view(s.mu_mid, mu_s_y, nu)));
+        };
+        push(0);
+        let mut i = 0;
+        loop {
+            i = (i + GATHER_STRIDE).min(n - 1);
+            push(i);
+            if i == n - 1 {
+                break;
+            }
+        }
+        self
+    }
+}
+
+/// Orders ≥ 2 along the segments of one view: `Σ_i w_i (σ_R J_R + σ_M J_M)_i Δs_i`, the
+/// source taken at the view's `nodes` ([`Nodes::of`], shared by its channel groups).
 pub fn gather(
     transfer: &Transfer,
     g: &GroupCoefficients,
-    ray: &Ray,
+    nodes: &Nodes,
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
-    let (r, mu_s, nu) = (ray.r, ray.mu_s, ray.nu);
-    let n = segs.len();
-    if n == 0 {
+    let nodes = &nodes.at;
+    if segs.is_empty() || nodes.is_empty() {
         return Vec4::ZERO;
     }
-    let node = |i: usize| {
-        let s = &segs[i];
-        transfer.source(
-            s.r_mid,
-            s.mu_mid,
-            mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid),
-            nu,
-        )
+    let node = |k: usize| {
+        let (i, r, mu_s, v) = nodes[k.min(nodes.len() - 1)];
+        (i, transfer.source_toward(r, mu_s, v))
     };
-    let (mut i0, mut j0) = (0, node(0));
-    let mut i1 = GATHER_STRIDE.min(n - 1);
-    let mut j1 = node(i1);
+    // The source between two nodes is interpolated linearly in the segment index.
+    let (mut i0, mut j0) = node(0);
+    let mut k1 = 1;
+    let (mut i1, mut j1) = node(k1);
     let mut sum = Vec4::ZERO;
     for (i, (s, wt)) in segs.iter().zip(weights).enumerate() {
         if i > i1 {
             (i0, j0) = (i1, j1);
-            i1 = (i1 + GATHER_STRIDE).min(n - 1);
-            j1 = node(i1);
+            k1 += 1;
+            (i1, j1) = node(k1);
         }
         let t = if i1 > i0 {
             (i - i0) as f32 / (i1 - i0) as f32
