@@ -1,7 +1,9 @@
 //! Baked environment maps: equirectangular images of the sky and their encoders.
 
+pub mod colour_view;
 pub mod cubemap;
 pub mod encode;
+mod exr_raw;
 pub mod irradiance;
 pub mod layout;
 pub mod prefilter;
@@ -13,11 +15,12 @@ use crate::atmosphere::spectrum::RGB_NM;
 use crate::geometry::direction_from_angles;
 use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
-use crate::lut::skyview::{relative_azimuth, zero_components};
+use crate::lut::skyview::relative_azimuth;
 use crate::render::request::Scene;
 use crate::render::units::{UnitConverter, Units};
 use crate::render::{Background, RadianceParts, Shader, radiance_groups};
-use glam::{DVec3, Vec4};
+use colour_view::ColourView;
+use glam::{DVec3, Vec3A, Vec4};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -56,6 +59,31 @@ pub fn rgb_order(wavelengths: &[f64]) -> Option<[usize; 3]> {
 /// Sky-view resolution used for maps: texels per zenith half and along the azimuth.
 pub const SKYVIEW_HALF: usize = 128;
 pub const SKYVIEW_AZIMUTH: usize = 64;
+
+/// What each channel adds to each of an image's three outputs ([`ColourView`]): the sRGB
+/// weights of the spectral samples for luminance, and for radiance the three wavelengths of
+/// `order` (longest first) picked out.
+pub fn output_weights(conv: &UnitConverter, order: [usize; 3], channels: usize) -> Vec<[f32; 3]> {
+    match conv.units() {
+        Units::Luminance => conv.srgb_weights(),
+        Units::Radiance => (0..channels)
+            .map(|c| std::array::from_fn(|o| if order[o] == c { 1.0 } else { 0.0 }))
+            .collect(),
+    }
+}
+
+/// A spectral radiance, per channel group, as an image's three outputs ([`output_weights`]).
+#[inline]
+pub fn to_output(weights: &[[f32; 3]], groups: &[Vec4]) -> [f32; 3] {
+    let mut rgb = [0.0f32; 3];
+    for (c, w) in weights.iter().enumerate() {
+        let l = groups[c / 4][c % 4];
+        rgb[0] += w[0] * l;
+        rgb[1] += w[1] * l;
+        rgb[2] += w[2] * l;
+    }
+    rgb
+}
 
 /// Bakes the sky of `scene` seen from its observer into a `width × width/2` map.
 ///
@@ -99,45 +127,40 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
             .collect(),
         None => Vec::new(),
     };
-    let weights = conv.srgb_weights();
+    let weights = output_weights(&conv, order, scene.atmosphere.channels());
+    // The sky-view table in the image's channels: a pixel reads three 3-vectors.
+    let colour = skyview.map(|sv| ColourView::new(sv, &weights));
+    let clamp = conv.units() == Units::Radiance;
     let mut pixels = vec![[0.0f32; 3]; width * height];
     pixels.par_chunks_mut(width).enumerate().for_each_init(
-        || {
-            (
-                vec![Vec4::ZERO; lut.groups.len()],
-                zero_components(lut.groups.len()),
-            )
-        },
-        |(groups, comps), (j, row)| {
+        || vec![Vec4::ZERO; lut.groups.len()],
+        |groups, (j, row)| {
             let theta = (j as f64 + 0.5) / height as f64 * PI;
             let (st, ct) = theta.sin_cos();
             let ground = ray_hits_sphere(r, ct, rb);
-            let z = skyview.map(|sv| sv.zenith_at(theta, ground));
+            let z = colour.as_ref().map(|cv| cv.view().zenith_at(theta, ground));
             for (i, px) in row.iter_mut().enumerate() {
                 let (cx, cz) = columns[i];
                 let v = DVec3::new(st * cx, ct, st * cz);
-                match (skyview, z) {
-                    (Some(sv), Some(z)) => {
-                        sv.sample_at(z, col_az[i], comps);
+                *px = match (&colour, z) {
+                    (Some(cv), Some(z)) => {
+                        let [ray, mie, rest] = cv.sample_at(z, col_az[i]);
                         let nu = v.dot(sun).clamp(-1.0, 1.0);
-                        shader.shade(comps, nu, Background::of(ground, r, v.y), groups);
-                    }
-                    _ => radiance_groups(lut, r, v, sun, parts, groups),
-                }
-                let lane = |c: usize| groups[c / 4][c % 4];
-                *px = match conv.units() {
-                    Units::Luminance => {
-                        // rgb = Σ_c w_c L_c, without building a per-pixel spectrum.
-                        let mut rgb = [0.0f32; 3];
-                        for (c, w) in weights.iter().enumerate() {
-                            let l = lane(c);
-                            rgb[0] += w[0] * l;
-                            rgb[1] += w[1] * l;
-                            rgb[2] += w[2] * l;
+                        let (p_r, p_m) = shader.phases(nu);
+                        let mut rgb = ray * p_r + mie * p_m + rest;
+                        if shader.disc(nu, Background::of(ground, r, v.y), groups) {
+                            rgb += Vec3A::from_array(to_output(&weights, groups));
                         }
-                        rgb
+                        // Radiance is clamped at 0 per channel, as the spectral path does.
+                        if clamp {
+                            rgb = rgb.max(Vec3A::ZERO);
+                        }
+                        rgb.to_array()
                     }
-                    Units::Radiance => [lane(order[0]), lane(order[1]), lane(order[2])],
+                    _ => {
+                        radiance_groups(lut, r, v, sun, parts, groups);
+                        to_output(&weights, groups)
+                    }
                 };
             }
         },

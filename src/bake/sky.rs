@@ -4,12 +4,12 @@
 //! and the sun's disc applied by [`Shader`], and every view asking the set from space — but
 //! with the direction given per sample instead of per row and column.
 
-use super::{SKYVIEW_AZIMUTH, SKYVIEW_HALF, rgb_order};
+use super::{SKYVIEW_AZIMUTH, SKYVIEW_HALF, output_weights, rgb_order, to_output};
 use crate::geometry::ray_hits_sphere;
 use crate::lut::LutSet;
 use crate::lut::skyview::{Components, SkyView, relative_azimuth, zero_components};
 use crate::render::request::Scene;
-use crate::render::units::{UnitConverter, Units};
+use crate::render::units::UnitConverter;
 use crate::render::{Background, RadianceParts, Shader, radiance_groups};
 use glam::{DVec3, Vec4};
 use std::borrow::Cow;
@@ -23,8 +23,8 @@ pub struct Sky<'a> {
     parts: RadianceParts,
     shader: Shader<'a>,
     conv: UnitConverter,
+    /// What each channel adds to the pixel's three outputs ([`output_weights`]).
     weights: Vec<[f32; 3]>,
-    order: [usize; 3],
 }
 
 /// Per-thread scratch of [`Sky`]: one entry per channel group.
@@ -57,9 +57,8 @@ impl<'a> Sky<'a> {
             skyview,
             parts,
             shader: Shader::new(lut, parts),
-            weights: conv.srgb_weights(),
+            weights: output_weights(&conv, order, scene.atmosphere.channels()),
             conv,
-            order,
         }
     }
 
@@ -101,23 +100,6 @@ impl<'a> Sky<'a> {
     #[inline]
     pub fn pixel(&self, v: DVec3, s: &mut Scratch) -> [f32; 3] {
         self.radiance(v, s);
-        let lane = |c: usize| s.groups[c / 4][c % 4];
-        match self.conv.units() {
-            Units::Luminance => {
-                let mut rgb = [0.0f32; 3];
-                for (c, w) in self.weights.iter().enumerate() {
-                    let l = lane(c);
-                    rgb[0] += w[0] * l;
-                    rgb[1] += w[1] * l;
-                    rgb[2] += w[2] * l;
-                }
-                rgb
-            }
-            Units::Radiance => [
-                lane(self.order[0]),
-                lane(self.order[1]),
-                lane(self.order[2]),
-            ],
-        }
+        to_output(&self.weights, &s.groups)
     }
 }

@@ -49,14 +49,34 @@ impl<'a> Shader<'a> {
     /// `R · p_R(ν) + M · p_M(ν) + rest` (≥ 0), plus the disc seen through `background`.
     #[inline]
     pub fn shade(&self, comps: &[Components], nu: f64, background: Background, out: &mut [Vec4]) {
-        let p_r = phase_rayleigh(nu) as f32;
-        let p_m = phase_mie(nu, self.lut.media.mie_g) as f32;
+        let (p_r, p_m) = self.phases(nu);
         for (o, c) in out.iter_mut().zip(comps) {
             *o = (c.rayleigh * p_r + c.mie * p_m + c.rest).max(Vec4::ZERO);
         }
         if self.sun_disc && nu >= self.cos_disc {
             add_sun_disc_for(self.lut, background, nu, out);
         }
+    }
+
+    /// The phase functions at `ν = view · sun`: Rayleigh's and Mie's.
+    #[inline]
+    pub fn phases(&self, nu: f64) -> (f32, f32) {
+        (
+            phase_rayleigh(nu) as f32,
+            phase_mie(nu, self.lut.media.mie_g) as f32,
+        )
+    }
+
+    /// The sun's disc alone seen through `background` at ν, per channel group, into `out`;
+    /// false (and `out` untouched) where the view misses the disc or it is not drawn.
+    #[inline]
+    pub fn disc(&self, nu: f64, background: Background, out: &mut [Vec4]) -> bool {
+        if !(self.sun_disc && nu >= self.cos_disc) {
+            return false;
+        }
+        out.iter_mut().for_each(|o| *o = Vec4::ZERO);
+        add_sun_disc_for(self.lut, background, nu, out);
+        true
     }
 }
 
