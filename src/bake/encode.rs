@@ -135,6 +135,13 @@ pub fn encode_exr(map: &EnvMap) -> Result<Vec<u8>, String> {
 
 /// OpenEXR with the given compression, in f32 or half-float samples.
 pub fn encode_exr_with(map: &EnvMap, options: ExrOptions) -> Result<Vec<u8>, String> {
+    if options.compression == ExrCompression::None {
+        return Ok(if options.half {
+            super::exr_raw::uncompressed(map, |x| half_sample(x).to_bits().to_le_bytes())
+        } else {
+            super::exr_raw::uncompressed(map, f32::to_le_bytes)
+        });
+    }
     let w = map.width;
     let at = |x: usize, y: usize| map.pixels[y * w + x];
     if options.half {
