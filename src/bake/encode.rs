@@ -187,14 +187,9 @@ where
     Ok(buf.into_inner())
 }
 
-/// Radiance RGBE.
+/// Radiance RGBE, run-length form with literal runs ([`super::hdr_raw`]).
 pub fn encode_hdr(map: &EnvMap) -> Result<Vec<u8>, String> {
-    let px: Vec<image::Rgb<f32>> = map.pixels.iter().map(|&p| image::Rgb(p)).collect();
-    let mut buf = Vec::new();
-    image::codecs::hdr::HdrEncoder::new(&mut buf)
-        .encode(&px, map.width, map.height)
-        .map_err(|e| format!("hdr: {e}"))?;
-    Ok(buf)
+    Ok(super::hdr_raw::encode(map))
 }
 
 /// Tone map for the preview: `1 − e^{−k·x}` per channel (a soft shoulder that never clips

@@ -4,6 +4,7 @@ pub mod colour_view;
 pub mod cubemap;
 pub mod encode;
 mod exr_raw;
+mod hdr_raw;
 pub mod irradiance;
 pub mod layout;
 pub mod prefilter;
