@@ -15,7 +15,7 @@ use skyserve::lut::multiple::{
     Directions, Field, GroundIrradiance, GroupOrder, OrderContext, density, scattering,
 };
 use skyserve::lut::transmittance::ColumnTable;
-use skyserve::lut::{LutOptions, LutSet, Quality, mu_s_min};
+use skyserve::lut::{Domain, LutOptions, LutSet, Quality, mu_s_min};
 use skyserve::render::request::{RadianceRequest, Scene};
 use skyserve::render::units::Units;
 use skyserve::render::{RadianceParts, radiance};
@@ -107,6 +107,23 @@ fn bench(c: &mut Criterion) {
     };
     c.bench_function("bake 1024×512 (warm full set)", |b| {
         b.iter(|| bake_equirect(&draft, &scene, 1024))
+    });
+    // A scene set at `balanced`, as a cold map builds it: the bake reads its sky-view table.
+    let scene_set = LutSet::build_domain(
+        atm.clone(),
+        LutOptions::default(),
+        Domain::Scene {
+            observer_radius: atm.bottom_radius,
+            mu_s: sun.y,
+            ground_views: true,
+        },
+    );
+    let balanced = Scene {
+        options: scene_set.options,
+        ..scene.clone()
+    };
+    c.bench_function("bake 1024×512 (warm scene set, balanced)", |b| {
+        b.iter(|| bake_equirect(&scene_set, &balanced, 1024))
     });
     let map = bake_equirect(&draft, &scene, 1024);
     c.bench_function("encode EXR 1024×512", |b| b.iter(|| encode_exr(&map)));
