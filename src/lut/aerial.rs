@@ -10,7 +10,7 @@
 //! radiance and not its source, take the difference, and that part is a small share of a
 //! short segment's light (docs/accuracy.md, "Aerial perspective").
 
-use super::lobe::gather_segments;
+use super::lobe;
 use super::medium::Media;
 use super::segments::{Segment, segment_weights, segments, total_transmittance};
 use super::transmittance::SunProbe;
@@ -86,6 +86,7 @@ pub struct SegmentScratch {
     weights: Vec<Vec4>,
     probes: Vec<Option<SunProbe>>,
     nodes: transfer::Nodes,
+    lobe_at: Vec<coords::Lookup>,
 }
 
 impl LutSet {
@@ -146,6 +147,7 @@ impl LutSet {
             weights,
             probes,
             nodes,
+            lobe_at,
         } = scratch;
         let n = pieces(self, (r - r_low) + (r_y - r_low), d);
         segments(&self.media, r, mu, d, n, segs);
@@ -162,6 +164,9 @@ impl LutSet {
         }
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.of(&ray, segs);
+        }
+        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
+            lobe::lookups(shell, &ray, segs, lobe_at);
         }
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;
@@ -193,7 +198,7 @@ impl LutSet {
                 l += transfer::gather(tr, c, nodes, segs, weights);
             }
             if let Some(lobe) = &g.lobe_density {
-                l += gather_segments(shell, lobe, &ray, segs, weights);
+                l += lobe::gather_at(lobe, lobe_at, segs, weights);
             }
             if let Some(ms) = &g.multiple {
                 l += (near.sample(ms) - t * far.sample(ms)).max(Vec4::ZERO);

@@ -11,7 +11,7 @@
 //! per-segment ones by the pieces' placement alone (docs/accuracy.md, "Aerial perspective").
 
 use super::aerial::{SegmentLight, SegmentScratch};
-use super::lobe::gather_segments;
+use super::lobe;
 use super::medium::transmittance_of;
 use super::segments::{Segment, segment_weights};
 use super::{LutSet, coords, transfer};
@@ -98,6 +98,10 @@ impl LutSet {
             nodes,
             ..
         } = scratch;
+        let mut lobe_at = Vec::new();
+        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
+            lobe::lookups(&self.shell, &ray, segs, &mut lobe_at);
+        }
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.resize_with(ends.len(), Default::default);
             let mut start = 0;
@@ -145,7 +149,7 @@ impl LutSet {
                     rest += transfer::gather(tr, c, &nodes[k], slice, w);
                 }
                 if let Some(lobe) = &g.lobe_density {
-                    rest += gather_segments(&self.shell, lobe, &ray, slice, w);
+                    rest += lobe::gather_at(lobe, &lobe_at[start..e.end], slice, w);
                 }
                 start = e.end;
                 let t = match segs[..e.end].last() {

@@ -21,7 +21,7 @@
 //! A hard cone makes a ring at its edge that neither grid holds; the smooth weight over 120°
 //! was the best of the splits measured (docs/accuracy.md, design).
 
-use super::coords::mu_s_cells;
+use super::coords::{Lookup, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
@@ -155,6 +155,14 @@ pub fn gather_segments(
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
+    let mut at = Vec::with_capacity(segs.len());
+    lookups(shell, ray, segs, &mut at);
+    gather_at(density, &at, segs, weights)
+}
+
+/// Where each segment of `ray` falls on a sun-centred table (into `out`): the same for every
+/// channel group's table of one set, so made once per ray.
+pub fn lookups(shell: &Shell, ray: &Ray, segs: &[Segment], out: &mut Vec<Lookup>) {
     let Ray {
         r,
         mu_s,
@@ -162,15 +170,21 @@ pub fn gather_segments(
         ground,
         ..
     } = *ray;
+    let to_sun = sunframe::AngleToSun::new(nu);
+    out.clear();
+    out.extend(segs.iter().map(|s| {
+        let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+        to_sun.lookup(shell, s.r_mid, s.mu_mid, ground, mu_s_y)
+    }));
+}
+
+/// [`gather_segments`] at the segments' [`lookups`].
+#[inline]
+pub fn gather_at(density: &Table4, at: &[Lookup], segs: &[Segment], weights: &[Vec4]) -> Vec4 {
     debug_assert!(!density.log, "sun-centred tables are linear");
     let mut sum = Vec4::ZERO;
-    let to_sun = sunframe::AngleToSun::new(nu);
-    for (s, w) in segs.iter().zip(weights) {
-        let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-        let j = to_sun
-            .lookup(shell, s.r_mid, s.mu_mid, ground, mu_s_y)
-            .sample(density);
-        sum += *w * j * s.ds as f32;
+    for ((s, w), at) in segs.iter().zip(weights).zip(at) {
+        sum += *w * at.sample(density) * s.ds as f32;
     }
     sum
 }

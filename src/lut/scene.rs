@@ -11,7 +11,6 @@
 //! - the transmittance table is half the size of the full set's.
 
 use super::coords::{Lookup, clamp_nu};
-use super::lobe::gather_segments;
 use super::medium::{Columns, GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
 use super::segments::{Segment, cut_ray, segment_weights};
@@ -217,6 +216,10 @@ impl SceneTables<'_> {
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.of(&ray, &row.segs);
         }
+        let mut lobe_at = Vec::new();
+        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
+            super::lobe::lookups(shell, &ray, &row.segs, &mut lobe_at);
+        }
         for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
             let g = sg.coefficients;
             let (sr, sm) = row.single(k, g, &probes);
@@ -224,7 +227,7 @@ impl SceneTables<'_> {
             let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
             // The forward lobe, gathered along the same segments.
             if let Some(t) = sg.lobe_density {
-                rest += gather_segments(shell, t, &ray, segs, weights);
+                rest += super::lobe::gather_at(t, &lobe_at, segs, weights);
             }
             if let Some(t) = sg.transfer {
                 rest += super::transfer::gather(t, g, &nodes, segs, weights);
