@@ -7,7 +7,7 @@ use skyserve::atmosphere::{AtmosphereParams, AtmosphereSpec};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{Format, encode};
 use skyserve::bake::request::EnvmapRequest;
-use skyserve::lut::{LutOptions, LutSet, Quality};
+use skyserve::lut::{LutSet, Quality};
 use skyserve::render::request::{Angles, Observer};
 use skyserve::render::request::{RadianceRequest, answer};
 use skyserve::render::units::Units;
@@ -264,10 +264,12 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         } else {
             a.quality.clone()
         };
-        return colour_fit(count, a.quick, &qualities);
+        let report = bench::colour_fit::report(count.clamp(3, 16), a.quick, &qualities)?;
+        println!("{report}");
+        return Ok(());
     }
     if a.colour_only {
-        println!("{}", colour_table(a.quick));
+        println!("{}", bench::colour::report(a.quick));
         return Ok(());
     }
     if a.cold_maps_only {
@@ -329,108 +331,6 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     if let Some(p) = &a.markdown {
         std::fs::write(p, format!("{summary}\n{table}\n{targets}"))
             .map_err(|e| format!("{}: {e}", p.display()))?;
-    }
-    Ok(())
-}
-
-/// The colour tables: every preset's spectral representation against the dense truth (both
-/// with the truth's orders, so that only the sampling differs), then `earth` as served (its
-/// own order loop and tolerance), at `balanced`, full sets.
-fn colour_table(quick: bool) -> String {
-    use skyserve::atmosphere::preset;
-    use skyserve::bench::colour;
-    let options = LutOptions::default();
-    let scenes = colour::colour_scenes(quick);
-    let truth = colour::dense_truth(&scenes, options);
-    let mut rows = Vec::new();
-    let samplings = [
-        ("earth (8, fitted)", "earth", "earth"),
-        ("earth-rgb (3, hat)", "earth", "earth-rgb"),
-        ("earth-spectral (16, hat)", "earth", "earth-spectral"),
-        ("earth-hazy (8, fitted)", "earth-hazy", "earth-hazy"),
-        (
-            "rayleigh-only (8, fitted)",
-            "rayleigh-only",
-            "rayleigh-only",
-        ),
-    ];
-    let representation = colour::truth_options(options);
-    for (label, family, name) in samplings {
-        let Some(p) = preset(name) else { continue };
-        rows.extend(colour::measure(
-            label,
-            family,
-            &p.wavelengths_nm,
-            &scenes,
-            &truth,
-            representation,
-        ));
-    }
-    let mut served = Vec::new();
-    for family in ["earth", "earth-hazy", "rayleigh-only"] {
-        let Some(p) = preset(family) else { continue };
-        let label = format!("{family} as served");
-        served.extend(colour::measure(
-            &label,
-            family,
-            &p.wavelengths_nm,
-            &scenes,
-            &truth,
-            options,
-        ));
-    }
-    let earth: Vec<colour::ColourRow> = rows
-        .iter()
-        .chain(&served)
-        .filter(|r| r.sampling.starts_with("earth (8") || r.sampling == "earth as served")
-        .cloned()
-        .collect();
-    format!(
-        "Spectral representation (every sampling with the truth's 20 orders):\n\n{}\n\
-         As served (each family's own order loop at the default tolerance):\n\n{}\n\
-         Every scene of the default Earth:\n\n{}",
-        colour::summary_markdown(&rows),
-        colour::summary_markdown(&served),
-        colour::markdown(&earth)
-    )
-}
-
-/// `skyserve bench --colour-fit N`.
-fn colour_fit(count: usize, quick: bool, qualities: &[Quality]) -> Result<(), String> {
-    use skyserve::atmosphere::spectrum::RGB_NM;
-    use skyserve::bench::{colour, colour_fit};
-    let scenes = colour::colour_scenes(quick);
-    let spectra: Vec<colour::SceneSpectra> = qualities
-        .iter()
-        .flat_map(|&quality| {
-            let options = LutOptions {
-                quality,
-                ..Default::default()
-            };
-            colour::dense_spectra(&scenes, options)
-        })
-        .collect();
-    let views: usize = spectra.iter().map(|s| s.spectra.len()).sum();
-    eprintln!("{} scenes, {views} views", spectra.len());
-    let rgb = RGB_NM;
-    eprintln!(
-        "hat weights at {rgb:?}: worst view {:.2} × target",
-        colour_fit::hat_score(&spectra, &rgb)
-    );
-    // The RGB wavelengths stay, first: radiance answers keep their first three channels.
-    let f = colour_fit::search(&spectra, count.clamp(3, 16), &RGB_NM)
-        .ok_or("the fit found no sampling (singular system)")?;
-    println!(
-        "wavelengths {:?}\nworst view {:.3} × target (Δxy {} / ΔY {})\nhat weights at these: {:.3} × target",
-        f.wavelengths_nm,
-        f.worst,
-        colour_fit::DXY_TARGET,
-        colour_fit::DY_TARGET,
-        colour_fit::hat_score(&spectra, &f.wavelengths_nm)
-    );
-    println!("xyz weights:");
-    for (l, w) in f.wavelengths_nm.iter().zip(&f.xyz_weights) {
-        println!("    ({l:.0}, [{:e}, {:e}, {:e}]),", w[0], w[1], w[2]);
     }
     Ok(())
 }

@@ -296,3 +296,64 @@ pub fn summary_markdown(rows: &[ColourRow]) -> String {
     }
     s
 }
+
+/// The colour tables: every preset's spectral representation against the dense truth (both
+/// with the truth's orders, so that only the sampling differs), then `earth` as served (its
+/// own order loop and tolerance), at `balanced`, full sets.
+pub fn report(quick: bool) -> String {
+    use crate::atmosphere::preset;
+    let options = LutOptions::default();
+    let scenes = colour_scenes(quick);
+    let truth = dense_truth(&scenes, options);
+    let mut rows = Vec::new();
+    let samplings = [
+        ("earth (8, fitted)", "earth", "earth"),
+        ("earth-rgb (3, hat)", "earth", "earth-rgb"),
+        ("earth-spectral (16, hat)", "earth", "earth-spectral"),
+        ("earth-hazy (8, fitted)", "earth-hazy", "earth-hazy"),
+        (
+            "rayleigh-only (8, fitted)",
+            "rayleigh-only",
+            "rayleigh-only",
+        ),
+    ];
+    let representation = truth_options(options);
+    for (label, family, name) in samplings {
+        let Some(p) = preset(name) else { continue };
+        rows.extend(measure(
+            label,
+            family,
+            &p.wavelengths_nm,
+            &scenes,
+            &truth,
+            representation,
+        ));
+    }
+    let mut served = Vec::new();
+    for family in ["earth", "earth-hazy", "rayleigh-only"] {
+        let Some(p) = preset(family) else { continue };
+        let label = format!("{family} as served");
+        served.extend(measure(
+            &label,
+            family,
+            &p.wavelengths_nm,
+            &scenes,
+            &truth,
+            options,
+        ));
+    }
+    let earth: Vec<ColourRow> = rows
+        .iter()
+        .chain(&served)
+        .filter(|r| r.sampling.starts_with("earth (8") || r.sampling == "earth as served")
+        .cloned()
+        .collect();
+    format!(
+        "Spectral representation (every sampling with the truth's 20 orders):\n\n{}\n\
+         As served (each family's own order loop at the default tolerance):\n\n{}\n\
+         Every scene of the default Earth:\n\n{}",
+        summary_markdown(&rows),
+        summary_markdown(&served),
+        markdown(&earth)
+    )
+}

@@ -13,6 +13,7 @@
 
 use super::colour::{SceneSpectra, to_xyz};
 use crate::atmosphere::spectrum::{chromaticity, dense_wavelengths_nm, xyz_weights};
+use crate::lut::{LutOptions, Quality};
 
 /// The targets a view is held to: chromaticity distance and relative luminance.
 pub const DXY_TARGET: f64 = 0.003;
@@ -231,4 +232,48 @@ pub fn hat_score(spectra: &[SceneSpectra], wavelengths_nm: &[f64]) -> f64 {
     set.iter()
         .map(|s| view_error(&w, &idx, s))
         .fold(0.0, f64::max)
+}
+
+/// `skyserve bench --colour-fit N`: a sampling of `count` wavelengths (the RGB three first)
+/// and its XYZ weights fitted to the dense spectra of `qualities`, as text to print.
+pub fn report(count: usize, quick: bool, qualities: &[Quality]) -> Result<String, String> {
+    use crate::atmosphere::spectrum::RGB_NM;
+    use crate::bench::colour;
+    use std::fmt::Write;
+    let scenes = colour::colour_scenes(quick);
+    let spectra: Vec<colour::SceneSpectra> = qualities
+        .iter()
+        .flat_map(|&quality| {
+            let options = LutOptions {
+                quality,
+                ..Default::default()
+            };
+            colour::dense_spectra(&scenes, options)
+        })
+        .collect();
+    let views: usize = spectra.iter().map(|s| s.spectra.len()).sum();
+    let mut out = format!("{} scenes, {views} views\n", spectra.len());
+    let rgb = RGB_NM;
+    let _ = writeln!(
+        out,
+        "hat weights at {rgb:?}: worst view {:.2} × target",
+        hat_score(&spectra, &rgb)
+    );
+    // The RGB wavelengths stay, first: radiance answers keep their first three channels.
+    let f =
+        search(&spectra, count, &RGB_NM).ok_or("the fit found no sampling (singular system)")?;
+    let _ = writeln!(
+        out,
+        "wavelengths {:?}\nworst view {:.3} × target (Δxy {} / ΔY {})\nhat weights at these: {:.3} × target",
+        f.wavelengths_nm,
+        f.worst,
+        DXY_TARGET,
+        DY_TARGET,
+        hat_score(&spectra, &f.wavelengths_nm)
+    );
+    out.push_str("xyz weights:\n");
+    for (l, w) in f.wavelengths_nm.iter().zip(&f.xyz_weights) {
+        let _ = writeln!(out, "    ({l:.0}, [{:e}, {:e}, {:e}]),", w[0], w[1], w[2]);
+    }
+    Ok(out)
 }
