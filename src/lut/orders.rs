@@ -145,6 +145,13 @@ pub struct OrderInputs<'a> {
     pub spec: &'a QualitySpec,
 }
 
+impl OrderInputs<'_> {
+    /// The most orders the loop computes: the caller's cap, or the default one.
+    fn cap(&self) -> u32 {
+        self.options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1)
+    }
+}
+
 /// One channel group's input to the order loop: its coefficients, its transmittance to the
 /// sun and its order-1 field (full-resolution single scattering, or a scene's coarse one).
 #[derive(Clone, Copy)]
@@ -161,14 +168,8 @@ pub struct GroupInput<'a> {
 /// [`scattering`], [`irradiance`]); each group still stops on its own convergence, and its
 /// tables are what it would get alone, to the bit.
 pub fn compute(inputs: &OrderInputs, groups: &[GroupInput]) -> Vec<Orders> {
-    let OrderInputs {
-        shell,
-        media,
-        columns,
-        options,
-        spec,
-    } = *inputs;
-    let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
+    let (shell, media, spec) = (inputs.shell, inputs.media, inputs.spec);
+    let cap = inputs.cap();
     let no_scattering = media.rayleigh.is_none() && media.mie.is_none();
     if cap == 1 || no_scattering {
         let (irr_r, irr_mu_s) = spec.irradiance;
@@ -194,7 +195,7 @@ pub fn compute(inputs: &OrderInputs, groups: &[GroupInput]) -> Vec<Orders> {
     }
     let lobes: Vec<bool> = groups
         .iter()
-        .map(|g| lobe::strength(shell, media, g.coefficients, columns) > lobe::LOBE_MIN)
+        .map(|g| lobe::strength(shell, media, g.coefficients, inputs.columns) > lobe::LOBE_MIN)
         .collect();
     let mut out: Vec<Option<Orders>> = groups.iter().map(|_| None).collect();
     for forward_lobe in [false, true] {
@@ -268,7 +269,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         options,
         spec,
     } = *inputs;
-    let cap = options.max_orders.unwrap_or(DEFAULT_MAX_ORDERS).max(1);
+    let cap = inputs.cap();
     let extrapolate = options.max_orders.is_none();
     let (irr_r, irr_mu_s) = spec.irradiance;
     let zeros = IrradianceTable::zeros(*shell, irr_r, irr_mu_s, spec.irradiance_mu_s_range);
