@@ -1,6 +1,6 @@
 //! Texel centres of the 4-D scattering grids in physical coordinates, and back.
 
-use super::table::{Grid4, Table4};
+use super::table::{Corners, Grid4, Table4};
 use crate::geometry::param::{Shell, SunAxis, nu_from_unit, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
@@ -134,12 +134,24 @@ impl Lookup {
 
     #[inline]
     pub fn sample(&self, t: &Table4) -> Vec4 {
-        let (x_mu, x_mu_s) = match t.grid.sun_axis {
+        self.sample_at(t, &self.corners(&t.grid))
+    }
+
+    /// Where this point falls on `grid` ([`Grid4::corners`]), for several tables of it.
+    #[inline]
+    pub fn corners(&self, grid: &Grid4) -> Corners {
+        let (x_mu, x_mu_s) = match grid.sun_axis {
             SunAxis::Twilight => (self.x_mu, self.x_mu_s.0),
             SunAxis::Even => (self.x_mu, self.x_mu_s.1),
             SunAxis::EvenWithView => (self.x_mu_even, self.x_mu_s.1),
         };
-        let v = t.sample(self.x_r, x_mu, self.ground, x_mu_s, self.x_nu);
+        grid.corners(self.x_r, x_mu, self.ground, x_mu_s, self.x_nu)
+    }
+
+    /// [`Lookup::sample`] at this point's corners on `t`'s grid ([`Lookup::corners`]).
+    #[inline]
+    pub fn sample_at(&self, t: &Table4, c: &Corners) -> Vec4 {
+        let v = t.sample_at(c);
         if t.log { v * self.length } else { v }
     }
 }

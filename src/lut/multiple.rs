@@ -15,7 +15,7 @@ use super::medium::{Columns, GroupCoefficients, Media, segment_escape, transmitt
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
-use super::table::{Grid4, Table2, Table4};
+use super::table::{Corners, Grid4, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::{Shell, unit_from_nu};
@@ -122,6 +122,8 @@ pub struct Probe {
     pub at: Lookup,
     /// [`Opacity::columns_of`] of the ray, when a field needs it.
     pub opacity_columns: Option<Columns>,
+    /// The corners on the grid last read ([`Probe::sample`]).
+    corners: std::cell::Cell<Option<(Grid4, Corners)>>,
 }
 
 impl Probe {
@@ -142,7 +144,23 @@ impl Probe {
             nu,
             at: Lookup::new(shell, r, mu, ground, mu_s, nu),
             opacity_columns: opacity.map(|o| o.columns_of(r, mu, ground)),
+            corners: std::cell::Cell::new(None),
         }
+    }
+
+    /// `t` at this point; the corners are kept for the next table of the same grid (the
+    /// other groups' tables, Rayleigh's and Mie's).
+    #[inline]
+    pub fn sample(&self, t: &Table4) -> Vec4 {
+        let corners = match self.corners.get() {
+            Some((grid, c)) if grid == t.grid => c,
+            _ => {
+                let c = self.at.corners(&t.grid);
+                self.corners.set(Some((t.grid, c)));
+                c
+            }
+        };
+        self.at.sample_at(t, &corners)
     }
 }
 
@@ -178,10 +196,10 @@ impl Field<'_> {
             Field::Single { rayleigh, mie, g } => {
                 let mut l = Vec4::ZERO;
                 if let Some(t) = rayleigh {
-                    l += p.at.sample(t) * phase_rayleigh(p.nu) as f32;
+                    l += p.sample(t) * phase_rayleigh(p.nu) as f32;
                 }
                 if let Some(t) = mie {
-                    l += p.at.sample(t) * phase_mie(p.nu, *g) as f32;
+                    l += p.sample(t) * phase_mie(p.nu, *g) as f32;
                 }
                 l
             }
@@ -190,7 +208,7 @@ impl Field<'_> {
                 lobe,
                 opacity,
             } => {
-                let mut l = p.at.sample(smooth);
+                let mut l = p.sample(smooth);
                 if let Some(o) = opacity {
                     let cols = p
                         .opacity_columns
@@ -347,8 +365,11 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                             x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
                             ..*p
                         };
+                        // Every group's density is on the order grid: one set of corners.
+                        let corners = at.corners(&grid);
                         for (k, (_, density)) in parts.iter().enumerate() {
-                            out[k * row_len + cell] += weights[k][si] * at.sample(density);
+                            out[k * row_len + cell] +=
+                                weights[k][si] * at.sample_at(density, &corners);
                         }
                     }
                 }

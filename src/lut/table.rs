@@ -109,7 +109,31 @@ pub struct Grid4 {
     pub sun_axis: SunAxis,
 }
 
+/// Where a point falls on a [`Grid4`]: the two texels around it on each axis and the weight
+/// of the second, the same for every table of that grid (channel groups, Rayleigh and Mie).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Corners {
+    r: (usize, usize, f32),
+    mu: (usize, usize, f32),
+    mu_s: (usize, usize, f32),
+    nu: (usize, usize, f32),
+}
+
 impl Grid4 {
+    /// The corners of the point at unit coordinates (x_μ within the half `ground` picks).
+    #[inline]
+    pub fn corners(&self, x_r: f64, x_mu: f64, ground: bool, x_mu_s: f64, x_nu: f64) -> Corners {
+        let half = self.half_mu();
+        let (m0, m1, wm) = axis(x_mu, half);
+        let offset = if ground { 0 } else { half };
+        Corners {
+            r: axis(x_r, self.r),
+            mu: (m0 + offset, m1 + offset, wm),
+            mu_s: axis(x_mu_s, self.mu_s),
+            nu: axis(x_nu, self.nu),
+        }
+    }
+
     pub fn cells(&self) -> usize {
         self.r * self.mu * self.mu_s * self.nu
     }
@@ -198,14 +222,16 @@ impl Table4 {
     /// A log table answers `L / d` (per unit ray length): see [`super::coords::Lookup`].
     #[inline]
     pub fn sample(&self, x_r: f64, x_mu: f64, ground: bool, x_mu_s: f64, x_nu: f64) -> Vec4 {
+        self.sample_at(&self.grid.corners(x_r, x_mu, ground, x_mu_s, x_nu))
+    }
+
+    /// [`Table4::sample`] at corners made on this table's grid ([`Grid4::corners`]).
+    #[inline]
+    pub fn sample_at(&self, c: &Corners) -> Vec4 {
         let g = self.grid;
-        let half = g.half_mu();
-        let (r0, r1, wr) = axis(x_r, g.r);
-        let (m0, m1, wm) = axis(x_mu, half);
-        let offset = if ground { 0 } else { half };
-        let (m0, m1) = (m0 + offset, m1 + offset);
-        let (s0, s1, ws) = axis(x_mu_s, g.mu_s);
-        let (n0, n1, wn) = axis(x_nu, g.nu);
+        debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
+        let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
+        let ((s0, s1, ws), (n0, n1, wn)) = (c.mu_s, c.nu);
         let d = &self.data;
         let plane = |ir: usize, im: usize| {
             let base = (ir * g.mu + im) * g.mu_s;
