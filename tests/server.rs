@@ -604,6 +604,14 @@ fn bad_input_gets_a_problem_naming_the_field() {
             "JSON",
         ),
         ("not JSON", raw("sun=1"), 400, "JSON"),
+        // serde reads a struct from an array too; the schema says object.
+        ("an array", raw("[]"), 422, "body"),
+        (
+            "an array of a sun",
+            raw(r#"[{"zenith_deg": 1}]"#),
+            422,
+            "body",
+        ),
         (
             "trailing garbage",
             raw(r#"{"sun": {"zenith_deg": 1}, "views": [{"zenith_deg": 1}]} x"#),

@@ -41,6 +41,8 @@ CROSS_FIELD = [
     r"far_m|near_m|size",
     # domain full takes no observer or sun; scene needs a sun
     r"domain|observer",
+    # radiance images need three wavelengths, or channels at 680, 550 and 440 nm
+    r"units",
 ]
 CROSS = re.compile("^(" + "|".join(CROSS_FIELD) + ")$")
 

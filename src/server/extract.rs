@@ -71,6 +71,13 @@ fn is_json(headers: &HeaderMap) -> bool {
 /// default), and a number with an integral value is an integer whichever way it is written
 /// (`27.0` is JSON Schema's integer 27, which serde would refuse for an integer field).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    // Every request body is a JSON object; serde would also read a struct from an array
+    // (`[]` as every field left out). A body that is not JSON at all stays a syntax error.
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{')
+        && serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok()
+    {
+        return Err(ApiError::invalid("body", "must be a JSON object"));
+    }
     // Most bodies hold no `null` and no integer spelled as a float: serde's direct reading
     // then gives the same value at a fifth of the cost. Anything else (a `null` token, or a
     // body serde refuses) is read through the value below, which has the last word.
