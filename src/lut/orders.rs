@@ -34,64 +34,11 @@ use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use glam::Vec4;
-use serde::Serialize;
 
+mod report;
 mod tail;
+pub use report::{ORDER_LOOP, OrderReport};
 use tail::lane_sums;
-
-/// [`OrderReport::method`] of the order loop.
-pub const ORDER_LOOP: &str = "order loop";
-
-/// How the order loop ended.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct OrderReport {
-    /// Scattering orders computed one by one (1 = single scattering only); the orders after
-    /// them are the tail (`tail_rel`).
-    pub orders_computed: u32,
-    /// How the orders were summed: `"order loop"` (order by order on the coarse grid, a
-    /// geometric tail added) or `"moments and transfer series"` (the scene plan of a thin
-    /// sky: order 2 from the moments of order 1, orders ≥ 3 as one transfer series; see
-    /// `lut::transfer`).
-    pub method: &'static str,
-    /// Whether the last order was below the tolerance.
-    pub converged: bool,
-    /// Relative size of the last order computed, δ_n.
-    pub last_order_rel: f64,
-    /// Ratio of the last two orders, q (0 when fewer than three orders ran).
-    pub ratio: f64,
-    /// Relative size of the geometric tail added after the last order (0 if none).
-    pub tail_rel: f64,
-    /// Estimated relative error left in the multiple-scattering sum.
-    pub estimated_remaining_rel: f64,
-    /// L1 norm of each order over the coarse grid, order 1 first (summed over channel groups).
-    pub order_norms: Vec<f64>,
-}
-
-impl OrderReport {
-    /// One report for several channel groups: the worst of each figure.
-    pub fn merge(reports: &[OrderReport]) -> OrderReport {
-        let mut m = OrderReport {
-            converged: true,
-            ..Default::default()
-        };
-        for r in reports {
-            m.method = r.method;
-            m.orders_computed = m.orders_computed.max(r.orders_computed);
-            m.converged &= r.converged;
-            m.last_order_rel = m.last_order_rel.max(r.last_order_rel);
-            m.ratio = m.ratio.max(r.ratio);
-            m.tail_rel = m.tail_rel.max(r.tail_rel);
-            m.estimated_remaining_rel = m.estimated_remaining_rel.max(r.estimated_remaining_rel);
-            if m.order_norms.len() < r.order_norms.len() {
-                m.order_norms.resize(r.order_norms.len(), 0.0);
-            }
-            for (a, b) in m.order_norms.iter_mut().zip(&r.order_norms) {
-                *a += b;
-            }
-        }
-        m
-    }
-}
 
 /// What the order loop hands back for one channel group.
 pub struct Orders {
@@ -104,14 +51,14 @@ pub struct Orders {
 
 /// L1 norm over the coarse grid's cells of each of the radiance fields `fields`
 /// `l_k(r, μ, ground, μs, ν)`: the order-1 term of the convergence measure (and the lobe's
-/// share of the others). `fields(probe, out)` writes every field's value at one cell.
+/// share of the others). `fields((r, μ, ground), (μs, ν), out)` writes every field's value
+/// at one cell.
 fn field_norms(
     shell: &Shell,
     grid: &Grid4,
     rays: &Rays,
     count: usize,
-    fields: &(dyn Fn(&Probe, &mut [Vec4]) + Sync),
-    opacity: Option<&Opacity>,
+    fields: impl Fn((f64, f64, bool), (f64, f64), &mut [Vec4]),
 ) -> Vec<f64> {
     let mut sum = vec![0.0; count];
     let mut v = vec![Vec4::ZERO; count];
@@ -122,8 +69,7 @@ fn field_norms(
             for &mu_s in &mu_s_cells {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(grid, inu, mu, mu_s);
-                    let probe = Probe::new(shell, (r, mu, ground), (mu_s, nu), opacity);
-                    fields(&probe, &mut v);
+                    fields((r, mu, ground), (mu_s, nu), &mut v);
                     for (s, v) in sum.iter_mut().zip(&v) {
                         *s += (v.x + v.y + v.z + v.w) as f64;
                     }
@@ -216,6 +162,20 @@ pub fn compute(inputs: &OrderInputs, groups: &[GroupInput]) -> Vec<Orders> {
     out.into_iter().flatten().collect()
 }
 
+/// When a class's order loops stop and what they add after the last order: the same for
+/// every group of the class.
+#[derive(Clone, Copy)]
+struct Rules {
+    /// The most orders computed ([`OrderInputs::cap`]).
+    cap: u32,
+    /// Whether the geometric tail is added (the caller did not fix the number of orders).
+    extrapolate: bool,
+    tolerance: f64,
+    /// Whether the class has a forward-lobe grid (its texels' ratios do not measure the
+    /// series: [`tail`]).
+    forward_lobe: bool,
+}
+
 /// Where one group's order loop stands.
 struct GroupLoop<'a> {
     input: GroupInput<'a>,
@@ -269,8 +229,12 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         options,
         spec,
     } = *inputs;
-    let cap = inputs.cap();
-    let extrapolate = options.max_orders.is_none();
+    let rules = Rules {
+        cap: inputs.cap(),
+        extrapolate: options.max_orders.is_none(),
+        tolerance: options.tolerance,
+        forward_lobe,
+    };
     let (irr_r, irr_mu_s) = spec.irradiance;
     let zeros = IrradianceTable::zeros(*shell, irr_r, irr_mu_s, spec.irradiance_mu_s_range);
     let directions = Directions::new(spec.directions.0, spec.directions.1);
@@ -290,18 +254,13 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
-    let norms1 = field_norms(
-        shell,
-        &grid,
-        &rays,
-        groups.len(),
-        &|p, out| {
-            for (o, f) in out.iter_mut().zip(&fields1) {
-                *o = f.radiance_at(shell, p);
-            }
-        },
-        None,
-    );
+    let norms1 = field_norms(shell, &grid, &rays, groups.len(), |ray, sun, out| {
+        // One probe for every group's field (order 1 is stored as it is: no opacity).
+        let p = Probe::new(shell, ray, sun, None);
+        for (o, f) in out.iter_mut().zip(&fields1) {
+            *o = f.radiance_at(shell, &p);
+        }
+    });
     let e1 = irradiance(&ctx, &fields1.iter().collect::<Vec<_>>(), &zeros);
     let mut state: Vec<GroupLoop> = groups
         .iter()
@@ -336,7 +295,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             done: false,
         })
         .collect();
-    for n in 2..=cap {
+    for n in 2..=rules.cap {
         let active: Vec<usize> = (0..state.len()).filter(|&k| !state[k].done).collect();
         if active.is_empty() {
             break;
@@ -377,7 +336,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             .iter()
             .zip(densities)
             .zip(orders)
-            .map(|((&k, j), order)| state[k].account(&ctx, n, extrapolate, j, order))
+            .map(|((&k, j), order)| state[k].account(&ctx, n, rules, j, order))
             .collect();
         // E^(n) of every active group, from L^(n) as the next order reads it.
         let fields: Vec<Field> = active
@@ -392,15 +351,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         let e_n = irradiance(&ctx, &fields.iter().collect::<Vec<_>>(), &zeros);
         drop(fields);
         for ((&k, st), e_n) in active.iter().zip(steps).zip(e_n) {
-            state[k].finish_order(
-                n,
-                cap,
-                extrapolate,
-                options.tolerance,
-                forward_lobe,
-                st,
-                e_n,
-            );
+            state[k].finish_order(n, rules, st, e_n);
         }
     }
     state.into_iter().map(GroupLoop::into_orders).collect()
@@ -412,7 +363,7 @@ impl GroupLoop<'_> {
         &mut self,
         ctx: &OrderContext,
         n: u32,
-        extrapolate: bool,
+        rules: Rules,
         j: super::multiple::Density,
         order: Table4,
     ) -> OrderStep {
@@ -436,11 +387,9 @@ impl GroupLoop<'_> {
                     &grid,
                     ctx.rays,
                     1,
-                    &|p, out| {
-                        out[0] =
-                            sunframe::sample_radiance(t, shell, p.r, p.mu, p.ground, p.mu_s, p.nu)
+                    |(r, mu, ground), (mu_s, nu), out| {
+                        out[0] = sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu)
                     },
-                    None,
                 )[0]
             });
         self.total_norm += norm;
@@ -459,7 +408,7 @@ impl GroupLoop<'_> {
         };
         self.prev_norm = norm;
         let q = report.ratio;
-        let tail_error = if extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
+        let tail_error = if rules.extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
             report.last_order_rel * (q - self.prev_ratio).abs() / ((1.0 - q) * (1.0 - q))
         } else {
             f64::INFINITY
@@ -483,17 +432,13 @@ impl GroupLoop<'_> {
 
     /// Decides after order n (with its ground irradiance `e_n`) whether the series has
     /// converged; if so adds the geometric tail and stops, else moves on to order n + 1.
-    #[allow(clippy::too_many_arguments)]
-    fn finish_order(
-        &mut self,
-        n: u32,
-        cap: u32,
-        extrapolate: bool,
-        tolerance: f64,
-        forward_lobe: bool,
-        st: OrderStep,
-        e_n: IrradianceTable,
-    ) {
+    fn finish_order(&mut self, n: u32, rules: Rules, st: OrderStep, e_n: IrradianceTable) {
+        let Rules {
+            cap,
+            extrapolate,
+            tolerance,
+            forward_lobe,
+        } = rules;
         let OrderStep {
             order,
             lobe_j,
