@@ -155,12 +155,7 @@ impl LutSet {
         // every group.
         probes.clear();
         if let Some(g0) = self.groups.first() {
-            // (`at_radius` takes ρ(r) once for the horizon and both table coordinates.)
-            probes.extend(segs.iter().map(|s| {
-                g0.sun
-                    .at_radius(s.r_mid)
-                    .probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
-            }));
+            g0.sun.probes_along((r, mu_s, nu), segs, probes);
         }
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.of(&ray, segs);

@@ -14,6 +14,7 @@ use super::aerial::{SegmentLight, SegmentScratch};
 use super::lobe;
 use super::medium::transmittance_of;
 use super::segments::{Segment, segment_weights};
+use super::transmittance::SunProbe;
 use super::{LutSet, coords, transfer};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::{
@@ -42,8 +43,11 @@ pub struct ColumnScratch {
     segs: Vec<Segment>,
     weights: Vec<Vec4>,
     ends: Vec<SliceEnd>,
-    /// The transfer series' nodes of each slice, shared by the groups.
+    /// Shared by the groups: the transfer series' nodes of each slice, the sun's geometry
+    /// and the forward lobe's lookups at each piece.
     nodes: Vec<transfer::Nodes>,
+    probes: Vec<Option<SunProbe>>,
+    lobe_at: Vec<coords::Lookup>,
     segment: SegmentScratch,
 }
 
@@ -96,11 +100,12 @@ impl LutSet {
             weights,
             ends,
             nodes,
+            probes,
+            lobe_at,
             ..
         } = scratch;
-        let mut lobe_at = Vec::new();
         if self.groups.iter().any(|g| g.lobe_density.is_some()) {
-            lobe::lookups(&self.shell, &ray, segs, &mut lobe_at);
+            lobe::lookups(&self.shell, &ray, segs, lobe_at);
         }
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.resize_with(ends.len(), Default::default);
@@ -120,18 +125,10 @@ impl LutSet {
         );
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;
-        // The sun's geometry at each piece, the same for every group.
-        let probes: Vec<_> = match self.groups.first() {
-            Some(g0) => segs
-                .iter()
-                .map(|s| {
-                    g0.sun
-                        .at_radius(s.r_mid)
-                        .probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
-                })
-                .collect(),
-            None => Vec::new(),
-        };
+        probes.clear();
+        if let Some(g0) = self.groups.first() {
+            g0.sun.probes_along((r, mu_s, nu), segs, probes);
+        }
         for (gi, g) in self.groups.iter().enumerate() {
             let c = &g.coefficients;
             segment_weights(c, segs, weights);

@@ -259,6 +259,23 @@ pub struct SunProbe {
 }
 
 impl SunTransmittance {
+    /// The sun's geometry ([`SunProbe`]) at the middle of every segment of the ray from radius
+    /// r, the sun at zenith cosine `mu_s` and at cosine `nu` from the view, into `out`: what
+    /// every group's single scattering along the ray reads.
+    pub fn probes_along(
+        &self,
+        (r, mu_s, nu): (f64, f64, f64),
+        segs: &[super::segments::Segment],
+        out: &mut Vec<Option<SunProbe>>,
+    ) {
+        out.clear();
+        // (`at_radius` takes ρ(r) once for the horizon and both table coordinates.)
+        out.extend(segs.iter().map(|s| {
+            self.at_radius(s.r_mid)
+                .probe(crate::geometry::mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
+        }));
+    }
+
     /// `T(x→sun)` times the visible fraction of the disc at a probe made by any group's
     /// [`SunAtRadius`] of the same set.
     #[inline]
