@@ -36,27 +36,20 @@ impl<'a> ColourView<'a> {
                 })
             })
             .collect();
-        let apply = |v: &[Vec4]| -> Vec3A {
-            let mut out = [0.0f32; 3];
-            for (m, l) in matrix.iter().zip(v) {
-                for (o, m) in out.iter_mut().zip(m) {
-                    *o += m.dot(*l);
-                }
-            }
-            Vec3A::from_array(out)
-        };
+        // Per texel and part (Rayleigh, Mie, rest): out_o = Σ_groups m_k[o] · part_k.
         let cells = view
             .cells
             .chunks(g.max(1))
             .map(|texel| {
-                let pick = |f: fn(&crate::lut::skyview::Components) -> Vec4| -> Vec<Vec4> {
-                    texel.iter().map(f).collect()
-                };
-                [
-                    apply(&pick(|c| c.rayleigh)),
-                    apply(&pick(|c| c.mie)),
-                    apply(&pick(|c| c.rest)),
-                ]
+                let mut out = [[0.0f32; 3]; 3];
+                for (m, c) in matrix.iter().zip(texel) {
+                    for (part, l) in out.iter_mut().zip([c.rayleigh, c.mie, c.rest]) {
+                        for (o, m) in part.iter_mut().zip(m) {
+                            *o += m.dot(l);
+                        }
+                    }
+                }
+                out.map(Vec3A::from_array)
             })
             .collect();
         ColourView { view, cells }

@@ -187,7 +187,7 @@ where
     Ok(buf.into_inner())
 }
 
-/// Radiance RGBE, run-length form with literal runs ([`super::hdr_raw`]).
+/// Radiance RGBE, run-length encoded ([`super::hdr_raw`]).
 pub fn encode_hdr(map: &EnvMap) -> Result<Vec<u8>, String> {
     Ok(super::hdr_raw::encode(map))
 }
