@@ -16,7 +16,7 @@ use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
 use skyserve::bench::energy::hemisphere_flux;
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
-use skyserve::reference::{ReferenceOptions, radiance_many};
+use skyserve::reference::{ReferenceOptions, radiance_many, single_scattering};
 use skyserve::render::{RadianceParts, radiance};
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -209,6 +209,14 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
             0.0,
             TOP,
         ),
+        // +0.3 / +3.6 / +8.7 % before the thick sky's order 1 was fixed.
+        (
+            "rayleigh ×10, albedo 0",
+            rayleigh(10.0, 0.0),
+            Quality::Draft,
+            60.0,
+            SPACE,
+        ),
     ];
     for (name, p, q, sun, observer) in cases {
         let b = balance(&p, q, Plan::Full, sun, observer);
@@ -228,11 +236,69 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
 }
 
+/// Order 1 of an optically thick sky, sent up through the top, against the reference's
+/// quadrature of single scattering over the same hemisphere: the light every later order
+/// starts from. Rayleigh ×10 over a white ground (measured: full set at `draft` +0.1 / +0.9 /
+/// +2.2 % at sun 30°, scene plan within 0.4 %; before its transmittance to the sun was
+/// interpolated in log and the full set's single scattering given day texels, +0.5 / +4.1 /
+/// +8.9 % (full, sun 60°) and +4.9 % in the blue (scene)).
+#[test]
+fn single_scattering_of_a_thick_sky_leaves_the_top_as_the_quadrature_says() {
+    let p = rayleigh(10.0, 1.0);
+    let atm = atmosphere(&p);
+    let one = |quality| LutOptions {
+        quality,
+        max_orders: Some(1),
+        ..Default::default()
+    };
+    for sun_zenith in [30.0, 60.0] {
+        let sun = sun_at(sun_zenith);
+        let truth = hemisphere_flux(
+            |v| single_scattering(&atm, TOP, v.to_array(), sun.to_array(), 1e-5),
+            -1.0,
+        );
+        let scene = |q| {
+            LutSet::build_domain(
+                atm.clone(),
+                one(q),
+                Domain::Scene {
+                    observer_radius: TOP,
+                    mu_s: sun.y,
+                    ground_views: true,
+                },
+            )
+        };
+        let cases = [
+            (
+                "full, draft",
+                LutSet::build(atm.clone(), one(Quality::Draft)),
+                0.025,
+            ),
+            ("scene, draft", scene(Quality::Draft), 0.01),
+            ("scene, balanced", scene(Quality::Balanced), 0.01),
+        ];
+        for (name, lut, bound) in cases {
+            let up = hemisphere_flux(|v| radiance(&lut, TOP, v, sun, NO_SUN), -1.0);
+            let e: [f64; 3] = std::array::from_fn(|c| up[c] / truth[c] - 1.0);
+            println!(
+                "order 1, {name}, sun {sun_zenith}°: {:+.4} {:+.4} {:+.4}",
+                e[0], e[1], e[2]
+            );
+            assert!(
+                e.iter().all(|e| e.abs() <= bound),
+                "{name}: {e:?} over ±{bound}"
+            );
+        }
+    }
+}
+
 /// Cases that miss the 1 % / 2 % target (docs/accuracy.md, "Energy"): the scene plan of a
-/// thick sky gains light (Rayleigh ×10, white ground, sun 30°: +0.3 / +1.9 / +6.4 %), `draft`
-/// Rayleigh ×10 gains up to +9 % in the blue, a τ = 2 haze loses 5 % in the blue at `draft`,
-/// and a τ = 5 haze over a black ground is −4 / −5 / −6 % in the scene plan and +18 / +16 /
-/// +12 % in the full set at `draft`.
+/// thick sky gains light in its orders ≥ 2 (Rayleigh ×10, white ground, sun 30°: −0.1 / +0.5
+/// / +2.6 % at `balanced`, +0.1 / +1.5 / +5.1 % at `draft`; +0.3 / +1.9 / +6.4 % and up to
+/// +18 % before order 1 was fixed), a τ = 2 haze loses 5 % in the blue at `draft`, and a
+/// τ = 5 haze over a black ground is −4 / −5 / −6 % in the scene plan and +18 / +16 / +12 %
+/// in the full set at `draft`. (The full set of Rayleigh ×10 at `draft`, +9 % in the blue
+/// before, is now within the bound: [`thick_rayleigh_skies_seen_from_above_conserve_energy`].)
 #[test]
 #[ignore = "known misses of the energy target; see docs/accuracy.md"]
 fn thick_skies_of_every_plan_conserve_energy() {
@@ -249,14 +315,6 @@ fn thick_skies_of_every_plan_conserve_energy() {
         ));
     }
     let black = rayleigh(10.0, 0.0);
-    failed.extend(check(
-        "rayleigh ×10",
-        &black,
-        Quality::Draft,
-        Plan::Full,
-        60.0,
-        SPACE,
-    ));
     failed.extend(check(
         "rayleigh ×10",
         &black,

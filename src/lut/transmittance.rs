@@ -113,8 +113,22 @@ pub fn unit(i: usize, n: usize) -> f64 {
     super::table::Grid4::unit(i, n)
 }
 
-/// Transmittance to the sun for one channel group: `exp(−τ)` of the column table, with the
-/// exponential taken once per texel instead of once per lookup.
+/// Vertical optical depth (ground to top, any channel) above which a sky is optically thick:
+/// its transmittance to the sun falls by more than a factor e from the top to the ground, and
+/// by several between neighbouring texels of the table, where a chord of `e^{−τ}` is
+/// `cosh(Δ/2)` too high at its middle (2 % at Δ = 0.4). Earth's clear sky (0.36 at 400 nm)
+/// is not thick; Rayleigh ×10 on a near plane-parallel planet (2.6 at 440 nm) is: its scene
+/// plan sent up 4.9 % too much single-scattered blue, 0.4 % once interpolated in log
+/// (docs/accuracy.md, "Energy").
+pub const THICK_OPTICAL_DEPTH: f32 = 1.0;
+
+/// Floor of a log table of T: `e^{−30}` (no light), well above the subnormals.
+const LN_T_MIN: f32 = -30.0;
+
+/// Transmittance to the sun for one channel group, from the column table: `exp(−τ)` per
+/// texel, interpolated linearly (the exponential once per texel instead of once per lookup),
+/// or, in an optically thick sky, `−τ` interpolated and exponentiated per lookup
+/// ([`THICK_OPTICAL_DEPTH`]; [`SunTransmittance::is_log`]).
 #[derive(Clone, Debug)]
 pub struct SunTransmittance {
     pub shell: Shell,
@@ -123,20 +137,54 @@ pub struct SunTransmittance {
 }
 
 impl SunTransmittance {
-    pub fn new(
+    /// The largest vertical optical depth, ground to top, over the channels of `groups`.
+    pub fn vertical_optical_depth(
         columns: &ColumnTable,
-        g: &super::medium::GroupCoefficients,
+        groups: &[super::medium::GroupCoefficients],
+    ) -> f32 {
+        let up = columns.to_top(columns.shell.bottom_radius, 1.0);
+        groups
+            .iter()
+            .map(|g| g.optical_depth(up).max_element())
+            .fold(0.0, f32::max)
+    }
+
+    /// The sun's transmittance of every channel group of a set, all interpolated the same way
+    /// (in `ln T` when `log`), so that the channels of one sky never disagree on it.
+    pub fn of_groups(
+        columns: &ColumnTable,
+        groups: &[super::medium::GroupCoefficients],
         sun_angular_radius: f64,
-    ) -> Self {
-        let mut table = columns.table.clone();
-        for t in &mut table.data {
-            *t = super::medium::transmittance_of(g.optical_depth(*t));
-        }
-        SunTransmittance {
-            shell: columns.shell,
-            table,
-            sun_angular_radius,
-        }
+        log: bool,
+    ) -> Vec<SunTransmittance> {
+        groups
+            .iter()
+            .map(|g| {
+                let mut table = columns.table.clone();
+                if log {
+                    for t in &mut table.data {
+                        *t = (-g.optical_depth(*t)).max(Vec4::splat(LN_T_MIN));
+                    }
+                    table.log = true;
+                    // Padding lanes hold ln 1 = 0: they answer 1, as a linear table's do.
+                    table.live = Vec4::ONE;
+                } else {
+                    for t in &mut table.data {
+                        *t = super::medium::transmittance_of(g.optical_depth(*t));
+                    }
+                }
+                SunTransmittance {
+                    shell: columns.shell,
+                    table,
+                    sun_angular_radius,
+                }
+            })
+            .collect()
+    }
+
+    /// Whether the table is interpolated in `ln T` ([`THICK_OPTICAL_DEPTH`]).
+    pub fn is_log(&self) -> bool {
+        self.table.log
     }
 
     /// `T(x→sun)` times the visible fraction of the disc; zero once the sun is set at x.

@@ -178,6 +178,7 @@ pub fn radiance_monte_carlo(
         return zeros;
     }
     let m = Media::new(atm, opts.quadrature_tolerance);
+    let last = opts.max_orders.unwrap_or(u32::MAX);
     let paths = opts.paths.max(2);
     let samples: Vec<f64> = (0..paths)
         .into_par_iter()
@@ -321,7 +322,9 @@ pub fn transmittance(atm: &Atmosphere, r: f64, mu: f64, distance: f64) -> Vec<f6
 
 /// Energy bookkeeping by Monte Carlo light tracing: one unit of flux per path enters at the
 /// top, at `(0, top, 0)`, travelling along `−ω_sun` with `ω_sun = (√(1 − μs²), μs, 0)`
-/// (a collimated beam: the disc is not spread), and is followed through all orders; the
+/// (a collimated beam: the disc is not spread), and is followed through `opts.max_orders`
+/// orders (all when `None`: the escaped flux of orders ≤ k is what tables capped at k orders
+/// send up); the
 /// fractions that escape through the top, are absorbed by the ground, or are absorbed in the
 /// atmosphere are returned (they sum to 1 in expectation, up to the vertex cap). Meant for
 /// near plane-parallel planets, where one entry point stands for the whole top. Zero for
@@ -348,6 +351,7 @@ pub fn energy_balance(
     let sun = DVec3::new(((1.0 - mu) * (1.0 + mu)).sqrt(), mu, 0.0);
     let start = DVec3::new(0.0, atm.top_radius, 0.0);
     let m = Media::new(atm, opts.quadrature_tolerance);
+    let last = opts.max_orders.unwrap_or(u32::MAX);
     let paths = opts.paths.max(2);
     let samples: Vec<f64> = (0..paths)
         .into_par_iter()
@@ -361,7 +365,7 @@ pub fn energy_balance(
                 ground,
                 atmosphere,
             };
-            montecarlo::energy_path(&m, start, -sun, &mut rng, flux);
+            montecarlo::energy_path(&m, (start, -sun), last, &mut rng, flux);
             out
         })
         .collect();

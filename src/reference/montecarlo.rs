@@ -421,14 +421,23 @@ pub(crate) struct Flux<'a> {
     pub atmosphere: &'a mut [f64],
 }
 
-/// One light path entering at `start` (on the top sphere) along `dir`, all orders. Absorption
-/// in the atmosphere is scored with the collision estimator `u_c (μe_c − μs_c)`.
-pub(crate) fn energy_path(m: &Media, start: DVec3, dir: DVec3, rng: &mut Rng, flux: Flux<'_>) {
+/// One light path entering at `start` (on the top sphere) along `dir`, followed through at
+/// most `max_orders` vertices (scattering events and ground bounces; what is left after them
+/// is counted nowhere). Absorption in the atmosphere is scored with the collision estimator
+/// `u_c (μe_c − μs_c)`.
+pub(crate) fn energy_path(
+    m: &Media,
+    (start, dir): (DVec3, DVec3),
+    max_orders: u32,
+    rng: &mut Rng,
+    flux: Flux<'_>,
+) {
     let n = m.channels;
     let mut w = vec![1.0; n];
     let mut x = start;
     let mut dir = dir;
-    for _ in 0..MAX_VERTICES {
+    // Flight k leaves the k-th vertex: light that escapes on it is of order k.
+    for _ in 0..=max_orders.min(MAX_VERTICES) {
         let ev = flight(m, x, dir, &w, rng);
         let next = match ev.kind {
             Kind::Escape => {

@@ -128,3 +128,41 @@ fn absorbing_slab_follows_beer_lambert() {
         assert_eq!(e.escaped_top[c], 0.0);
     }
 }
+
+#[test]
+fn light_paths_cut_at_one_vertex_send_up_the_quadratures_single_scattering() {
+    // The light tracer's flux of order 1 (`max_orders: 1`) is what the order-1 quadrature
+    // sends up through the top: ∫ L₁ |μ| dω over the downward views from the top, per unit
+    // μs E, the sunlit ground's reflection included in both.
+    let bottom = 1e8;
+    let top = bottom + 60_000.0;
+    let mut p = base(bottom, top, 0.5);
+    p.rayleigh = rayleigh(4.0, 8000.0);
+    let atm = build(&p);
+    let mu_s: f64 = 0.6;
+    let sun = [(1.0 - mu_s * mu_s).sqrt(), mu_s, 0.0];
+    let light = energy_balance(&atm, mu_s, &opts(20_000, 4, Some(1)));
+    // Midpoint rule: 32 cosines × 24 azimuths of the lower hemisphere.
+    let (n_mu, n_phi) = (32, 24);
+    let mut flux = [0.0; 3];
+    for i in 0..n_mu {
+        let mu = (i as f64 + 0.5) / n_mu as f64;
+        let s = (1.0 - mu * mu).sqrt();
+        for j in 0..n_phi {
+            let phi = (j as f64 + 0.5) / n_phi as f64 * 2.0 * PI;
+            let view = [s * phi.cos(), -mu, s * phi.sin()];
+            let l = single_scattering(&atm, top, view, sun, 1e-5);
+            for c in 0..3 {
+                flux[c] += l[c] * mu / n_mu as f64 * 2.0 * PI / n_phi as f64;
+            }
+        }
+    }
+    for c in 0..3 {
+        let quad = flux[c] / (p.solar_irradiance[c] * mu_s);
+        let (mc, sigma) = (light.escaped_top[c], light.escaped_top_std_error[c]);
+        assert!(
+            (mc - quad).abs() < 4.0 * sigma + 2e-3,
+            "channel {c}: light paths {mc} ± {sigma}, quadrature {quad}"
+        );
+    }
+}

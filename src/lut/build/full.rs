@@ -3,8 +3,13 @@
 use super::multiple::{multiple_grid, record_lobe};
 use super::{Assembly, Made, domain_shell, order_loop_groups};
 use crate::atmosphere::Atmosphere;
+use crate::geometry::param::SunAxis;
+use crate::lut::medium::GroupCoefficients;
 use crate::lut::multiple::IrradianceTable;
+use crate::lut::quality::QualitySpec;
 use crate::lut::single::{self, SingleScattering};
+use crate::lut::table::Grid4;
+use crate::lut::transmittance::SunTransmittance;
 use crate::lut::{Domain, GroupLut, LutOptions, LutSet, OrderReport, StageTimings};
 use std::sync::Arc;
 use std::time::Instant;
@@ -67,6 +72,24 @@ pub(super) fn transmittance(atmosphere: Arc<Atmosphere>, options: LutOptions) ->
     })
 }
 
+/// The single-scattering grid: the quality's, whose sun axis crowds toward the horizon for
+/// twilight, unless the sky is optically thick where the sun shines (its transmittance to
+/// the sun is interpolated in log, [`SunTransmittance::is_log`]). Then the light of a
+/// sunlit sky falls steeply with the sun's zenith angle too, and Bruneton's map gives the
+/// whole day too few texels (on a near plane-parallel planet μs ∈ [0.5, 1] falls within one
+/// interval of 32): the grid takes the half-even axis of the order loop instead (Rayleigh ×10,
+/// sun 60°, `draft`: the single-scattered blue sent up went from +9.5 % to +1.5 %).
+fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
+    if suns.iter().any(|(_, s)| s.is_log()) {
+        Grid4 {
+            sun_axis: SunAxis::Even,
+            ..spec.single
+        }
+    } else {
+        spec.single
+    }
+}
+
 /// Every altitude and sun: 4-D single scattering at full resolution, the order loop on the
 /// coarse grid.
 pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
@@ -80,7 +103,8 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
     let suns = a.group_suns();
     let t2 = Instant::now();
     let pairs: Vec<_> = suns.iter().map(|(c, s)| (c, s)).collect();
-    let singles = single::build_groups(&shell, &a.media, &pairs, spec.single, spec.single_steps);
+    let single_grid = single_grid(&spec, &suns);
+    let singles = single::build_groups(&shell, &a.media, &pairs, single_grid, spec.single_steps);
     // Stored as ln(L/d) for geometric interpolation (twilight, horizon).
     let singles: Vec<_> = singles.into_iter().map(|ss| ss.into_log(&shell)).collect();
     timing.single += t2.elapsed().as_secs_f64() * 1e3;
@@ -99,8 +123,16 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
     a.plan.built(
         "single scattering",
         format!(
-            "{}×{}×{}×{} (r×μ×μs×ν), {} segments per ray",
-            spec.single.r, spec.single.mu, spec.single.mu_s, spec.single.nu, spec.single_steps
+            "{}×{}×{}×{} (r×μ×μs×ν), {} segments per ray, sun axis {}",
+            single_grid.r,
+            single_grid.mu,
+            single_grid.mu_s,
+            single_grid.nu,
+            spec.single_steps,
+            match single_grid.sun_axis {
+                SunAxis::Twilight => "crowded toward the horizon (twilight)",
+                _ => "half even in μs (an optically thick sky)",
+            }
         ),
     );
     timing.total = t0.elapsed().as_secs_f64() * 1e3;

@@ -18,7 +18,7 @@ use super::medium::{GroupCoefficients, Media};
 use super::orders::{self, OrderInputs};
 use super::single::SingleScattering;
 use super::skyview::SkyView;
-use super::transmittance::{ColumnTable, SunTransmittance};
+use super::transmittance::{ColumnTable, SunTransmittance, THICK_OPTICAL_DEPTH};
 use super::{
     Domain, GroupLut, LutOptions, LutSet, OrderReport, Plan, QualitySpec, StageTimings, lobe,
 };
@@ -219,14 +219,23 @@ impl Assembly {
 
     /// Every channel group's coefficients and transmittance to the sun.
     fn group_suns(&self) -> Vec<(GroupCoefficients, SunTransmittance)> {
-        GroupCoefficients::groups(&self.atmosphere)
-            .into_iter()
-            .map(|c| {
-                let sun =
-                    SunTransmittance::new(&self.columns, &c, self.atmosphere.sun_angular_radius);
-                (c, sun)
-            })
-            .collect()
+        let groups = GroupCoefficients::groups(&self.atmosphere);
+        // In log where the sky is optically thick ([`THICK_OPTICAL_DEPTH`]), unless it keeps a
+        // forward-lobe grid: a haze's tables have errors of their own that the chord had been
+        // hiding (a τ = 5 haze over a black ground, `draft` scene plan: −5 % of the light
+        // with the chord, −36 % in log; docs/accuracy.md, "Energy").
+        let forward_lobe = groups
+            .iter()
+            .any(|c| lobe::strength(&self.shell, &self.media, c, &self.columns) > lobe::LOBE_MIN);
+        let thick =
+            SunTransmittance::vertical_optical_depth(&self.columns, &groups) > THICK_OPTICAL_DEPTH;
+        let suns = SunTransmittance::of_groups(
+            &self.columns,
+            &groups,
+            self.atmosphere.sun_angular_radius,
+            thick && !forward_lobe,
+        );
+        groups.into_iter().zip(suns).collect()
     }
 
     /// The set.

@@ -1,0 +1,118 @@
+//! Where a thick sky's light goes, order by order: the flux the tables send up through the
+//! top of a near plane-parallel planet (radius 1e8 m, no absorption) with the orders capped
+//! at k, against the reference's light tracer cut at k vertices (order 1: its quadrature).
+//!
+//! ```sh
+//! cargo run --release --example energy_by_order -- \
+//!     K_RAYLEIGH HAZE_TAU ALBEDO QUALITY full|scene SUN_ZENITH_DEG ORDERS [PATHS]
+//! # Rayleigh ×10 over a white ground, draft full set, sun 60°, orders 1, 2, 5 and all (0):
+//! cargo run --release --example energy_by_order -- 10 0 1 draft full 60 1,2,5,0 20000
+//! ```
+//!
+//! Each line: per channel, the tables' flux per unit μs·E, the reference's with its standard
+//! error, and their difference. Over a white ground all orders must come to 1.
+#![allow(clippy::needless_range_loop)]
+use glam::DVec3;
+use skyserve::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
+use skyserve::bench::energy::hemisphere_flux;
+use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
+use skyserve::reference::{ReferenceOptions, energy_balance, single_scattering};
+use skyserve::render::{RadianceParts, radiance};
+use std::f64::consts::PI;
+use std::sync::Arc;
+const BOTTOM: f64 = 1e8;
+const TOP: f64 = BOTTOM + 60_000.0;
+fn dir_mu(mu: f64, az: f64) -> DVec3 {
+    let s = (1.0 - mu * mu).max(0.0).sqrt();
+    DVec3::new(s * az.sin(), mu, -s * az.cos())
+}
+fn sky(k: f64, tau: f64, albedo: f64) -> AtmosphereParams {
+    let mut p = preset("earth-rgb").unwrap();
+    p.ozone = None;
+    p.mie = (tau > 0.0).then(|| MieParams {
+        scattering_per_m: vec![tau / 1200.0; 3],
+        extinction_per_m: vec![tau / 1200.0; 3],
+        scale_height_m: 1200.0,
+        g: 0.7,
+    });
+    for v in &mut p.rayleigh.as_mut().unwrap().scattering_per_m {
+        *v *= k;
+    }
+    p.bottom_radius_m = BOTTOM;
+    p.top_radius_m = TOP;
+    p.ground_albedo = vec![albedo; 3];
+    p.sun_angular_radius_rad = 0.0;
+    p
+}
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let k: f64 = a[1].parse().unwrap();
+    let tau: f64 = a[2].parse().unwrap();
+    let albedo: f64 = a[3].parse().unwrap();
+    let q = Quality::parse(&a[4]).unwrap();
+    let scene = a[5] == "scene";
+    let sun_deg: f64 = a[6].parse().unwrap();
+    let orders: Vec<u32> = a[7].split(',').map(|s| s.parse().unwrap()).collect();
+    let paths: usize = a.get(8).map_or(40000, |s| s.parse().unwrap());
+    let p = sky(k, tau, albedo);
+    let atm = Arc::new(Atmosphere::new(&p).unwrap());
+    let sun = dir_mu(sun_deg.to_radians().cos(), PI / 2.0);
+    for &n in &orders {
+        let opts = LutOptions {
+            quality: q,
+            max_orders: (n > 0).then_some(n),
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        let lut = if scene {
+            LutSet::build_domain(
+                atm.clone(),
+                opts,
+                Domain::Scene {
+                    observer_radius: TOP,
+                    mu_s: sun.y,
+                    ground_views: true,
+                },
+            )
+        } else {
+            LutSet::build(atm.clone(), opts)
+        };
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        let up = hemisphere_flux(
+            |v| radiance(&lut, TOP, v, sun, RadianceParts { sun_disc: false }),
+            -1.0,
+        );
+        let ro = ReferenceOptions {
+            paths,
+            seed: 5,
+            max_orders: (n > 0).then_some(n),
+            ..Default::default()
+        };
+        let mut e = energy_balance(&atm, sun.y, &ro);
+        if n == 1 {
+            let s1 = hemisphere_flux(
+                |v| single_scattering(&atm, TOP, v.to_array(), sun.to_array(), 1e-5),
+                -1.0,
+            );
+            for c in 0..3 {
+                e.escaped_top[c] = s1[c] / (p.solar_irradiance[c] * sun.y);
+                e.escaped_top_std_error[c] = 0.0;
+            }
+        }
+        let mut line = format!(
+            "orders {n:>2} ({} computed, {ms:.0} ms):",
+            lut.orders.orders_computed
+        );
+        for c in 0..3 {
+            let l = up[c] / (p.solar_irradiance[c] * sun.y);
+            line += &format!(
+                "  {:.4} ref {:.4}±{:.4} ({:+.2} %)",
+                l,
+                e.escaped_top[c],
+                e.escaped_top_std_error[c],
+                (l / e.escaped_top[c] - 1.0) * 100.0
+            );
+        }
+        println!("{line}");
+    }
+}
