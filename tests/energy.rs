@@ -357,12 +357,21 @@ fn thick_skies_of_every_plan_conserve_energy() {
 #[test]
 fn thick_skies_keep_their_light_in_the_scene_plan() {
     let cases = [
+        // −0.2 / −0.3 / −0.2 %; +0.3 / +1.9 / +6.4 % before the thick sky's order 1 was fixed.
         (
             "rayleigh ×10",
             rayleigh(10.0, 1.0),
             Quality::Balanced,
             30.0,
-            0.07,
+            0.01,
+        ),
+        // −0.4 / −0.4 / −0.7 %; +0.8 / +5.5 / +18 % before.
+        (
+            "rayleigh ×10",
+            rayleigh(10.0, 1.0),
+            Quality::Draft,
+            60.0,
+            0.02,
         ),
         ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.06),
     ];

@@ -312,14 +312,15 @@ pub fn components_at(lut: &super::LutSet, r: f64, view: DVec3, sun: DVec3, out: 
     })
 }
 
-/// The order-1 field of a scene's order loop: single scattering on its coarse grid.
+/// The order-1 field of a scene's order loop: single scattering on a coarse `grid`, `steps`
+/// segments per ray.
 pub fn coarse_single(
     shell: &Shell,
     media: &Media,
-    g: &GroupCoefficients,
-    sun: &SunTransmittance,
-    spec: &super::quality::QualitySpec,
+    (g, sun): (&GroupCoefficients, &SunTransmittance),
+    grid: super::table::Grid4,
+    steps: usize,
 ) -> SingleScattering {
     // Geometric interpolation, as the full set's tables: twilight falls exponentially.
-    single::build(shell, media, g, sun, spec.multiple, spec.multiple_steps).into_log(shell)
+    single::build(shell, media, g, sun, grid, steps).into_log(shell)
 }

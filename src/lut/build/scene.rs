@@ -5,6 +5,7 @@ use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_gro
 use crate::atmosphere::Atmosphere;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
+use crate::lut::table::Grid4;
 use crate::lut::transmittance::SunTransmittance;
 use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, lobe, scene};
 use std::sync::Arc;
@@ -85,12 +86,18 @@ pub(super) fn scene(
         orders = found.0;
         groups = transfer_groups(suns, found.1);
     } else {
-        thick_sky_grid(&mut a, &suns);
+        let order1 = thick_sky_grid(&mut a, &suns);
         let spec = a.spec;
         let inputs: Vec<_> = suns
             .into_iter()
             .map(|(coefficients, sun)| {
-                let ss = scene::coarse_single(&shell, &a.media, &coefficients, &sun, &spec);
+                let ss = scene::coarse_single(
+                    &shell,
+                    &a.media,
+                    (&coefficients, &sun),
+                    order1,
+                    spec.multiple_steps,
+                );
                 ((coefficients, sun), SingleScattering::none(), Some(ss))
             })
             .collect();
@@ -183,7 +190,16 @@ const THICK_TAU: f64 = 1.5;
 /// lobe's altitude rows when its strength passes [`lobe::LOBE_THICK`] (the sun's forward light
 /// falls by e^−τ across a layer the scene's rows cannot follow). Earth-like skies are below
 /// both and keep the scene's sizes. Says so in the plan.
-fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) {
+///
+/// Returns the grid of the loop's order-1 field: the loop's own, or in a sky past
+/// [`THICK_TAU`] without a forward-lobe grid one with the full set's single-scattering view
+/// texels. Order 1 is stored per
+/// unit ray length, and on the loop's view axis a ray toward the ground that saturates within
+/// a few kilometres is interpolated from texels far apart in length: Rayleigh ×10 over a white
+/// ground, `draft`, sun 60°, sent up +0.1 / +2.4 / +5.3 % more light than it received with the
+/// loop's 32 texels, −0.4 / −0.4 / −0.7 % with the single table's 64 (the loop's order 2 alone
+/// had been +1.6 % in the blue; docs/accuracy.md, "Energy").
+fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
     let column = a.columns.to_top(a.shell.bottom_radius, 1.0);
     let tau = suns
         .iter()
@@ -202,6 +218,16 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
             full.multiple.mu
         ));
     }
+    let mut order1 = a.spec.multiple;
+    // Not under a forward-lobe grid: a τ = 5 haze over a black ground went from −5 % of its
+    // light to −15 % (`draft`), an error of the haze's own that the coarse order 1 offset.
+    if tau > THICK_TAU && strength <= lobe::LOBE_MIN && order1.mu < full.single.mu {
+        order1.mu = full.single.mu;
+        why.push(format!(
+            "order 1 on {} view texels, as the full set's single scattering",
+            full.single.mu
+        ));
+    }
     if strength > lobe::LOBE_THICK && a.spec.lobe_r_factor < full.lobe_r_factor {
         a.spec.lobe_r_factor = full.lobe_r_factor;
         why.push(format!(
@@ -214,4 +240,5 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
     if !why.is_empty() {
         a.plan.built("thick-sky grid", why.join("; "));
     }
+    order1
 }
