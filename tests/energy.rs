@@ -373,6 +373,14 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             60.0,
             0.02,
         ),
+        // −0.4 / −0.7 / −1.2 %; +6.7 % in the blue before (optical depth 0.8: thick).
+        (
+            "rayleigh ×3",
+            rayleigh(3.0, 1.0),
+            Quality::Draft,
+            60.0,
+            0.02,
+        ),
         ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.06),
     ];
     for (name, p, q, sun, bound) in cases {

@@ -193,7 +193,8 @@ struct GroupLoop<'a> {
     total_norm: f64,
     prev_norm: f64,
     prev_ratio: f64,
-    prev_lanes: [f64; 4],
+    /// The per-channel sums of orders 2 … n−1 ([`tail::lane_sums`]).
+    lane_history: Vec<[f64; 4]>,
     done: bool,
 }
 
@@ -291,7 +292,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             total_norm,
             prev_norm: 0.0,
             prev_ratio: 0.0,
-            prev_lanes: [0.0; 4],
+            lane_history: Vec::new(),
             done: false,
         })
         .collect();
@@ -460,18 +461,23 @@ impl GroupLoop<'_> {
             } else {
                 0.0
             };
+            let mut rising = None;
             if extrapolate && tail > 0.0 {
-                self.add_tail(
+                rising = self.add_tail(
                     (&order, order_field.as_ref(), lobe_j.as_ref()),
                     e_n,
                     q,
-                    forward_lobe,
+                    (forward_lobe, !done),
                 );
                 self.report.tail_rel = self.report.last_order_rel * tail;
             }
             let report = &mut self.report;
             report.estimated_remaining_rel = if by_tail {
                 tail_error
+            } else if let Some(change) = rising {
+                // At the cap with the ratios' growth extrapolated: what that added is what
+                // the extrapolation may still get wrong.
+                report.last_order_rel * change
             } else if done {
                 // Beyond the tail, the error is that of the geometric model: one more order.
                 report.last_order_rel * q
@@ -483,7 +489,7 @@ impl GroupLoop<'_> {
             self.done = true;
             return;
         }
-        self.prev_lanes = lane_sums(&order);
+        self.lane_history.push(lane_sums(&order));
         self.e_prev2 = Some(std::mem::replace(&mut self.e_prev1, e_n));
         self.prev = Some((order_field.unwrap_or(order), order_lobe));
     }

@@ -116,11 +116,13 @@ pub fn unit(i: usize, n: usize) -> f64 {
 /// Vertical optical depth (ground to top, any channel) above which a sky is optically thick:
 /// its transmittance to the sun falls by more than a factor e from the top to the ground, and
 /// by several between neighbouring texels of the table, where a chord of `e^{−τ}` is
-/// `cosh(Δ/2)` too high at its middle (2 % at Δ = 0.4). Earth's clear sky (0.36 at 400 nm)
-/// is not thick; Rayleigh ×10 on a near plane-parallel planet (2.6 at 440 nm) is: its scene
+/// `cosh(Δ/2)` too high at its middle (2 % at Δ = 0.4). Earth's clear sky is not thick (0.39
+/// at 400 nm, 0.52 at 380 nm, the bluest wavelength of the colour tests' dense truth, which
+/// must be read the same way as the served sampling); Rayleigh ×3 (0.8 at 440 nm) and ×10
+/// (2.6) on a near plane-parallel planet are: the ×10 sky's scene
 /// plan sent up 4.9 % too much single-scattered blue, 0.4 % once interpolated in log
 /// (docs/accuracy.md, "Energy").
-pub const THICK_OPTICAL_DEPTH: f32 = 1.0;
+pub const THICK_OPTICAL_DEPTH: f32 = 0.6;
 
 /// Floor of a log table of T: `e^{−30}` (no light), well above the subnormals.
 const LN_T_MIN: f32 = -30.0;

@@ -6,7 +6,7 @@ use crate::atmosphere::Atmosphere;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
 use crate::lut::table::Grid4;
-use crate::lut::transmittance::SunTransmittance;
+use crate::lut::transmittance::{SunTransmittance, THICK_OPTICAL_DEPTH};
 use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, lobe, scene};
 use std::sync::Arc;
 use std::time::Instant;
@@ -221,7 +221,8 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
     let mut order1 = a.spec.multiple;
     // Not under a forward-lobe grid: a τ = 5 haze over a black ground went from −5 % of its
     // light to −15 % (`draft`), an error of the haze's own that the coarse order 1 offset.
-    if tau > THICK_TAU && strength <= lobe::LOBE_MIN && order1.mu < full.single.mu {
+    if tau > THICK_OPTICAL_DEPTH as f64 && strength <= lobe::LOBE_MIN && order1.mu < full.single.mu
+    {
         order1.mu = full.single.mu;
         why.push(format!(
             "order 1 on {} view texels, as the full set's single scattering",
