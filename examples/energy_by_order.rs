@@ -12,38 +12,14 @@
 //! Each line: per channel, the tables' flux per unit μs·E, the reference's with its standard
 //! error, and their difference. Over a white ground all orders must come to 1.
 #![allow(clippy::needless_range_loop)]
-use glam::DVec3;
-use skyserve::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
-use skyserve::bench::energy::hemisphere_flux;
+use skyserve::atmosphere::Atmosphere;
+use skyserve::bench::energy::{TOP, dir_mu, hemisphere_flux, plane_parallel};
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
 use skyserve::reference::{ReferenceOptions, energy_balance, single_scattering};
 use skyserve::render::{RadianceParts, radiance};
 use std::f64::consts::PI;
 use std::sync::Arc;
-const BOTTOM: f64 = 1e8;
-const TOP: f64 = BOTTOM + 60_000.0;
-fn dir_mu(mu: f64, az: f64) -> DVec3 {
-    let s = (1.0 - mu * mu).max(0.0).sqrt();
-    DVec3::new(s * az.sin(), mu, -s * az.cos())
-}
-fn sky(k: f64, tau: f64, albedo: f64) -> AtmosphereParams {
-    let mut p = preset("earth-rgb").unwrap();
-    p.ozone = None;
-    p.mie = (tau > 0.0).then(|| MieParams {
-        scattering_per_m: vec![tau / 1200.0; 3],
-        extinction_per_m: vec![tau / 1200.0; 3],
-        scale_height_m: 1200.0,
-        g: 0.7,
-    });
-    for v in &mut p.rayleigh.as_mut().unwrap().scattering_per_m {
-        *v *= k;
-    }
-    p.bottom_radius_m = BOTTOM;
-    p.top_radius_m = TOP;
-    p.ground_albedo = vec![albedo; 3];
-    p.sun_angular_radius_rad = 0.0;
-    p
-}
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let k: f64 = a[1].parse().unwrap();
@@ -54,7 +30,7 @@ fn main() {
     let sun_deg: f64 = a[6].parse().unwrap();
     let orders: Vec<u32> = a[7].split(',').map(|s| s.parse().unwrap()).collect();
     let paths: usize = a.get(8).map_or(40000, |s| s.parse().unwrap());
-    let p = sky(k, tau, albedo);
+    let p = plane_parallel(k, tau, albedo);
     let atm = Arc::new(Atmosphere::new(&p).unwrap());
     let sun = dir_mu(sun_deg.to_radians().cos(), PI / 2.0);
     for &n in &orders {

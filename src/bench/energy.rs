@@ -14,8 +14,9 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 const NO_SUN: RadianceParts = RadianceParts { sun_disc: false };
-const BOTTOM: f64 = 1e8;
-const TOP: f64 = BOTTOM + 60_000.0;
+/// The near plane-parallel planet's radius and its atmosphere's top, m.
+pub const BOTTOM: f64 = 1e8;
+pub const TOP: f64 = BOTTOM + 60_000.0;
 const SUN_ZENITH_DEG: f64 = 30.0;
 
 /// One thick sky at one quality and plan.
@@ -32,12 +33,16 @@ pub struct EnergyRow {
     pub precompute_ms: f64,
 }
 
-fn dir_mu(mu: f64, azimuth: f64) -> DVec3 {
+/// A direction with zenith cosine `mu` at `azimuth` from the sun's plane.
+pub fn dir_mu(mu: f64, azimuth: f64) -> DVec3 {
     let s = (1.0 - mu * mu).max(0.0).sqrt();
     DVec3::new(s * azimuth.sin(), mu, -s * azimuth.cos())
 }
 
-fn plane_parallel(k_rayleigh: f64, haze_tau: f64, albedo: f64) -> AtmosphereParams {
+/// Earth's Rayleigh ×`k_rayleigh` on the near plane-parallel planet, no ozone, under a
+/// conservative haze of vertical optical depth `haze_tau` (none at 0; scale height 1.2 km,
+/// g = 0.7), over a grey ground of `albedo`.
+pub fn plane_parallel(k_rayleigh: f64, haze_tau: f64, albedo: f64) -> AtmosphereParams {
     let mut p = preset("earth-rgb").expect("earth-rgb");
     p.ozone = None;
     p.mie = (haze_tau > 0.0).then(|| MieParams {

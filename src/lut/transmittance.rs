@@ -140,13 +140,13 @@ pub struct SunTransmittance {
 
 impl SunTransmittance {
     /// The largest vertical optical depth, ground to top, over the channels of `groups`.
-    pub fn vertical_optical_depth(
+    pub fn vertical_optical_depth<'a>(
         columns: &ColumnTable,
-        groups: &[super::medium::GroupCoefficients],
+        groups: impl IntoIterator<Item = &'a super::medium::GroupCoefficients>,
     ) -> f32 {
         let up = columns.to_top(columns.shell.bottom_radius, 1.0);
         groups
-            .iter()
+            .into_iter()
             .map(|g| g.optical_depth(up).max_element())
             .fold(0.0, f32::max)
     }
@@ -184,7 +184,9 @@ impl SunTransmittance {
             .collect()
     }
 
-    /// Whether the table is interpolated in `ln T` ([`THICK_OPTICAL_DEPTH`]).
+    /// Whether the table is interpolated in `ln T`: the set's mark of an optically thick sky
+    /// without a forward-lobe grid ([`THICK_OPTICAL_DEPTH`]), which its single scattering and
+    /// a scene's order-1 field follow too.
     pub fn is_log(&self) -> bool {
         self.table.log
     }

@@ -178,7 +178,6 @@ pub fn radiance_monte_carlo(
         return zeros;
     }
     let m = Media::new(atm, opts.quadrature_tolerance);
-    let last = opts.max_orders.unwrap_or(u32::MAX);
     let paths = opts.paths.max(2);
     let samples: Vec<f64> = (0..paths)
         .into_par_iter()

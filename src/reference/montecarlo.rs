@@ -437,7 +437,7 @@ pub(crate) fn energy_path(
     let mut x = start;
     let mut dir = dir;
     // Flight k leaves the k-th vertex: light that escapes on it is of order k.
-    for _ in 0..=max_orders.min(MAX_VERTICES) {
+    for _ in 0..max_orders.saturating_add(1).min(MAX_VERTICES) {
         let ev = flight(m, x, dir, &w, rng);
         let next = match ev.kind {
             Kind::Escape => {

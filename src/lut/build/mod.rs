@@ -224,9 +224,7 @@ impl Assembly {
         // forward-lobe grid: a haze's tables have errors of their own that the chord had been
         // hiding (a τ = 5 haze over a black ground, `draft` scene plan: −5 % of the light
         // with the chord, −36 % in log; docs/accuracy.md, "Energy").
-        let forward_lobe = groups
-            .iter()
-            .any(|c| lobe::strength(&self.shell, &self.media, c, &self.columns) > lobe::LOBE_MIN);
+        let forward_lobe = multiple::lobe_strength(self, groups.iter().copied()) > lobe::LOBE_MIN;
         let thick =
             SunTransmittance::vertical_optical_depth(&self.columns, &groups) > THICK_OPTICAL_DEPTH;
         let suns = SunTransmittance::of_groups(

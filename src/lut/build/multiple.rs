@@ -20,7 +20,10 @@ pub(super) fn multiple_grid(groups: &[GroupLut], spec: &QualitySpec) -> Grid4 {
 }
 
 /// The forward lobe's strength, `τ_Mie · g`, of the strongest channel group.
-fn lobe_strength(a: &Assembly, coefficients: impl Iterator<Item = GroupCoefficients>) -> f64 {
+pub(super) fn lobe_strength(
+    a: &Assembly,
+    coefficients: impl Iterator<Item = GroupCoefficients>,
+) -> f64 {
     coefficients
         .map(|c| lobe::strength(&a.shell, &a.media, &c, &a.columns))
         .fold(0.0, f64::max)

@@ -1,12 +1,14 @@
 //! One observer: one sun (a scene, [`crate::lut::scene`]) or every sun (an altitude set).
 
-use super::multiple::{multiple_grid, record_lobe, transfer_groups, transfer_series};
+use super::multiple::{
+    lobe_strength, multiple_grid, record_lobe, transfer_groups, transfer_series,
+};
 use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
 use crate::lut::table::Grid4;
-use crate::lut::transmittance::{SunTransmittance, THICK_OPTICAL_DEPTH};
+use crate::lut::transmittance::SunTransmittance;
 use crate::lut::{Domain, LutOptions, LutSet, OrderReport, StageTimings, lobe, scene};
 use std::sync::Arc;
 use std::time::Instant;
@@ -191,24 +193,18 @@ const THICK_TAU: f64 = 1.5;
 /// falls by e^−τ across a layer the scene's rows cannot follow). Earth-like skies are below
 /// both and keep the scene's sizes. Says so in the plan.
 ///
-/// Returns the grid of the loop's order-1 field: the loop's own, or in a sky past
-/// [`THICK_TAU`] without a forward-lobe grid one with the full set's single-scattering view
-/// texels. Order 1 is stored per
+/// Returns the grid of the loop's order-1 field: the loop's own, or in an optically thick sky
+/// without a forward-lobe grid ([`SunTransmittance::is_log`]) one with the full set's
+/// single-scattering view texels. Order 1 is stored per
 /// unit ray length, and on the loop's view axis a ray toward the ground that saturates within
 /// a few kilometres is interpolated from texels far apart in length: Rayleigh ×10 over a white
 /// ground, `draft`, sun 60°, sent up +0.1 / +2.4 / +5.3 % more light than it received with the
 /// loop's 32 texels, −0.4 / −0.4 / −0.7 % with the single table's 64 (the loop's order 2 alone
 /// had been +1.6 % in the blue; docs/accuracy.md, "Energy").
 fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
-    let column = a.columns.to_top(a.shell.bottom_radius, 1.0);
-    let tau = suns
-        .iter()
-        .map(|(c, _)| c.optical_depth(column).max_element() as f64)
-        .fold(0.0, f64::max);
-    let strength = suns
-        .iter()
-        .map(|(c, _)| lobe::strength(&a.shell, &a.media, c, &a.columns))
-        .fold(0.0, f64::max);
+    let tau =
+        SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
+    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
     let full = a.options.quality.spec();
     let mut why = Vec::new();
     if tau > THICK_TAU && a.spec.multiple.mu < full.multiple.mu {
@@ -219,10 +215,11 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
         ));
     }
     let mut order1 = a.spec.multiple;
-    // Not under a forward-lobe grid: a τ = 5 haze over a black ground went from −5 % of its
-    // light to −15 % (`draft`), an error of the haze's own that the coarse order 1 offset.
-    if tau > THICK_OPTICAL_DEPTH as f64 && strength <= lobe::LOBE_MIN && order1.mu < full.single.mu
-    {
+    // The set's thick-sky mark, which leaves out skies under a forward-lobe grid: a τ = 5
+    // haze over a black ground went from −5 % of its light to −15 % (`draft`) with the finer
+    // order 1, an error of the haze's own that the coarse one offset.
+    let thick = suns.iter().any(|(_, s)| s.is_log());
+    if thick && order1.mu < full.single.mu {
         order1.mu = full.single.mu;
         why.push(format!(
             "order 1 on {} view texels, as the full set's single scattering",
