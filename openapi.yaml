@@ -1233,13 +1233,16 @@ components:
     OrderReport:
       type: object
       properties:
-        orders_computed: {type: integer, description: "Orders computed one by one; the orders after them are the tail (tail_rel)."}
+        orders_computed: {type: integer, description: "Orders computed one by one (and GMRES iterations, each one application of an order); the orders after them are the tail (tail_rel)."}
         method:
           type: string
-          enum: ["order loop", "moments and transfer series"]
+          enum: ["order loop", "order loop, then GMRES", "moments and transfer series"]
           description: >-
             How the orders were summed: order by order on the coarse 4-D grid with a geometric
-            tail, or (the scene plan of a thin sky) order 2 from the angular moments of order 1
+            tail; the same until the series shows itself too slow for the order cap (ratio of
+            orders above 0.9), then the remaining orders solved for at once by GMRES (each of
+            its iterations counted in orders_computed, tail_rel the share they add); or (the
+            scene plan of a thin sky) order 2 from the angular moments of order 1
             and orders >= 3 as one transfer series in the shape of order 2 (quality draft and
             balanced; high keeps the order loop).
         converged: {type: boolean}

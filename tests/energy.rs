@@ -236,6 +236,50 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
 }
 
+/// A series too slow for the order cap (Rayleigh ×10 over a white ground: its ratio passes
+/// 0.9 by order 8) is handed to GMRES after a few orders; what GMRES solves for is the sum of
+/// the same orders, so it must agree with the order loop run on until the orders vanish (184
+/// of them, tolerance 1e-7, no tail): measured 0.9956 / 0.9968 / 0.9954 of the incident flux
+/// both, radiance within 1.2e-4 of each other, in 21 orders' time against 184.
+#[test]
+fn a_slow_series_solved_by_gmres_is_the_sum_of_its_orders() {
+    let atm = atmosphere(&rayleigh(10.0, 1.0));
+    let solved = LutSet::build(atm.clone(), options(Quality::Draft));
+    let summed = LutSet::build(
+        atm,
+        LutOptions {
+            quality: Quality::Draft,
+            tolerance: 1e-7,
+            max_orders: Some(400),
+        },
+    );
+    let o = &solved.orders;
+    println!(
+        "GMRES: {} orders' time, {}; order by order: {} orders",
+        o.orders_computed, o.method, summed.orders.orders_computed
+    );
+    assert_eq!(o.method, "order loop, then GMRES");
+    assert!(o.converged && o.estimated_remaining_rel < 1e-3, "{o:?}");
+    assert!(o.orders_computed < 40, "{}", o.orders_computed);
+    assert!(summed.orders.converged && summed.orders.orders_computed > 100);
+    let sun = sun_at(60.0);
+    let mut worst = 0.0f64;
+    for r in [BOTTOM + 10.0, BOTTOM + 5000.0, TOP] {
+        for mu in [1.0, 0.5, 0.1, 0.02, -0.02, -0.3, -1.0] {
+            for az in [0.0, PI / 2.0, PI] {
+                let v = dir_mu(mu, az);
+                let a = radiance(&solved, r, v, sun, NO_SUN);
+                let b = radiance(&summed, r, v, sun, NO_SUN);
+                for c in 0..3 {
+                    worst = worst.max((a[c] / b[c] - 1.0).abs());
+                }
+            }
+        }
+    }
+    println!("largest relative difference of a radiance {worst:.2e}");
+    assert!(worst < 1e-3, "{worst}");
+}
+
 /// Order 1 of an optically thick sky, sent up through the top, against the reference's
 /// quadrature of single scattering over the same hemisphere: the light every later order
 /// starts from. Rayleigh ×10 over a white ground (measured: full set at `draft` +0.1 / +0.9 /

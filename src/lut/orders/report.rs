@@ -5,6 +5,10 @@ use serde::Serialize;
 /// [`OrderReport::method`] of the order loop.
 pub const ORDER_LOOP: &str = "order loop";
 
+/// [`OrderReport::method`] of an order loop that handed a slow series' remaining orders to
+/// GMRES (`lut::orders`, its `krylov` module).
+pub const ORDER_LOOP_GMRES: &str = "order loop, then GMRES";
+
 /// How the order loop ended.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct OrderReport {
@@ -12,7 +16,9 @@ pub struct OrderReport {
     /// them are the tail (`tail_rel`).
     pub orders_computed: u32,
     /// How the orders were summed: `"order loop"` (order by order on the coarse grid, a
-    /// geometric tail added) or `"moments and transfer series"` (the scene plan of a thin
+    /// geometric tail added), `"order loop, then GMRES"` (the orders after the first few of
+    /// a slow series summed at once as the solution of a linear system) or
+    /// `"moments and transfer series"` (the scene plan of a thin
     /// sky: order 2 from the moments of order 1, orders ≥ 3 as one transfer series; see
     /// `lut::transfer`).
     pub method: &'static str,
@@ -22,7 +28,8 @@ pub struct OrderReport {
     pub last_order_rel: f64,
     /// Ratio of the last two orders, q (0 when fewer than three orders ran).
     pub ratio: f64,
-    /// Relative size of the geometric tail added after the last order (0 if none).
+    /// Relative size of the geometric tail added after the last order, or of GMRES's
+    /// remainder (0 if none).
     pub tail_rel: f64,
     /// Estimated relative error left in the multiple-scattering sum.
     pub estimated_remaining_rel: f64,

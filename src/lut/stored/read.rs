@@ -3,7 +3,7 @@
 
 use super::super::medium::{GroupCoefficients, Media};
 use super::super::multiple::IrradianceTable;
-use super::super::orders::{ORDER_LOOP, OrderReport};
+use super::super::orders::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
 use super::super::single::SingleScattering;
 use super::super::skyview::{Components, SkyView};
 use super::super::table::{Grid4, Table2, Table4};
@@ -287,6 +287,7 @@ impl<'a> In<'a> {
             0 => ORDER_LOOP,
             1 => transfer::METHOD,
             2 => "",
+            3 => ORDER_LOOP_GMRES,
             _ => return Err(StoredError::Malformed("order method")),
         };
         let converged = self.bool()?;

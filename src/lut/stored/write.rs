@@ -1,7 +1,7 @@
 //! Writing a set's fields (the layout is in the parent module's doc).
 
 use super::super::medium::GroupCoefficients;
-use super::super::orders::{ORDER_LOOP, OrderReport};
+use super::super::orders::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
 use super::super::skyview::SkyView;
 use super::super::table::{Table2, Table4};
 use super::super::transfer::{self, Transfer};
@@ -183,6 +183,7 @@ impl Out {
             transfer::METHOD => 1,
             // A transmittance-only set runs no orders and names no method.
             "" => 2,
+            ORDER_LOOP_GMRES => 3,
             _ => 255,
         });
         self.bool(r.converged);
