@@ -203,9 +203,17 @@ pub struct BenchArgs {
     /// Write the tables as Markdown.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
-    /// Monte Carlo paths per reference view (default 1024 quick, 4096 full).
+    /// Monte Carlo paths per reference view of a fresh reference (default 1024 quick, 2048
+    /// full; twilight scenes four times as many).
     #[arg(long)]
     pub reference_paths: Option<usize>,
+    /// Score against this stored reference where it holds the scene (default: the
+    /// repository's `benches/reference/bench.json`, made by `skyserve reference`).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Compute every scene's reference afresh instead of reading the stored one.
+    #[arg(long)]
+    pub fresh_reference: bool,
     /// Only these quality levels (comma separated).
     #[arg(long, value_delimiter = ',', value_parser = quality_parser())]
     pub quality: Vec<Quality>,
@@ -237,6 +245,36 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.quality.is_empty() {
         opts.qualities = a.quality.clone();
     }
+    let stored_note = if a.fresh_reference || a.cold_maps_only {
+        None
+    } else {
+        let path = a
+            .reference
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(bench::stored::default_path()));
+        match bench::stored::StoredReference::read(&path) {
+            Ok(s) => {
+                let note = format!(
+                    "reference: stored in {} ({} paths per view by day, {}× in twilight; made \
+                     by {} with `{}`, {:.0} s); scenes it does not hold are computed afresh",
+                    path.display(),
+                    s.paths,
+                    s.twilight_factor,
+                    s.made_by,
+                    s.command,
+                    s.seconds
+                );
+                opts.stored = Some(s);
+                Some(note)
+            }
+            // An explicitly named file must be there; the default one may be missing.
+            Err(e) if a.reference.is_some() => return Err(e),
+            Err(e) => {
+                eprintln!("skyserve: no stored reference ({e}); computing it afresh");
+                None
+            }
+        }
+    };
     // A progress bar on a terminal; indicatif draws nothing when stderr is not one.
     let bar = indicatif::ProgressBar::new(1);
     bar.set_style(
@@ -315,11 +353,14 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             .collect();
         println!("{}", bench::aerial::markdown(&aerial));
     }
-    println!(
-        "reference: {} Monte Carlo paths per view (orders ≥ 2) + adaptive quadrature (order 1); \
-         its noise is the last column",
-        opts.reference_paths
-    );
+    match &stored_note {
+        Some(note) => println!("{note}; its noise is the last column"),
+        None => println!(
+            "reference: computed afresh, {} Monte Carlo paths per view (orders ≥ 2) + adaptive \
+             quadrature (order 1); its noise is the last column",
+            opts.reference_paths
+        ),
+    }
     if let Some(p) = &a.json {
         let text = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
         std::fs::write(p, text).map_err(|e| format!("{}: {e}", p.display()))?;
@@ -332,6 +373,61 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         std::fs::write(p, format!("{summary}\n{table}\n{targets}"))
             .map_err(|e| format!("{}: {e}", p.display()))?;
     }
+    Ok(())
+}
+
+/// Command-line options of `skyserve reference`.
+#[derive(Args)]
+pub struct ReferenceArgs {
+    /// Folder to write `bench.json` into (the repository keeps it in `benches/reference`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Only the bench's quick scenes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Monte Carlo paths per view by day (twilight scenes take four times as many).
+    #[arg(long, default_value_t = 2048)]
+    pub paths: usize,
+}
+
+/// `skyserve reference`: the bench's reference for every scene, computed once and written
+/// with its options and the code's version, for `skyserve bench` to score against.
+pub fn reference(a: ReferenceArgs, made_by: &str) -> Result<(), String> {
+    use skyserve::bench::stored;
+    let command = format!(
+        "skyserve reference --out {}{} --paths {}",
+        a.out.display(),
+        if a.quick { " --quick" } else { "" },
+        a.paths
+    );
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
+            .map_err(|e| e.to_string())?,
+    );
+    let s = stored::compute(
+        a.quick,
+        a.paths.max(2),
+        command,
+        made_by.to_string(),
+        |done, total, what| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_message(what.to_string());
+        },
+    )?;
+    bar.finish_and_clear();
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let path = a.out.join(stored::FILE_NAME);
+    let text = serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?;
+    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!(
+        "{}: {} scenes, {} views each, in {:.0} s",
+        path.display(),
+        s.scenes.len(),
+        s.views.len(),
+        s.seconds
+    );
     Ok(())
 }
 

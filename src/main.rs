@@ -24,6 +24,8 @@ enum Command {
     Render(cli::RenderArgs),
     /// Error against run time for every quality level (see docs/accuracy.md).
     Bench(cli::BenchArgs),
+    /// Compute the bench's reference once and store it (benches/reference/bench.json).
+    Reference(cli::ReferenceArgs),
     /// Serve sky radiance and environment maps over HTTP.
     Serve(cli::ServeArgs),
 }
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cli::render(a),
         Command::Serve(a) => cli::serve(a),
         Command::Bench(a) => cli::bench(a),
+        Command::Reference(a) => cli::reference(a, skyserve_version()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

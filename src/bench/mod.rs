@@ -10,6 +10,7 @@ pub mod colour;
 pub mod colour_fit;
 pub mod energy;
 pub mod plot;
+pub mod stored;
 pub mod targets;
 
 use crate::atmosphere::spectrum::xyz_weights_for;
@@ -122,6 +123,9 @@ pub struct BenchOptions {
     pub quick: bool,
     pub reference_paths: usize,
     pub qualities: Vec<Quality>,
+    /// The stored reference to score against where it holds the scene ([`stored`]); `None`:
+    /// every scene's reference computed afresh.
+    pub stored: Option<stored::StoredReference>,
 }
 
 impl BenchOptions {
@@ -130,6 +134,7 @@ impl BenchOptions {
             quick,
             reference_paths: if quick { 1024 } else { 2048 },
             qualities: Quality::ALL.to_vec(),
+            stored: None,
         }
     }
 }
@@ -145,6 +150,18 @@ const NOISE_CEILING: f64 = 0.05;
 /// Twilight references take this many times the paths: light that reaches the eye after the
 /// sun has set comes down rare paths through the lit upper atmosphere.
 const TWILIGHT_PATHS: usize = 4;
+
+/// Seed of every scene's reference.
+const REFERENCE_SEED: u64 = 2026;
+
+/// Paths per view of a scene's reference at `paths` by day.
+fn scene_paths(scene: &BenchScene, paths: usize) -> usize {
+    if scene.sun_zenith_deg >= 90.0 {
+        paths * TWILIGHT_PATHS
+    } else {
+        paths
+    }
+}
 
 /// The reference for one scene, computed once and shared by every quality level.
 struct SceneReference {
@@ -163,14 +180,9 @@ fn reference_for(
     let r = atm.bottom_radius + scene.altitude_m;
     let sun = sun_dir(scene);
     let vs: Vec<[f64; 3]> = views.iter().map(|v| v.to_array()).collect();
-    let paths = if scene.sun_zenith_deg >= 90.0 {
-        paths * TWILIGHT_PATHS
-    } else {
-        paths
-    };
     let opts = ReferenceOptions {
-        paths,
-        seed: 2026,
+        paths: scene_paths(scene, paths),
+        seed: REFERENCE_SEED,
         ..Default::default()
     };
     let refs = radiance_many(atm, r, &vs, sun.to_array(), &opts);
@@ -225,7 +237,11 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
         let refs: Vec<SceneReference> = fam_scenes
             .iter()
             .map(|s| {
-                let r = reference_for(&atm, s, &views, opts.reference_paths);
+                let kept = opts.stored.as_ref().and_then(|st| Some((st, st.scene(s)?)));
+                let r = match kept {
+                    Some((st, scene)) => st.scene_reference(&atm, scene),
+                    None => reference_for(&atm, s, &views, opts.reference_paths),
+                };
                 done += 1;
                 progress(done, total, &format!("reference {}", s.name()));
                 r

@@ -389,10 +389,12 @@ fn too_slow_for_the_cap(n: u32, q: f64, last_order_rel: f64, rules: Rules) -> bo
     n as f64 + k > rules.cap as f64
 }
 
-/// GMRES stops when its residual fell by less than [`STALL_FACTOR`] over this many
-/// iterations.
-const STALL_WINDOW: usize = 8;
-const STALL_FACTOR: f64 = 0.7;
+/// GMRES stops when its residual fell by less than a factor [`STALL_FACTOR`] over this many
+/// iterations. A residual may rest on a plateau for a few iterations and then fall again
+/// (Earth ×100, its blue: 0.36 → 0.31 over four, then 0.05 three later), so the window is
+/// wide; a map with no sum (Earth ×300) then costs seven more iterations before it says so.
+const STALL_WINDOW: usize = 12;
+const STALL_FACTOR: f64 = 0.8;
 
 /// One application of the order map to each group's vector ([`krylov`]): what the next
 /// order makes of it, and the forward lobe's density on the way.
