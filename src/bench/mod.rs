@@ -194,6 +194,11 @@ fn reference_for(
     }
 }
 
+/// The sun of a bench scene: at its zenith angle, azimuth 90°.
+pub fn sun_direction(scene: &BenchScene) -> DVec3 {
+    sun_dir(scene)
+}
+
 fn sun_dir(scene: &BenchScene) -> DVec3 {
     DVec3::from_array(direction_from_angles(
         scene.sun_zenith_deg.to_radians(),
@@ -290,6 +295,67 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
     rows
 }
 
+/// One scene's relative luminance errors against its reference over the views scored (bright
+/// enough and not too noisy: [`SCORE_FLOOR`], [`NOISE_CEILING`]), sky and ground apart.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneErrors {
+    pub rms: f64,
+    pub max: f64,
+    pub sky_rms: f64,
+    pub sky_max: f64,
+    pub ground_rms: f64,
+    pub ground_max: f64,
+    /// RMS of the reference's relative standard error over the views scored.
+    pub noise_rms: f64,
+    pub views_scored: usize,
+}
+
+fn scene_errors(
+    lut: &LutSet,
+    scene: &BenchScene,
+    sref: &SceneReference,
+    views: &[DVec3],
+) -> SceneErrors {
+    let atm = &lut.atmosphere;
+    let conv = UnitConverter::new(atm, Units::Luminance);
+    let r = atm.bottom_radius + scene.altitude_m;
+    let sun = sun_dir(scene);
+    let parts = RadianceParts { sun_disc: false };
+    let mut groups = vec![Vec4::ZERO; lut.groups.len()];
+    let n = atm.channels();
+    let brightest = sref.luminance.iter().cloned().fold(0.0, f64::max);
+    let (mut all, mut sky, mut ground, mut noise) = (vec![], vec![], vec![], vec![]);
+    for (i, v) in views.iter().enumerate() {
+        let y_ref = sref.luminance[i];
+        let bright_enough = y_ref > SCORE_FLOOR * brightest; // false for NaN too
+        if !bright_enough || sref.noise[i] > NOISE_CEILING * y_ref {
+            continue;
+        }
+        radiance_groups(lut, r, *v, sun, parts, &mut groups);
+        let e = conv.luminance(&crate::render::spread(&groups, n)) / y_ref - 1.0;
+        all.push(e);
+        noise.push(sref.noise[i] / y_ref);
+        if sref.ground[i] {
+            ground.push(e);
+        } else {
+            sky.push(e);
+        }
+    }
+    let (rms, max) = rms_max(&all);
+    let (sky_rms, sky_max) = rms_max(&sky);
+    let (ground_rms, ground_max) = rms_max(&ground);
+    SceneErrors {
+        rms,
+        max,
+        sky_rms,
+        sky_max,
+        ground_rms,
+        ground_max,
+        noise_rms: rms_max(&noise).0,
+        views_scored: all.len(),
+    }
+}
+
 /// Scores one LUT set on one scene.
 fn score(
     lut: &LutSet,
@@ -331,28 +397,16 @@ fn score(
     let map = bake_equirect(lut, &scene_req, 1024);
     let bake_ms = t1.elapsed().as_secs_f64() * 1e3;
     std::hint::black_box(&map);
-    // Errors.
-    let brightest = sref.luminance.iter().cloned().fold(0.0, f64::max);
-    let (mut all, mut sky, mut ground, mut noise) = (vec![], vec![], vec![], vec![]);
-    for (i, v) in views.iter().enumerate() {
-        let y_ref = sref.luminance[i];
-        let bright_enough = y_ref > SCORE_FLOOR * brightest; // false for NaN too
-        if !bright_enough || sref.noise[i] > NOISE_CEILING * y_ref {
-            continue;
-        }
-        let e = lum(*v, &mut groups) / y_ref - 1.0;
-        all.push(e);
-        noise.push(sref.noise[i] / y_ref);
-        if sref.ground[i] {
-            ground.push(e);
-        } else {
-            sky.push(e);
-        }
-    }
-    let (rms, max) = rms_max(&all);
-    let (sky_rms, sky_max) = rms_max(&sky);
-    let (g_rms, g_max) = rms_max(&ground);
-    let (noise_rms, _) = rms_max(&noise);
+    let SceneErrors {
+        rms,
+        max,
+        sky_rms,
+        sky_max,
+        ground_rms: g_rms,
+        ground_max: g_max,
+        noise_rms,
+        views_scored,
+    } = scene_errors(lut, scene, sref, views);
     let weights = xyz_weights_for(&atm.wavelengths_nm);
     let xyz: Vec<[f64; 3]> = views
         .iter()
@@ -380,7 +434,7 @@ fn score(
         ground_rms_rel_err: g_rms,
         ground_max_rel_err: g_max,
         reference_noise_rel: noise_rms,
-        views_scored: all.len(),
+        views_scored,
         colour_max_dxy: colour.max_dxy,
         colour_max_dy: colour.max_dy,
     }

@@ -7,9 +7,12 @@
 //! `skyserve bench` scores against it (and says so) for every scene it holds; a scene it does
 //! not hold, or `--fresh-reference`, is computed as before.
 
-use super::{BenchScene, SceneReference, reference_for, scenes, view_grid};
+use super::{
+    BenchScene, SceneErrors, SceneReference, reference_for, scene_errors, scenes, view_grid,
+};
 use crate::atmosphere::{Atmosphere, AtmosphereSpec};
 use crate::geometry::horizon_cosine;
+use crate::lut::LutSet;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -105,6 +108,15 @@ impl StoredReference {
             ground: self.views.iter().map(|v| v[1] < mu_h).collect(),
         }
     }
+}
+
+/// `lut`'s errors on `scene` against the stored reference, as the bench scores them; `None`
+/// where the file does not hold the scene. Fast (no Monte Carlo), so tests can bound them.
+pub fn score(lut: &LutSet, stored: &StoredReference, scene: &BenchScene) -> Option<SceneErrors> {
+    let s = stored.scene(scene)?;
+    let sref = stored.scene_reference(&lut.atmosphere, s);
+    let views = view_grid();
+    Some(scene_errors(lut, scene, &sref, &views))
 }
 
 /// Computes the reference for every scene of the bench (`quick`: its quick subset) at

@@ -1,0 +1,99 @@
+//! Every bench scene scored against the stored reference (`benches/reference/bench.json`,
+//! made by `skyserve reference`): no Monte Carlo here, so the whole scene set of the bench
+//! is checked in seconds. Bounds are today's figures with a margin (they guard against a
+//! change that makes a scene worse; the targets of docs/accuracy.md are stricter), and the
+//! reference's own noise is printed next to each figure.
+
+use skyserve::atmosphere::{Atmosphere, AtmosphereSpec};
+use skyserve::bench::stored::{self, StoredReference};
+use skyserve::bench::{BenchScene, scenes, sun_direction};
+use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
+use std::path::Path;
+use std::sync::Arc;
+
+fn atmosphere(family: &str) -> Arc<Atmosphere> {
+    let spec = AtmosphereSpec::Preset {
+        preset: family.to_string(),
+    };
+    Arc::new(Atmosphere::from_spec(&spec).expect("preset"))
+}
+
+fn options() -> LutOptions {
+    LutOptions {
+        quality: Quality::Balanced,
+        ..Default::default()
+    }
+}
+
+/// Bounds on a scene's (sky RMS, ground RMS) of relative luminance for `plan`: the figures
+/// of 2026-12-18 (commit after the stored reference), worst scene of each band, plus about a
+/// quarter. Worst then, clear skies (`earth`, `rayleigh-only`), full / scene plan: by day
+/// 0.71 / 1.40 % sky (the target is 1 %, met by the full tables alone), ground 0.88 / 1.53 %;
+/// sun 90° 3.6 / 2.4 % sky, 4.8 / 6.1 % ground; sun 96° 23.4 % (from 30 km) / 6.1 % sky.
+/// `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.1 % ground; sun 90° 8.2 %
+/// and 13.1 %; sun 96° 28.4 %.
+fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
+    let hazy = scene.family == "earth-hazy";
+    let z = scene.sun_zenith_deg;
+    let (sky, ground) = match (hazy, z <= 80.0, z <= 90.0, plan) {
+        (false, true, _, "full") => (1.0, 1.2),
+        (false, true, _, _) => (1.8, 2.0),
+        (false, false, true, "full") => (4.5, 6.0),
+        (false, false, true, _) => (3.0, 7.5),
+        (false, false, false, "full") => (28.0, 6.0),
+        (false, false, false, _) => (7.5, 6.0),
+        (true, true, _, _) => (8.5, 6.5),
+        (true, false, true, _) => (10.0, 16.0),
+        (true, false, false, _) => (33.0, 6.0),
+    };
+    (sky / 100.0, ground / 100.0)
+}
+
+#[test]
+fn every_bench_scene_against_the_stored_reference() {
+    let stored = StoredReference::read(Path::new(stored::default_path())).expect("stored");
+    let all = scenes(false);
+    let mut failed = Vec::new();
+    for family in ["earth", "rayleigh-only", "earth-hazy"] {
+        let atm = atmosphere(family);
+        let full = LutSet::build_domain(atm.clone(), options(), Domain::Full);
+        for scene in all.iter().filter(|s| s.family == family) {
+            let mut plans = vec![("full", None)];
+            if family != "earth-hazy" && scene.altitude_m < 100_000.0 {
+                let domain = Domain::Scene {
+                    observer_radius: atm.bottom_radius + scene.altitude_m,
+                    mu_s: sun_direction(scene).y,
+                    ground_views: true,
+                };
+                plans.push((
+                    "scene",
+                    Some(LutSet::build_domain(atm.clone(), options(), domain)),
+                ));
+            }
+            for (plan, set) in &plans {
+                let lut = set.as_ref().unwrap_or(&full);
+                let e = stored::score(lut, &stored, scene).expect("stored scene");
+                let line = format!(
+                    "{:40} {plan:5}: sky RMS {:6.2} % (max {:6.2} %), ground RMS {:6.2} %, \
+                     noise {:.2} %, {} views",
+                    scene.name(),
+                    100.0 * e.sky_rms,
+                    100.0 * e.sky_max,
+                    100.0 * e.ground_rms,
+                    100.0 * e.noise_rms,
+                    e.views_scored
+                );
+                println!("{line}");
+                let (sky, ground) = bound(scene, plan);
+                if !(e.sky_rms <= sky && e.ground_rms <= ground) {
+                    failed.push(format!(
+                        "{line}: bounds {:.1} % sky, {:.1} % ground",
+                        100.0 * sky,
+                        100.0 * ground
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
