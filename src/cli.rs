@@ -275,12 +275,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             }
         }
     };
-    // A progress bar on a terminal; indicatif draws nothing when stderr is not one.
-    let bar = indicatif::ProgressBar::new(1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
-            .map_err(|e| e.to_string())?,
-    );
+    let bar = progress_bar()?;
     if a.aerial_only {
         let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
         let paths = a.reference_paths.unwrap_or(paths);
@@ -313,11 +308,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     if a.cold_maps_only {
         opts.qualities.clear();
     }
-    let rows = bench::run(&opts, |done, total, what| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        bar.set_message(what.to_string());
-    });
+    let rows = bench::run(&opts, |done, total, what| show(&bar, done, total, what));
     bar.set_message("cold maps (the cold-map targets)");
     let (runs, full_runs) = if a.quick { (5, 1) } else { (7, 3) };
     let mut cold = bench::targets::cold_maps("earth", &[0.0, 45.0, 80.0, 96.0], runs, full_runs);
@@ -376,6 +367,23 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// A progress bar on a terminal; indicatif draws nothing when stderr is not one.
+fn progress_bar() -> Result<indicatif::ProgressBar, String> {
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
+            .map_err(|e| e.to_string())?,
+    );
+    Ok(bar)
+}
+
+/// Shows `done` of `total` steps, the last one `what`.
+fn show(bar: &indicatif::ProgressBar, done: usize, total: usize, what: &str) {
+    bar.set_length(total as u64);
+    bar.set_position(done as u64);
+    bar.set_message(what.to_string());
+}
+
 /// Command-line options of `skyserve reference`.
 #[derive(Args)]
 pub struct ReferenceArgs {
@@ -400,21 +408,13 @@ pub fn reference(a: ReferenceArgs, made_by: &str) -> Result<(), String> {
         if a.quick { " --quick" } else { "" },
         a.paths
     );
-    let bar = indicatif::ProgressBar::new(1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {elapsed} {msg}")
-            .map_err(|e| e.to_string())?,
-    );
+    let bar = progress_bar()?;
     let s = stored::compute(
         a.quick,
         a.paths.max(2),
         command,
         made_by.to_string(),
-        |done, total, what| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-            bar.set_message(what.to_string());
-        },
+        |done, total, what| show(&bar, done, total, what),
     )?;
     bar.finish_and_clear();
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;

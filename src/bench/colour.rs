@@ -8,7 +8,7 @@
 //! is the spectral representation alone, not the tables' error (which `bench::run` scores
 //! against the Monte Carlo reference).
 
-use super::{BenchScene, SCORE_FLOOR, rms_max, sun_dir, view_grid};
+use super::{BenchScene, SCORE_FLOOR, rms_max, sun_direction, view_grid};
 use crate::atmosphere::spectrum::{chromaticity, dense_wavelengths_nm, xyz_weights_for};
 use crate::atmosphere::{Atmosphere, preset_at};
 use crate::lut::{Domain, LutOptions, LutSet};
@@ -91,7 +91,7 @@ fn spectra_of(
             .filter(|s| s.family == family)
             .map(|s| {
                 let r = atm.bottom_radius + s.altitude_m;
-                let sun = sun_dir(s);
+                let sun = sun_direction(s);
                 let spectra = views
                     .iter()
                     .map(|&v: &DVec3| {

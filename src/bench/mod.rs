@@ -178,7 +178,7 @@ fn reference_for(
 ) -> SceneReference {
     let conv = UnitConverter::new(atm, Units::Luminance);
     let r = atm.bottom_radius + scene.altitude_m;
-    let sun = sun_dir(scene);
+    let sun = sun_direction(scene);
     let vs: Vec<[f64; 3]> = views.iter().map(|v| v.to_array()).collect();
     let opts = ReferenceOptions {
         paths: scene_paths(scene, paths),
@@ -196,10 +196,6 @@ fn reference_for(
 
 /// The sun of a bench scene: at its zenith angle, azimuth 90°.
 pub fn sun_direction(scene: &BenchScene) -> DVec3 {
-    sun_dir(scene)
-}
-
-fn sun_dir(scene: &BenchScene) -> DVec3 {
     DVec3::from_array(direction_from_angles(
         scene.sun_zenith_deg.to_radians(),
         90f64.to_radians(),
@@ -271,7 +267,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(usize, usize, &str)) ->
                 let sref = (sref, xyz.as_slice());
                 let domain = Domain::Scene {
                     observer_radius: atm.bottom_radius + scene.altitude_m,
-                    mu_s: sun_dir(scene).y,
+                    mu_s: sun_direction(scene).y,
                     ground_views: true,
                 };
                 let t0 = Instant::now();
@@ -310,19 +306,48 @@ pub struct SceneErrors {
     pub views_scored: usize,
 }
 
+/// What a set shows the observer of a bench scene (sun disc left out), view by view.
+struct SceneLight<'a> {
+    lut: &'a LutSet,
+    conv: UnitConverter,
+    r: f64,
+    sun: DVec3,
+    groups: Vec<Vec4>,
+}
+
+impl<'a> SceneLight<'a> {
+    fn new(lut: &'a LutSet, scene: &BenchScene) -> SceneLight<'a> {
+        let atm = &lut.atmosphere;
+        SceneLight {
+            lut,
+            conv: UnitConverter::new(atm, Units::Luminance),
+            r: atm.bottom_radius + scene.altitude_m,
+            sun: sun_direction(scene),
+            groups: vec![Vec4::ZERO; lut.groups.len()],
+        }
+    }
+
+    /// The radiance along `v`, per channel.
+    fn spectrum(&mut self, v: DVec3) -> Vec<f64> {
+        let parts = RadianceParts { sun_disc: false };
+        radiance_groups(self.lut, self.r, v, self.sun, parts, &mut self.groups);
+        crate::render::spread(&self.groups, self.lut.atmosphere.channels())
+    }
+
+    /// The luminance along `v`.
+    fn luminance(&mut self, v: DVec3) -> f64 {
+        let l = self.spectrum(v);
+        self.conv.luminance(&l)
+    }
+}
+
 fn scene_errors(
     lut: &LutSet,
     scene: &BenchScene,
     sref: &SceneReference,
     views: &[DVec3],
 ) -> SceneErrors {
-    let atm = &lut.atmosphere;
-    let conv = UnitConverter::new(atm, Units::Luminance);
-    let r = atm.bottom_radius + scene.altitude_m;
-    let sun = sun_dir(scene);
-    let parts = RadianceParts { sun_disc: false };
-    let mut groups = vec![Vec4::ZERO; lut.groups.len()];
-    let n = atm.channels();
+    let mut light = SceneLight::new(lut, scene);
     let brightest = sref.luminance.iter().cloned().fold(0.0, f64::max);
     let (mut all, mut sky, mut ground, mut noise) = (vec![], vec![], vec![], vec![]);
     for (i, v) in views.iter().enumerate() {
@@ -331,8 +356,7 @@ fn scene_errors(
         if !bright_enough || sref.noise[i] > NOISE_CEILING * y_ref {
             continue;
         }
-        radiance_groups(lut, r, *v, sun, parts, &mut groups);
-        let e = conv.luminance(&crate::render::spread(&groups, n)) / y_ref - 1.0;
+        let e = light.luminance(*v) / y_ref - 1.0;
         all.push(e);
         noise.push(sref.noise[i] / y_ref);
         if sref.ground[i] {
@@ -366,21 +390,13 @@ fn score(
     domain: &str,
 ) -> BenchRow {
     let atm = &lut.atmosphere;
-    let conv = UnitConverter::new(atm, Units::Luminance);
-    let r = atm.bottom_radius + scene.altitude_m;
-    let sun = sun_dir(scene);
-    let parts = RadianceParts { sun_disc: false };
-    let mut groups = vec![Vec4::ZERO; lut.groups.len()];
-    let n = atm.channels();
-    let lum = |v: DVec3, groups: &mut Vec<Vec4>| {
-        radiance_groups(lut, r, v, sun, parts, groups);
-        conv.luminance(&crate::render::spread(groups, n))
-    };
+    let mut light = SceneLight::new(lut, scene);
+    let (r, sun) = (light.r, light.sun);
     // Query time: 10 000 views, the grid repeated.
     let t0 = Instant::now();
     let mut sink = 0.0;
     for i in 0..10_000 {
-        sink += lum(views[i % views.len()], &mut groups);
+        sink += light.luminance(views[i % views.len()]);
     }
     let query_us_per_view = t0.elapsed().as_secs_f64() * 1e6 / 10_000.0;
     std::hint::black_box(sink);
@@ -410,10 +426,7 @@ fn score(
     let weights = xyz_weights_for(&atm.wavelengths_nm);
     let xyz: Vec<[f64; 3]> = views
         .iter()
-        .map(|&v| {
-            radiance_groups(lut, r, v, sun, parts, &mut groups);
-            colour::to_xyz(&weights, &crate::render::spread(&groups, n))
-        })
+        .map(|&v| colour::to_xyz(&weights, &light.spectrum(v)))
         .collect();
     let colour = colour::compare("", scene, &xyz, truth);
     BenchRow {

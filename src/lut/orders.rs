@@ -20,7 +20,7 @@
 //! moves as much as the last one did) the remaining orders are already accounted for. A clear
 //! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
 //!
-//! A series whose ratio has passed [`SLOW_RATIO`] and that would not reach the tolerance
+//! A series whose ratio has passed [`remainder::SLOW_RATIO`] and that would not reach the tolerance
 //! within the cap is handed over: the orders still to come are the solution of a linear
 //! system, which GMRES finds in far fewer applications of one order than the series needs
 //! ([`krylov`]); the tail is then not extrapolated but solved for.
@@ -41,6 +41,7 @@ use crate::geometry::param::Shell;
 use glam::Vec4;
 
 mod krylov;
+mod remainder;
 mod report;
 mod tail;
 pub use report::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
@@ -365,194 +366,9 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         }
     }
     if state.iter().any(|s| s.handed_over.is_some()) {
-        solve_remainders(&ctx, rules, &mut state, &zeros);
+        remainder::solve(&ctx, rules, &mut state, &zeros);
     }
     state.into_iter().map(GroupLoop::into_orders).collect()
-}
-
-/// Ratio of orders from which the loop may hand a series over to [`krylov`]: below it the
-/// geometric tail is trusted ([`GroupLoop::account`]'s `tail_error`) and the loop runs on.
-const SLOW_RATIO: f64 = 0.9;
-
-/// Whether a series at order n, of ratio q and relative order size δ_n, would still be
-/// above the tolerance at the cap if it went on geometrically: then the orders left are
-/// summed at once ([`krylov`]). Only once the ratio is measured on two orders (n ≥ 4).
-fn too_slow_for_the_cap(n: u32, q: f64, last_order_rel: f64, rules: Rules) -> bool {
-    if !rules.extrapolate || n < 4 || n >= rules.cap || q < SLOW_RATIO {
-        return false;
-    }
-    if q >= 1.0 || last_order_rel <= 0.0 {
-        return q >= 1.0;
-    }
-    // δ_n q^k < tolerance after k = ln(tolerance / δ_n) / ln q more orders.
-    let k = (rules.tolerance / last_order_rel).ln() / q.ln();
-    n as f64 + k > rules.cap as f64
-}
-
-/// GMRES stops when its residual fell by less than a factor [`STALL_FACTOR`] over this many
-/// iterations. A residual may rest on a plateau for a few iterations and then fall again
-/// (Earth ×100, its blue: 0.36 → 0.31 over four, then 0.05 three later), so the window is
-/// wide; a map with no sum (Earth ×300) then costs seven more iterations before it says so.
-const STALL_WINDOW: usize = 12;
-const STALL_FACTOR: f64 = 0.8;
-
-/// One application of the order map to each group's vector ([`krylov`]): what the next
-/// order makes of it, and the forward lobe's density on the way.
-fn apply_order(
-    ctx: &OrderContext,
-    items: &[(&GroupCoefficients, Option<Opacity>, &krylov::Vector)],
-    zeros: &IrradianceTable,
-) -> Vec<(krylov::Vector, Option<Table4>)> {
-    let read: Vec<Option<Table4>> = items
-        .iter()
-        .map(|(_, o, x)| o.as_ref().map(|o| per_opacity(o, ctx.rays, &x.l)))
-        .collect();
-    let field = |k: usize| {
-        let (_, opacity, x) = items[k];
-        Field::Order {
-            smooth: read[k].as_ref().unwrap_or(&x.l),
-            lobe: x.lobe.as_ref(),
-            opacity,
-        }
-    };
-    let parts: Vec<GroupOrder> = (0..items.len())
-        .map(|k| GroupOrder {
-            group: items[k].0,
-            field: field(k),
-            ground: GroundIrradiance::Table(&items[k].2.e),
-        })
-        .collect();
-    let densities = density(ctx, &parts);
-    drop(parts);
-    let orders = scattering(
-        ctx,
-        &items
-            .iter()
-            .zip(&densities)
-            .map(|((g, _, _), j)| (*g, &j.smooth))
-            .collect::<Vec<_>>(),
-    );
-    let fields: Vec<Field> = (0..items.len()).map(field).collect();
-    let e = irradiance(ctx, &fields.iter().collect::<Vec<_>>(), zeros);
-    items
-        .iter()
-        .zip(densities)
-        .zip(orders.into_iter().zip(e))
-        .map(|(((g, _, _), j), (l, e))| {
-            let lobe = j
-                .lobe
-                .as_ref()
-                .map(|jl| lobe::scattering(ctx.shell, ctx.media, g, jl.grid, ctx.steps, jl));
-            (krylov::Vector { l, lobe, e }, j.lobe)
-        })
-        .collect()
-}
-
-/// The orders after the hand-over of every group that handed its series over, summed by
-/// GMRES ([`krylov`]); the groups share each application of the order map and each stops on
-/// its own estimate of the error left: per channel, the residual's share of its last order
-/// over `1 − ρ` (ρ the series' limit ratio, as the Krylov space sees it), against the
-/// multiple scattering summed so far.
-fn solve_remainders(
-    ctx: &OrderContext,
-    rules: Rules,
-    state: &mut [GroupLoop],
-    zeros: &IrradianceTable,
-) {
-    struct Solve {
-        group: usize,
-        gmres: krylov::Gmres,
-        /// Per channel, the last order's sum over the grid against the orders' sum so far.
-        last_share: [f64; 4],
-        error: f64,
-        /// Per iteration, the largest relative residual of the channels not yet within the
-        /// tolerance.
-        residuals: Vec<f64>,
-    }
-    let mut solves: Vec<Solve> = Vec::new();
-    for (k, st) in state.iter_mut().enumerate() {
-        let Some(b) = st.handed_over.take() else {
-            continue;
-        };
-        let (last, sum) = (lane_sums(&b.l), lane_sums(&st.multiple));
-        solves.push(Solve {
-            group: k,
-            last_share: std::array::from_fn(|c| if sum[c] > 0.0 { last[c] / sum[c] } else { 0.0 }),
-            gmres: krylov::Gmres::new(b),
-            error: f64::INFINITY,
-            residuals: Vec::new(),
-        });
-    }
-    let mut active: Vec<usize> = (0..solves.len()).collect();
-    for _ in 0..krylov::MAX_ITERATIONS {
-        if active.is_empty() {
-            break;
-        }
-        let out = {
-            let items: Vec<_> = active
-                .iter()
-                .map(|&i| {
-                    let st = &state[solves[i].group];
-                    (st.input.coefficients, st.opacity, solves[i].gmres.next())
-                })
-                .collect();
-            apply_order(ctx, &items, zeros)
-        };
-        for (&i, (w, lobe_j)) in active.iter().zip(out) {
-            let s = &mut solves[i];
-            s.gmres.step(w, lobe_j);
-            let (res, rho) = (s.gmres.relative_residual(), s.gmres.spectral_radius());
-            let errors: [f64; 4] = std::array::from_fn(|c| {
-                res[c] * s.last_share[c] / (1.0 - rho[c].min(0.999)).max(1e-3)
-            });
-            s.error = errors.into_iter().fold(0.0, f64::max);
-            s.residuals.push(
-                (0..4)
-                    .filter(|&c| errors[c] >= 0.25 * rules.tolerance)
-                    .map(|c| res[c])
-                    .fold(0.0, f64::max),
-            );
-            if std::env::var("SKYSERVE_DEBUG_GMRES").is_ok() {
-                eprintln!(
-                    "gmres {} it {} res {:?} rho {:?} err {:.3e}",
-                    s.group,
-                    s.gmres.iterations(),
-                    res,
-                    rho,
-                    s.error
-                );
-            }
-        }
-        // On until within the tolerance, unless the residual has stalled: a discretised
-        // order map whose gain reaches 1 (Earth ×300, its blue) has no sum to find.
-        active.retain(|&i| {
-            let s = &solves[i];
-            let n = s.residuals.len();
-            let stalled = n > STALL_WINDOW
-                && s.residuals[n - 1] > STALL_FACTOR * s.residuals[n - 1 - STALL_WINDOW];
-            s.error >= 0.25 * rules.tolerance && !stalled
-        });
-    }
-    for s in solves {
-        let st = &mut state[s.group];
-        let (rest, lobe_rest) = s.gmres.remainder();
-        st.multiple.add_assign(&rest.l);
-        st.total_irradiance.table.add_assign(&rest.e.table);
-        if let (Some(sum), Some(t)) = (&mut st.lobe_density, &lobe_rest) {
-            sum.add_assign(t);
-        }
-        let report = &mut st.report;
-        let added = lane_sums(&rest.l).iter().sum::<f64>();
-        report.tail_rel = if st.total_norm > 0.0 {
-            added / st.total_norm
-        } else {
-            0.0
-        };
-        report.orders_computed += s.gmres.iterations() as u32;
-        report.method = ORDER_LOOP_GMRES;
-        report.converged = s.error < 0.25 * rules.tolerance;
-        report.estimated_remaining_rel = s.error;
-    }
 }
 
 impl GroupLoop<'_> {
@@ -651,7 +467,7 @@ impl GroupLoop<'_> {
         // 0.27, 0.30, 0.32, 0.33 …), so a tail from q_n falls a little short.
         let by_tail = tail_error < 0.25 * tolerance;
         let done = report.last_order_rel < tolerance || norm == 0.0 || by_tail;
-        if !done && too_slow_for_the_cap(n, q, report.last_order_rel, rules) {
+        if !done && remainder::too_slow_for_the_cap(n, q, report.last_order_rel, rules) {
             // X_N: L^(N) and its lobe, and E^(N−1), which order N + 1 would read.
             self.handed_over = Some(krylov::Vector {
                 l: order,
