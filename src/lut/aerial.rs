@@ -193,7 +193,7 @@ impl LutSet {
                 l += transfer::gather(tr, c, nodes, segs, weights);
             }
             if let Some(lobe) = &g.lobe_density {
-                l += lobe::gather_at(lobe, lobe_at, segs, weights);
+                l += lobe::gather_at(lobe, c.mie_scattering, lobe_at, segs, weights);
             }
             if let Some(ms) = &g.multiple {
                 l += (near.sample(ms) - t * far.sample(ms)).max(Vec4::ZERO);

@@ -146,7 +146,8 @@ impl LutSet {
                     rest += transfer::gather(tr, c, &nodes[k], slice, w);
                 }
                 if let Some(lobe) = &g.lobe_density {
-                    rest += lobe::gather_at(lobe, &lobe_at[start..e.end], slice, w);
+                    rest +=
+                        lobe::gather_at(lobe, c.mie_scattering, &lobe_at[start..e.end], slice, w);
                 }
                 start = e.end;
                 let t = match segs[..e.end].last() {

@@ -14,15 +14,23 @@
 //!
 //! Both use the same normalised phase weights, so `J_smooth + J_lobe` is the density of the
 //! unsplit integral, and every order is still counted once. Each part is integrated along
-//! rays on its own grid; the lobe's radiance table holds `L / d`
-//! ([`super::sunframe::sample_radiance`]), and its final radiance is gathered along each view
-//! from `Σ J_lobe`.
+//! rays on its own grid and stored as the smooth part is: the density per unit Mie
+//! scattering coefficient, `S_lobe = J_lobe / β_M`, weighed in each segment by its exact Mie
+//! column; the radiance per unit opacity of its ray, `L / (1 − T)`
+//! ([`super::multiple::Opacity`]). Its final radiance is gathered along each view from
+//! `Σ S_lobe`.
+//!
+//! Stored otherwise (J_lobe itself, interpolated between altitude rows as a chord of the
+//! haze's exponential; L per unit ray length, a chord of a saturated ray's 1/d) each order
+//! made light: a τ = 5 haze over a white ground sent up 1.82 times the light it received
+//! (docs/accuracy.md, "Energy").
 //!
 //! A hard cone makes a ring at its edge that neither grid holds; the smooth weight over 120°
 //! was the best of the splits measured (docs/accuracy.md, design).
 
 use super::coords::{Lookup, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
+use super::multiple::Opacity;
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
@@ -84,7 +92,7 @@ pub fn grid(multiple: Grid4, (gamma, psi): (usize, usize)) -> Grid4 {
 }
 
 /// Scattering of the lobe: `L(x, ω) = ∫ T(x→y) J_lobe(y, ω) dy` for every texel of the
-/// sun-centred grid (each its own ray), stored as `L / d`.
+/// sun-centred grid (each its own ray), stored per unit opacity of the ray ([`Opacity`]).
 pub fn scattering(
     shell: &Shell,
     media: &Media,
@@ -92,6 +100,7 @@ pub fn scattering(
     grid: Grid4,
     steps: usize,
     density: &Table4,
+    opacity: &Opacity,
 ) -> Table4 {
     let half = grid.half_mu();
     let mu_s_cells = mu_s_cells(shell, &grid);
@@ -119,7 +128,7 @@ pub fn scattering(
                             ground,
                         };
                         let l = gather(shell, media, g, density, &ray, steps, scratch);
-                        out[imu_s * grid.nu + ipsi] = l / ray_length(shell, r, mu, ground) as f32;
+                        out[imu_s * grid.nu + ipsi] = l / opacity.at(r, mu, ground);
                     }
                 }
             },
@@ -130,7 +139,8 @@ pub fn scattering(
 /// Scratch space of [`gather`]: the segments of a ray and their weights.
 pub type Scratch = (Vec<Segment>, Vec<Vec4>);
 
-/// `∫ T(x→y) J(y, ω) dy` along `ray`, J a sun-centred density table, over `steps` segments.
+/// `∫ T(x→y) β_M(y) S(y, ω) dy` along `ray`, S a sun-centred density table per unit Mie
+/// scattering coefficient, over `steps` segments.
 pub fn gather(
     shell: &Shell,
     media: &Media,
@@ -143,7 +153,7 @@ pub fn gather(
     let d = ray_length(shell, ray.r, ray.mu, ray.ground);
     segments(media, ray.r, ray.mu, d, steps, segs);
     segment_weights(g, segs, weights);
-    gather_segments(shell, density, ray, segs, weights)
+    gather_segments(shell, density, g.mie_scattering, ray, segs, weights)
 }
 
 /// [`gather`] over segments and weights already cut for the ray.
@@ -151,13 +161,14 @@ pub fn gather(
 pub fn gather_segments(
     shell: &Shell,
     density: &Table4,
+    mie_scattering: Vec4,
     ray: &Ray,
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
     let mut at = Vec::with_capacity(segs.len());
     lookups(shell, ray, segs, &mut at);
-    gather_at(density, &at, segs, weights)
+    gather_at(density, mie_scattering, &at, segs, weights)
 }
 
 /// Where each segment of `ray` falls on a sun-centred table (into `out`): the same for every
@@ -178,13 +189,20 @@ pub fn lookups(shell: &Shell, ray: &Ray, segs: &[Segment], out: &mut Vec<Lookup>
     }));
 }
 
-/// [`gather_segments`] at the segments' [`lookups`].
+/// [`gather_segments`] at the segments' [`lookups`]: `Σ_k w_k β_M N_M,k S(y_k)`, N_M the
+/// segment's Mie column and w its transmittance weight ([`segment_weights`]).
 #[inline]
-pub fn gather_at(density: &Table4, at: &[Lookup], segs: &[Segment], weights: &[Vec4]) -> Vec4 {
+pub fn gather_at(
+    density: &Table4,
+    mie_scattering: Vec4,
+    at: &[Lookup],
+    segs: &[Segment],
+    weights: &[Vec4],
+) -> Vec4 {
     debug_assert!(!density.log, "sun-centred tables are linear");
     let mut sum = Vec4::ZERO;
     for ((s, w), at) in segs.iter().zip(weights).zip(at) {
-        sum += *w * at.sample(density) * s.ds as f32;
+        sum += *w * at.sample(density) * s.columns.y;
     }
-    sum
+    sum * mie_scattering
 }

@@ -35,13 +35,13 @@ pub enum Field<'a> {
         mie: Option<&'a Table4>,
         g: f64,
     },
-    /// Order ≥ 2: radiance on the Bruneton grid (per unit opacity of its ray, [`per_opacity`],
-    /// when `opacity` is given), plus the forward lobe's on the sun-centred grid when the
-    /// plan keeps one ([`super::lobe`]).
+    /// Order ≥ 2: radiance per unit opacity of its ray ([`per_opacity`]) on the Bruneton
+    /// grid, plus the forward lobe's on the sun-centred grid when the plan keeps one
+    /// ([`super::lobe`]), stored per unit opacity too.
     Order {
         smooth: &'a Table4,
         lobe: Option<&'a Table4>,
-        opacity: Option<Opacity<'a>>,
+        opacity: Opacity<'a>,
     },
 }
 
@@ -168,7 +168,7 @@ impl Field<'_> {
     /// The opacity a field is stored per unit of, if any.
     pub fn opacity(&self) -> Option<&Opacity<'_>> {
         match self {
-            Field::Order { opacity, .. } => opacity.as_ref(),
+            Field::Order { opacity, .. } => Some(opacity),
             Field::Single { .. } => None,
         }
     }
@@ -208,17 +208,14 @@ impl Field<'_> {
                 lobe,
                 opacity,
             } => {
+                let cols = p
+                    .opacity_columns
+                    .unwrap_or_else(|| opacity.columns_of(p.r, p.mu, p.ground));
                 let mut l = p.sample(smooth);
-                if let Some(o) = opacity {
-                    let cols = p
-                        .opacity_columns
-                        .unwrap_or_else(|| o.columns_of(p.r, p.mu, p.ground));
-                    l *= o.of(cols);
-                }
                 if let Some(t) = lobe {
-                    l += sunframe::sample_radiance(t, shell, p.r, p.mu, p.ground, p.mu_s, p.nu);
+                    l += sunframe::lookup(shell, p.r, p.mu, p.ground, p.mu_s, p.nu).sample(t);
                 }
-                l
+                l * opacity.of(cols)
             }
         }
     }

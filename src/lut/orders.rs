@@ -186,7 +186,7 @@ struct Rules {
 /// Where one group's order loop stands.
 struct GroupLoop<'a> {
     input: GroupInput<'a>,
-    opacity: Option<Opacity<'a>>,
+    opacity: Opacity<'a>,
     total_irradiance: IrradianceTable,
     /// E^(n−1).
     e_prev1: IrradianceTable,
@@ -213,9 +213,8 @@ struct OrderStep {
     /// The lobe's density of this order, when the plan keeps one.
     lobe_j: Option<Table4>,
     order_lobe: Option<Table4>,
-    /// `L^(n)` as the next order and the ground read it (per unit opacity), when it differs
-    /// from `order`.
-    order_field: Option<Table4>,
+    /// `L^(n)` as the next order and the ground read it, per unit opacity.
+    order_field: Table4,
     norm: f64,
     q: f64,
     tail_error: f64,
@@ -278,15 +277,12 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         .zip(e1)
         .map(|((&input, total_norm), e_prev1)| GroupLoop {
             input,
-            // A hazy sky (one with a forward-lobe grid) reads its orders as they are: per
-            // unit opacity, its horizon seen from 10 m came out 3–4 % higher than the
-            // reference (docs/accuracy.md, "Energy").
-            opacity: (!forward_lobe).then_some(Opacity {
+            opacity: Opacity {
                 shell,
                 media,
                 group: input.coefficients,
                 columns,
-            }),
+            },
             total_irradiance: zeros.clone(),
             e_prev1,
             e_prev2: None,
@@ -354,7 +350,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             .iter()
             .zip(&steps)
             .map(|(&k, st)| Field::Order {
-                smooth: st.order_field.as_ref().unwrap_or(&st.order),
+                smooth: &st.order_field,
                 lobe: st.order_lobe.as_ref(),
                 opacity: state[k].opacity,
             })
@@ -386,7 +382,7 @@ impl GroupLoop<'_> {
         let order_lobe = j
             .lobe
             .as_ref()
-            .map(|jl| lobe::scattering(shell, media, g, jl.grid, ctx.steps, jl));
+            .map(|jl| lobe::scattering(shell, media, g, jl.grid, ctx.steps, jl, &self.opacity));
         // L^(n) exists, so the ground light of order n−1 it implies is counted too.
         self.total_irradiance.table.add_assign(&self.e_prev1.table);
         self.multiple.add_assign(&order);
@@ -402,7 +398,8 @@ impl GroupLoop<'_> {
                     ctx.rays,
                     1,
                     |(r, mu, ground), (mu_s, nu), out| {
-                        out[0] = sunframe::sample_radiance(t, shell, r, mu, ground, mu_s, nu)
+                        let a = self.opacity.at(r, mu, ground);
+                        out[0] = sunframe::lookup(shell, r, mu, ground, mu_s, nu).sample(t) * a
                     },
                 )[0]
             });
@@ -429,10 +426,7 @@ impl GroupLoop<'_> {
         };
         self.prev_ratio = q;
         // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
-        let order_field = self
-            .opacity
-            .as_ref()
-            .map(|o| per_opacity(o, ctx.rays, &order));
+        let order_field = per_opacity(&self.opacity, ctx.rays, &order);
         OrderStep {
             order,
             lobe_j: j.lobe,
@@ -487,7 +481,7 @@ impl GroupLoop<'_> {
             let mut rising = None;
             if extrapolate && tail > 0.0 {
                 rising = self.add_tail(
-                    (&order, order_field.as_ref(), lobe_j.as_ref()),
+                    (&order, &order_field, lobe_j.as_ref()),
                     e_n,
                     q,
                     (forward_lobe, !done),
@@ -514,7 +508,7 @@ impl GroupLoop<'_> {
         }
         self.lane_history.push(lane_sums(&order));
         self.e_prev2 = Some(std::mem::replace(&mut self.e_prev1, e_n));
-        self.prev = Some((order_field.unwrap_or(order), order_lobe));
+        self.prev = Some((order_field, order_lobe));
     }
 
     fn into_orders(self) -> Orders {

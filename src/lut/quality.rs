@@ -231,20 +231,19 @@ pub struct QualitySpec {
 }
 
 impl QualitySpec {
-    /// The multiple-scattering grid of a sky with or without its own forward-lobe grid:
-    /// without one, its view axis is mixed with a linear one ([`SunAxis::EvenWithView`]).
+    /// The multiple-scattering grid of a sky with or without its own forward-lobe grid: its
+    /// view axis mixed with a linear one ([`SunAxis::EvenWithView`]), and with a lobe grid
+    /// [`QualitySpec::lobe_r_factor`] times the altitude texels.
     pub fn multiple_grid(&self, forward_lobe: bool) -> Grid4 {
         let m = self.multiple;
-        if forward_lobe {
-            Grid4 {
-                r: m.r * self.lobe_r_factor,
-                ..m
-            }
-        } else {
-            Grid4 {
-                sun_axis: SunAxis::EvenWithView,
-                ..m
-            }
+        Grid4 {
+            r: if forward_lobe {
+                m.r * self.lobe_r_factor
+            } else {
+                m.r
+            },
+            sun_axis: SunAxis::EvenWithView,
+            ..m
         }
     }
 }

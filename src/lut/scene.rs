@@ -227,7 +227,7 @@ impl SceneTables<'_> {
             let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
             // The forward lobe, gathered along the same segments.
             if let Some(t) = sg.lobe_density {
-                rest += super::lobe::gather_at(t, &lobe_at, segs, weights);
+                rest += super::lobe::gather_at(t, g.mie_scattering, &lobe_at, segs, weights);
             }
             if let Some(t) = sg.transfer {
                 rest += super::transfer::gather(t, g, &nodes, segs, weights);

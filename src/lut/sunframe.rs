@@ -148,30 +148,6 @@ pub fn sample(
     lookup(shell, r, mu, ground, mu_s, nu).sample(t)
 }
 
-/// Samples a sun-centred radiance table, which holds `L / d` (d the texel's ray length, at
-/// least [`MIN_RAY_LENGTH`](super::coords::MIN_RAY_LENGTH)), at a view: `L = d · (L/d)`. Per
-/// unit length, the horizon ray that extends a half across the horizon holds a value near its
-/// neighbours' (the mean density along the ray), not the glow of a 100 km path, so a short
-/// ray next to it is not lit by interpolation.
-#[inline]
-pub fn sample_radiance(
-    t: &Table4,
-    shell: &Shell,
-    r: f64,
-    mu: f64,
-    ground: bool,
-    mu_s: f64,
-    nu: f64,
-) -> glam::Vec4 {
-    let d = super::coords::integrated_length(
-        shell,
-        r.clamp(shell.bottom_radius, shell.top_radius),
-        mu,
-        ground,
-    );
-    sample(t, shell, r, mu, ground, mu_s, nu) * d as f32
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

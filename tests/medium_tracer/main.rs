@@ -55,7 +55,9 @@ fn compare(label: &str, server: &[f64], traced: &[V3], tol: f64) -> f64 {
 
 #[test]
 fn a_path_tracer_of_the_medium_answer_sees_the_same_sky_and_segments() {
-    let s = Server::quiet(&[]);
+    // Agreement, not latency, is the point here: the hazy sky's full set takes 11–14 s on two
+    // quiet cores, and this test's tracer shares them with the other test binaries.
+    let s = Server::quiet(&["--request-timeout", "300s"]);
     // (preset, sun zenith°, paths, tolerance beyond 3σ): docs/accuracy.md has the figures.
     for (k, (preset, sun_zenith, paths, tol)) in [
         ("earth", 50.0, PATHS, 0.03),

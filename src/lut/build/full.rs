@@ -72,17 +72,28 @@ pub(super) fn transmittance(atmosphere: Arc<Atmosphere>, options: LutOptions) ->
     })
 }
 
+/// How many times the quality's altitude rows the order loop of an optically thick sky
+/// ([`SunTransmittance::is_log`]) takes. Its light changes by e^−τ across a layer that
+/// Bruneton's rows (eight at `draft`: 0, 1.2, 4.9, 11 km …) interpolate straight through:
+/// Rayleigh ×10 over a black ground, `draft`, sent up 2.7 / 3.2 / 5.4 % too little light on
+/// them and 2.2 / 2.0 / 2.1 % on twice as many (docs/accuracy.md, "Energy").
+pub(super) const THICK_ROWS: usize = 2;
+
 /// The single-scattering grid: the quality's, whose sun axis crowds toward the horizon for
 /// twilight, unless the sky is optically thick where the sun shines (its transmittance to
 /// the sun is interpolated in log, [`SunTransmittance::is_log`]). Then the light of a
 /// sunlit sky falls steeply with the sun's zenith angle too, and Bruneton's map gives the
 /// whole day too few texels (on a near plane-parallel planet μs ∈ [0.5, 1] falls within one
 /// interval of 32): the grid takes the half-even axis of the order loop instead (Rayleigh ×10,
-/// sun 60°, `draft`: the single-scattered blue sent up went from +9.5 % to +1.5 %).
+/// sun 60°, `draft`: the single-scattered blue sent up went from +9.5 % to +1.5 %), and its
+/// view axis mixed with a linear one, as the order loop's is: Bruneton's puts the sky of a
+/// low observer on such a planet (μ from 1 to 0.1) into a sixth of its texels, and inside a
+/// τ = 5 haze, whose light falls as e^{−τ/μ}, order 1 came out up to 75 % high (with it,
+/// within 5 % by day; Rayleigh ×10's blue sent up +1.7 % → +0.1 %).
 fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
     if suns.iter().any(|(_, s)| s.is_log()) {
         Grid4 {
-            sun_axis: SunAxis::Even,
+            sun_axis: SunAxis::EvenWithView,
             ..spec.single
         }
     } else {
@@ -99,8 +110,18 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
         transmittance: t0.elapsed().as_secs_f64() * 1e3,
         ..Default::default()
     };
-    let (spec, shell) = (a.spec, a.shell);
     let suns = a.group_suns();
+    if suns.iter().any(|(_, s)| s.is_log()) {
+        a.spec.multiple.r *= THICK_ROWS;
+        a.plan.built(
+            "thick-sky grid",
+            format!(
+                "optically thick: the order loop on {THICK_ROWS}× the altitude rows ({})",
+                a.spec.multiple.r
+            ),
+        );
+    }
+    let (spec, shell) = (a.spec, a.shell);
     let t2 = Instant::now();
     let pairs: Vec<_> = suns.iter().map(|(c, s)| (c, s)).collect();
     let single_grid = single_grid(&spec, &suns);

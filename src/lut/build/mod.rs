@@ -220,18 +220,16 @@ impl Assembly {
     /// Every channel group's coefficients and transmittance to the sun.
     fn group_suns(&self) -> Vec<(GroupCoefficients, SunTransmittance)> {
         let groups = GroupCoefficients::groups(&self.atmosphere);
-        // In log where the sky is optically thick ([`THICK_OPTICAL_DEPTH`]), unless it keeps a
-        // forward-lobe grid: a haze's tables have errors of their own that the chord had been
-        // hiding (a τ = 5 haze over a black ground, `draft` scene plan: −5 % of the light
-        // with the chord, −36 % in log; docs/accuracy.md, "Energy").
-        let forward_lobe = multiple::lobe_strength(self, groups.iter().copied()) > lobe::LOBE_MIN;
+        // In log where the sky is optically thick ([`THICK_OPTICAL_DEPTH`]), hazes included:
+        // a chord of e^−τ across a thick texel is cosh(Δ/2) too high, and a τ = 5 haze's
+        // order 1 came out 10 % high seen from above (docs/accuracy.md, "Energy").
         let thick =
             SunTransmittance::vertical_optical_depth(&self.columns, &groups) > THICK_OPTICAL_DEPTH;
         let suns = SunTransmittance::of_groups(
             &self.columns,
             &groups,
             self.atmosphere.sun_angular_radius,
-            thick && !forward_lobe,
+            thick,
         );
         groups.into_iter().zip(suns).collect()
     }

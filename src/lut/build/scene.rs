@@ -1,5 +1,6 @@
 //! One observer: one sun (a scene, [`crate::lut::scene`]) or every sun (an altitude set).
 
+use super::full::THICK_ROWS;
 use super::multiple::{
     lobe_strength, multiple_grid, record_lobe, transfer_groups, transfer_series,
 };
@@ -214,11 +215,16 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
             full.multiple.mu
         ));
     }
-    let mut order1 = a.spec.multiple;
-    // The set's thick-sky mark, which leaves out skies under a forward-lobe grid: a τ = 5
-    // haze over a black ground went from −5 % of its light to −15 % (`draft`) with the finer
-    // order 1, an error of the haze's own that the coarse one offset.
+    // The set's thick-sky mark: the loop on more altitude rows, as the full set's.
     let thick = suns.iter().any(|(_, s)| s.is_log());
+    if thick {
+        a.spec.multiple.r *= THICK_ROWS;
+        why.push(format!(
+            "optically thick: the order loop on {THICK_ROWS}× the altitude rows ({})",
+            a.spec.multiple.r
+        ));
+    }
+    let mut order1 = a.spec.multiple;
     if thick && order1.mu < full.single.mu {
         order1.mu = full.single.mu;
         why.push(format!(
@@ -234,6 +240,20 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
             lobe::LOBE_THICK,
             full.lobe_r_factor
         ));
+    }
+    // The loop of a sky with a lobe grid runs on lobe_r_factor times the altitude rows; its
+    // order 1 takes them too. A haze's single scattering falls by e^−τ across a layer that
+    // coarser rows interpolate straight through: a τ = 5 haze over a black ground, `draft`,
+    // sent up 40 % too little light on the loop's own rows and 8 % on these (the full set
+    // reads order 1 from its single-scattering table, finer still).
+    if strength > lobe::LOBE_MIN {
+        let rows = a.spec.multiple.r * a.spec.lobe_r_factor;
+        if order1.r < rows {
+            order1.r = rows;
+            why.push(format!(
+                "order 1 on {rows} altitude rows, as the forward lobe's loop"
+            ));
+        }
     }
     if !why.is_empty() {
         a.plan.built("thick-sky grid", why.join("; "));

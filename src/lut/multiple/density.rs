@@ -15,9 +15,8 @@ use std::f64::consts::PI;
 
 /// The scattering density of one order: on the Bruneton grid per unit scattering
 /// coefficient, `S = J / (β_R + β_M)` ([`super::scattering`] says why), and the forward lobe's part
-/// `J_lobe` on the sun-centred grid when there is one. (The lobe stored per unit Mie
-/// scattering coefficient as well took the stiff skies' error from 1.9 to 3.2 % (earth-hazy,
-/// scene plan) and 2.3 to 2.5 % (full tables), for reasons not yet understood.)
+/// per unit Mie scattering coefficient, `J_lobe / β_M`, on the sun-centred grid when there is
+/// one ([`crate::lut::lobe`]).
 pub struct Density {
     pub smooth: Table4,
     pub lobe: Option<Table4>,
@@ -147,7 +146,7 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                     }
                 }
             }
-            // The lobe: β_M ∮ w p_M L dω' over the sun-centred cells of this (r, μs).
+            // The lobe per unit β_M: ∮ w p_M L dω' over the sun-centred cells of this (r, μs).
             let mut lobe_out: Vec<Vec<Vec4>> = vec![Vec::new(); ng];
             if let Some(lg) = lobe {
                 let half = lg.half_mu();
@@ -166,14 +165,12 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                             norm += pm;
                             p.1 = pm;
                         }
-                        for ((slot, o), &(_, beta_m, _)) in
-                            incident.chunks(n_dirs).zip(lobe_out.iter_mut()).zip(&betas)
-                        {
+                        for (slot, o) in incident.chunks(n_dirs).zip(lobe_out.iter_mut()) {
                             let mut sum = Vec4::ZERO;
                             for (&(near, _), &(_, pm)) in slot.iter().zip(&phase) {
                                 sum += near * pm;
                             }
-                            o[ig * lg.nu + ipsi] = beta_m * (sum / norm.max(1e-30));
+                            o[ig * lg.nu + ipsi] = sum / norm.max(1e-30);
                         }
                     }
                 }

@@ -43,17 +43,17 @@ const STALL_FACTOR: f64 = 0.8;
 /// order makes of it, and the forward lobe's density on the way.
 fn apply_order(
     ctx: &OrderContext,
-    items: &[(&GroupCoefficients, Option<Opacity>, &krylov::Vector)],
+    items: &[(&GroupCoefficients, Opacity, &krylov::Vector)],
     zeros: &IrradianceTable,
 ) -> Vec<(krylov::Vector, Option<Table4>)> {
-    let read: Vec<Option<Table4>> = items
+    let read: Vec<Table4> = items
         .iter()
-        .map(|(_, o, x)| o.as_ref().map(|o| per_opacity(o, ctx.rays, &x.l)))
+        .map(|(_, o, x)| per_opacity(o, ctx.rays, &x.l))
         .collect();
     let field = |k: usize| {
         let (_, opacity, x) = items[k];
         Field::Order {
-            smooth: read[k].as_ref().unwrap_or(&x.l),
+            smooth: &read[k],
             lobe: x.lobe.as_ref(),
             opacity,
         }
@@ -81,11 +81,11 @@ fn apply_order(
         .iter()
         .zip(densities)
         .zip(orders.into_iter().zip(e))
-        .map(|(((g, _, _), j), (l, e))| {
+        .map(|(((g, o, _), j), (l, e))| {
             let lobe = j
                 .lobe
                 .as_ref()
-                .map(|jl| lobe::scattering(ctx.shell, ctx.media, g, jl.grid, ctx.steps, jl));
+                .map(|jl| lobe::scattering(ctx.shell, ctx.media, g, jl.grid, ctx.steps, jl, o));
             (krylov::Vector { l, lobe, e }, j.lobe)
         })
         .collect()

@@ -41,7 +41,7 @@ impl GroupLoop<'_> {
     /// change that made to a channel's tail (in units of its last order) is returned.
     pub(super) fn add_tail(
         &mut self,
-        (order, order_field, lobe_j): (&Table4, Option<&Table4>, Option<&Table4>),
+        (order, order_field, lobe_j): (&Table4, &Table4, Option<&Table4>),
         e_n: IrradianceTable,
         q: f64,
         (forward_lobe, at_cap): (bool, bool),
@@ -84,7 +84,7 @@ impl GroupLoop<'_> {
         // daylight, and twilight texels and a haze's horizon converge more slowly
         // than it says (their own ratio is larger); the lane's tail elsewhere.
         let lane_q = lane_tail / (Vec4::ONE + lane_tail);
-        let cur = order_field.unwrap_or(order);
+        let cur = order_field;
         let mut t = order.clone();
         // Not with a forward-lobe grid: there the lobe's light feeds the smooth grid
         // order by order, so a texel's ratio does not measure the series (a haze's
