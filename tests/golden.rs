@@ -439,7 +439,9 @@ fn compare_maps(name: &str, got: &[u8], want: &[u8], out: &mut Vec<String>) {
 fn every_golden_request_answers_as_stored() {
     let dir = golden_dir();
     let store_path = dir.join("answers.json");
-    let s = Server::quiet(&[]);
+    // The answers are the point, not the latency: a hazy `high` scene takes several seconds
+    // alone and more with other test binaries on the same two cores.
+    let s = Server::quiet(&["--request-timeout", "300s"]);
     let mut store = serde_json::Map::new();
     let golden: Value = if updating() {
         Value::Null

@@ -89,10 +89,14 @@ pub(super) const THICK_ROWS: usize = 2;
 /// view axis mixed with a linear one, as the order loop's is: Bruneton's puts the sky of a
 /// low observer on such a planet (μ from 1 to 0.1) into a sixth of its texels, and inside a
 /// τ = 5 haze, whose light falls as e^{−τ/μ}, order 1 came out up to 75 % high (with it,
-/// within 5 % by day; Rayleigh ×10's blue sent up +1.7 % → +0.1 %).
+/// within 5 % by day; Rayleigh ×10's blue sent up +1.7 % → +0.1 %); and [`THICK_ROWS`] times
+/// the altitude rows, which the orders read it on (the τ = 5 haze over a white ground,
+/// `draft`, sun 60°: −9.6 / −8.5 / −6.3 % of its light with the quality's 16, +2.6 / +3.2 /
+/// +4.2 % with 32).
 fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
     if suns.iter().any(|(_, s)| s.is_log()) {
         Grid4 {
+            r: spec.single.r * THICK_ROWS,
             sun_axis: SunAxis::EvenWithView,
             ..spec.single
         }
