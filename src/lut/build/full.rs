@@ -1,7 +1,7 @@
 //! The full domain (every altitude, every sun), and the transmittance table alone.
 
 use super::multiple::{multiple_grid, record_lobe};
-use super::{Assembly, Made, domain_shell, order_loop_groups};
+use super::{Assembly, Made, THICK_ROWS, domain_shell, is_thick, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::geometry::param::SunAxis;
 use crate::lut::medium::GroupCoefficients;
@@ -72,13 +72,6 @@ pub(super) fn transmittance(atmosphere: Arc<Atmosphere>, options: LutOptions) ->
     })
 }
 
-/// How many times the quality's altitude rows the order loop of an optically thick sky
-/// ([`SunTransmittance::is_log`]) takes. Its light changes by e^−τ across a layer that
-/// Bruneton's rows (eight at `draft`: 0, 1.2, 4.9, 11 km …) interpolate straight through:
-/// Rayleigh ×10 over a black ground, `draft`, sent up 2.7 / 3.2 / 5.4 % too little light on
-/// them and 2.2 / 2.0 / 2.1 % on twice as many (docs/accuracy.md, "Energy").
-pub(super) const THICK_ROWS: usize = 2;
-
 /// The single-scattering grid: the quality's, whose sun axis crowds toward the horizon for
 /// twilight, unless the sky is optically thick where the sun shines (its transmittance to
 /// the sun is interpolated in log, [`SunTransmittance::is_log`]). Then the light of a
@@ -88,13 +81,11 @@ pub(super) const THICK_ROWS: usize = 2;
 /// sun 60°, `draft`: the single-scattered blue sent up went from +9.5 % to +1.5 %), and its
 /// view axis mixed with a linear one, as the order loop's is: Bruneton's puts the sky of a
 /// low observer on such a planet (μ from 1 to 0.1) into a sixth of its texels, and inside a
-/// τ = 5 haze, whose light falls as e^{−τ/μ}, order 1 came out up to 75 % high (with it,
-/// within 5 % by day; Rayleigh ×10's blue sent up +1.7 % → +0.1 %); and [`THICK_ROWS`] times
-/// the altitude rows, which the orders read it on (the τ = 5 haze over a white ground,
-/// `draft`, sun 60°: −9.6 / −8.5 / −6.3 % of its light with the quality's 16, +2.6 / +3.2 /
-/// +4.2 % with 32).
+/// τ = 5 haze, whose light falls as e^{−τ/μ}, order 1 came out far too high; and
+/// [`THICK_ROWS`] times the altitude rows, as the order loop that reads it (docs/accuracy.md,
+/// "Energy").
 fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
-    if suns.iter().any(|(_, s)| s.is_log()) {
+    if is_thick(suns) {
         Grid4 {
             r: spec.single.r * THICK_ROWS,
             sun_axis: SunAxis::EvenWithView,
@@ -115,15 +106,9 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
         ..Default::default()
     };
     let suns = a.group_suns();
-    if suns.iter().any(|(_, s)| s.is_log()) {
-        a.spec.multiple.r *= THICK_ROWS;
-        a.plan.built(
-            "thick-sky grid",
-            format!(
-                "optically thick: the order loop on {THICK_ROWS}× the altitude rows ({})",
-                a.spec.multiple.r
-            ),
-        );
+    if is_thick(&suns) {
+        let why = a.thick_rows();
+        a.plan.built("thick-sky grid", why);
     }
     let (spec, shell) = (a.spec, a.shell);
     let t2 = Instant::now();

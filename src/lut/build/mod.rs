@@ -177,7 +177,29 @@ struct Made {
     direct_sun: bool,
 }
 
+/// How many times the quality's altitude rows an optically thick sky's order loop and
+/// single scattering take: its light changes by e^−τ across a layer that Bruneton's rows
+/// (eight at `draft`: 0, 1.2, 4.9, 11 km …) interpolate straight through (docs/accuracy.md,
+/// "Energy").
+pub(super) const THICK_ROWS: usize = 2;
+
+/// The set's thick-sky mark: its transmittance to the sun is interpolated in log
+/// ([`SunTransmittance::is_log`]).
+pub(super) fn is_thick(suns: &[(GroupCoefficients, SunTransmittance)]) -> bool {
+    suns.iter().any(|(_, s)| s.is_log())
+}
+
 impl Assembly {
+    /// Puts an optically thick sky's order loop on [`THICK_ROWS`] times the altitude rows;
+    /// what the plan says of it.
+    fn thick_rows(&mut self) -> String {
+        self.spec.multiple.r *= THICK_ROWS;
+        format!(
+            "optically thick: the order loop on {THICK_ROWS}× the altitude rows ({})",
+            self.spec.multiple.r
+        )
+    }
+
     /// The shell, media, plan so far and transmittance table of a set with sizes `spec`;
     /// `scope` says in the plan what size the table is.
     fn new(

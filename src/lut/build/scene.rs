@@ -1,10 +1,9 @@
 //! One observer: one sun (a scene, [`crate::lut::scene`]) or every sun (an altitude set).
 
-use super::full::THICK_ROWS;
 use super::multiple::{
     lobe_strength, multiple_grid, record_lobe, transfer_groups, transfer_series,
 };
-use super::{Assembly, Fallback, Made, domain_shell, full_instead, order_loop_groups};
+use super::{Assembly, Fallback, Made, domain_shell, full_instead, is_thick, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
@@ -216,13 +215,9 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
         ));
     }
     // The set's thick-sky mark: the loop on more altitude rows, as the full set's.
-    let thick = suns.iter().any(|(_, s)| s.is_log());
+    let thick = is_thick(suns);
     if thick {
-        a.spec.multiple.r *= THICK_ROWS;
-        why.push(format!(
-            "optically thick: the order loop on {THICK_ROWS}× the altitude rows ({})",
-            a.spec.multiple.r
-        ));
+        why.push(a.thick_rows());
     }
     let mut order1 = a.spec.multiple;
     if thick && order1.mu < full.single.mu {
@@ -243,9 +238,9 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
     }
     // The loop of a sky with a lobe grid runs on lobe_r_factor times the altitude rows; its
     // order 1 takes them too. A haze's single scattering falls by e^−τ across a layer that
-    // coarser rows interpolate straight through: a τ = 5 haze over a black ground, `draft`,
-    // sent up 40 % too little light on the loop's own rows and 8 % on these (the full set
-    // reads order 1 from its single-scattering table, finer still).
+    // coarser rows interpolate straight through, and every order lost the difference
+    // (docs/accuracy.md, "Energy"; the full set reads order 1 from its single-scattering
+    // table, finer still).
     if strength > lobe::LOBE_MIN {
         let rows = a.spec.multiple.r * a.spec.lobe_r_factor;
         if order1.r < rows {

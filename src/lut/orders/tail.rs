@@ -84,14 +84,13 @@ impl GroupLoop<'_> {
         // daylight, and twilight texels and a haze's horizon converge more slowly
         // than it says (their own ratio is larger); the lane's tail elsewhere.
         let lane_q = lane_tail / (Vec4::ONE + lane_tail);
-        let cur = order_field;
         let mut t = order.clone();
         // Not with a forward-lobe grid: there the lobe's light feeds the smooth grid
         // order by order, so a texel's ratio does not measure the series (a haze's
         // ground views came out 6 % high by day and 70 % in twilight).
         match &self.prev {
             Some((p, _)) if p.data.len() == t.data.len() && !forward_lobe => {
-                for ((v, c), pv) in t.data.iter_mut().zip(&cur.data).zip(&p.data) {
+                for ((v, c), pv) in t.data.iter_mut().zip(&order_field.data).zip(&p.data) {
                     *v *= texel_tail(*c, *pv, lane_q);
                 }
             }
