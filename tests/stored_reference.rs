@@ -26,25 +26,25 @@ fn options() -> LutOptions {
 }
 
 /// Bounds on a scene's (sky RMS, ground RMS) of relative luminance for `plan`: the figures
-/// of 2026-12-18 (commit after the stored reference), worst scene of each band, plus about a
-/// quarter. Worst then, clear skies (`earth`, `rayleigh-only`), full / scene plan: by day
-/// 0.71 / 1.40 % sky (the target is 1 %, met by the full tables alone), ground 0.88 / 1.53 %;
-/// sun 90° 3.6 / 2.4 % sky, 4.8 / 6.1 % ground; sun 96° 23.4 % (from 30 km) / 6.1 % sky.
-/// `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.1 % ground; sun 90° 8.2 %
-/// and 13.1 %; sun 96° 28.4 %.
+/// of the committed code, worst scene of each band, plus about a quarter (docs/accuracy.md,
+/// "The stored reference", has the table). Worst, clear skies (`earth`, `rayleigh-only`),
+/// full / scene plan: by day 0.68 / 1.40 % sky (the target is 1 %, met by the full tables
+/// alone), ground 0.88 / 1.53 %; sun 90° 1.05 / 2.4 % sky, 2.7 / 6.1 % ground; sun 96° 8.0 %
+/// (from 30 km) / 6.1 % sky. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %),
+/// 5.1 % ground; sun 90° 5.6 % and 7.6 %; sun 96° 13.0 %.
 fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let hazy = scene.family == "earth-hazy";
     let z = scene.sun_zenith_deg;
     let (sky, ground) = match (hazy, z <= 80.0, z <= 90.0, plan) {
         (false, true, _, "full") => (1.0, 1.2),
         (false, true, _, _) => (1.8, 2.0),
-        (false, false, true, "full") => (4.5, 6.0),
+        (false, false, true, "full") => (1.5, 3.5),
         (false, false, true, _) => (3.0, 7.5),
-        (false, false, false, "full") => (28.0, 6.0),
+        (false, false, false, "full") => (10.0, 6.0),
         (false, false, false, _) => (7.5, 6.0),
         (true, true, _, _) => (8.5, 6.5),
-        (true, false, true, _) => (10.0, 16.0),
-        (true, false, false, _) => (33.0, 6.0),
+        (true, false, true, _) => (7.5, 10.0),
+        (true, false, false, _) => (16.0, 6.0),
     };
     (sky / 100.0, ground / 100.0)
 }

@@ -89,8 +89,8 @@ impl Quality {
                 single: Grid4 {
                     r: 16,
                     mu: 64,
-                    mu_s: 16,
-                    nu: 8,
+                    mu_s: 32,
+                    nu: 4,
                     sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 24,
@@ -118,11 +118,16 @@ impl Quality {
             Quality::Balanced => QualitySpec {
                 transmittance: (256, 64),
                 transmittance_steps: 128,
+                // Sun texels for sunset, bought with ν texels: single scattering is stored
+                // without its phase functions, so ν moves it only through the sun's geometry
+                // along the ray, which is smooth, while a view along the horizon at sunset
+                // crosses degrees of local sun angle over which the light falls by orders of
+                // magnitude (docs/accuracy.md, "Sunset"). Same cells as 32 × 8.
                 single: Grid4 {
                     r: 32,
                     mu: 128,
-                    mu_s: 32,
-                    nu: 8,
+                    mu_s: 64,
+                    nu: 4,
                     sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 40,
@@ -155,8 +160,8 @@ impl Quality {
                 single: Grid4 {
                     r: 32,
                     mu: 192,
-                    mu_s: 48,
-                    nu: 12,
+                    mu_s: 96,
+                    nu: 6,
                     sun_axis: SunAxis::Twilight,
                 },
                 single_steps: 64,
