@@ -29,22 +29,23 @@ fn options() -> LutOptions {
 /// of the committed code, worst scene of each band, plus about a quarter (docs/accuracy.md,
 /// "The stored reference", has the table). Worst, clear skies (`earth`, `rayleigh-only`),
 /// full / scene plan: by day 0.68 / 1.40 % sky (the target is 1 %, met by the full tables
-/// alone), ground 0.88 / 1.53 %; sun 90° 1.05 / 2.4 % sky, 2.7 / 6.1 % ground; sun 96° 8.0 %
-/// (from 30 km) / 6.1 % sky. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %),
-/// 5.1 % ground; sun 90° 5.6 % and 7.6 %; sun 96° 13.0 %.
+/// alone), ground 0.88 / 1.54 %; sun 90° 0.87 / 2.24 % sky, 3.0 (from space) / 6.0 % ground; sun 96° 5.7 %
+/// / 7.3 % sky (from 0–2 km, on 7–14 views with 2.6–3.3 % reference noise), 4.0 % ground seen
+/// from space. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.2 % ground; sun
+/// 90° 5.7 % and 7.7 %; sun 96° 8.1 % sky, 6.2 % ground (from space, noise 2.3 %).
 fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let hazy = scene.family == "earth-hazy";
     let z = scene.sun_zenith_deg;
     let (sky, ground) = match (hazy, z <= 80.0, z <= 90.0, plan) {
         (false, true, _, "full") => (1.0, 1.2),
         (false, true, _, _) => (1.8, 2.0),
-        (false, false, true, "full") => (1.5, 3.5),
+        (false, false, true, "full") => (1.2, 3.8),
         (false, false, true, _) => (3.0, 7.5),
         (false, false, false, "full") => (10.0, 6.0),
-        (false, false, false, _) => (7.5, 6.0),
+        (false, false, false, _) => (9.0, 6.0),
         (true, true, _, _) => (8.5, 6.5),
         (true, false, true, _) => (7.5, 10.0),
-        (true, false, false, _) => (16.0, 6.0),
+        (true, false, false, _) => (10.0, 8.0),
     };
     (sky / 100.0, ground / 100.0)
 }

@@ -107,6 +107,71 @@ pub fn sun_visible_fraction(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius
     (t * t * (3.0 - 2.0 * t)) as f32
 }
 
+/// The solar disc's mean of `T(r, μ)` for a sun at zenith cosine `mu_s`, the part of the disc
+/// below the horizon counted as 0, as the reference takes it (`reference/single.rs`): a point
+/// of the disc at elevation offset `y ∈ [−α, α]` sees `μ(y) = cos(θs − y)`, with chord weight
+/// `√(α² − y²)`, integrated by Gauss–Chebyshev of the second kind (`y = α cos φ_k`, weights
+/// `sin² φ_k`). Near the horizon T changes by orders of magnitude across the disc (six e-folds
+/// at 600 nm from 40 km with the sun at 96°, where the disc spans 6 km of tangent altitude), and
+/// the mean is then well above T at the disc's centre.
+pub fn disc_average(
+    columns: &ColumnTable,
+    g: &super::medium::GroupCoefficients,
+    r: f64,
+    mu_s: f64,
+    sun_angular_radius: f64,
+) -> Vec4 {
+    let t_at = |mu: f64| super::medium::transmittance_of(g.optical_depth(columns.to_top(r, mu)));
+    let alpha = sun_angular_radius;
+    if alpha <= 0.0 {
+        return t_at(mu_s);
+    }
+    const NODES: usize = 16;
+    let cos_h = horizon_cosine(r, columns.shell.bottom_radius);
+    let sin_s = (1.0 - mu_s * mu_s).max(0.0).sqrt();
+    let (mut sum, mut total) = (Vec4::ZERO, 0.0f64);
+    for k in 1..=NODES {
+        let phi = k as f64 * std::f64::consts::PI / (NODES + 1) as f64;
+        let weight = phi.sin().powi(2);
+        total += weight;
+        let y = alpha * phi.cos();
+        let mu = mu_s * y.cos() + sin_s * y.sin();
+        if mu >= cos_h {
+            sum += t_at(mu) * weight as f32;
+        }
+    }
+    sum / total as f32
+}
+
+/// What multiplies the sun table at `x = μs − μ_horizon`, the disc's half width `w` in μs: 1
+/// with the disc's centre above the horizon (the table's disc mean holds the hidden part),
+/// below it the fraction of the disc still visible (a smoothstep over `[−w, w]`, Bruneton
+/// 2017) relative to the half the horizon texel holds, read from that texel.
+#[inline]
+fn horizon_factor(x: f64, w: f64) -> f64 {
+    if x >= 0.0 {
+        return 1.0;
+    }
+    if w <= 0.0 {
+        return 0.0;
+    }
+    let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
+    2.0 * t * t * (3.0 - 2.0 * t)
+}
+
+/// [`horizon_factor`] at radius r.
+#[inline]
+fn below_horizon_factor(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius: f64) -> f32 {
+    let sin_h = (shell.bottom_radius / r).min(1.0);
+    let cos_h = horizon_cosine(r, shell.bottom_radius);
+    horizon_factor(mu_s - cos_h, sin_h * sun_angular_radius) as f32
+}
+
+#[inline]
+fn ln4(v: Vec4) -> Vec4 {
+    Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
+}
+
 /// Unit coordinate of texel i of n.
 #[inline]
 pub fn unit(i: usize, n: usize) -> f64 {
@@ -152,31 +217,44 @@ impl SunTransmittance {
     }
 
     /// The sun's transmittance of every channel group of a set, all interpolated the same way
-    /// (in `ln T` when `log`), so that the channels of one sky never disagree on it.
+    /// (in `ln T` when `log`), so that the channels of one sky never disagree on it. Each
+    /// texel holds the transmittance averaged over the solar disc, the part the planet hides
+    /// counted as dark ([`disc_average`]).
     pub fn of_groups(
         columns: &ColumnTable,
         groups: &[super::medium::GroupCoefficients],
         sun_angular_radius: f64,
         log: bool,
     ) -> Vec<SunTransmittance> {
+        let shell = columns.shell;
+        let (n_mu, n_r) = (columns.table.nx, columns.table.ny);
         groups
             .iter()
             .map(|g| {
                 let mut table = columns.table.clone();
+                table
+                    .data
+                    .par_chunks_mut(n_mu)
+                    .enumerate()
+                    .for_each(|(ir, row)| {
+                        let r = shell.r_from_unit(unit(ir, n_r));
+                        for (imu, t) in row.iter_mut().enumerate() {
+                            let mu_s = shell.mu_sky_from_unit(r, unit(imu, n_mu));
+                            let mean = disc_average(columns, g, r, mu_s, sun_angular_radius);
+                            *t = if log {
+                                ln4(mean).max(Vec4::splat(LN_T_MIN))
+                            } else {
+                                mean
+                            };
+                        }
+                    });
                 if log {
-                    for t in &mut table.data {
-                        *t = (-g.optical_depth(*t)).max(Vec4::splat(LN_T_MIN));
-                    }
                     table.log = true;
                     // Padding lanes hold ln 1 = 0: they answer 1, as a linear table's do.
                     table.live = Vec4::ONE;
-                } else {
-                    for t in &mut table.data {
-                        *t = super::medium::transmittance_of(g.optical_depth(*t));
-                    }
                 }
                 SunTransmittance {
-                    shell: columns.shell,
+                    shell,
                     table,
                     sun_angular_radius,
                 }
@@ -194,7 +272,7 @@ impl SunTransmittance {
     /// `T(x→sun)` times the visible fraction of the disc; zero once the sun is set at x.
     #[inline]
     pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
-        let f = sun_visible_fraction(&self.shell, r, mu_s, self.sun_angular_radius);
+        let f = below_horizon_factor(&self.shell, r, mu_s, self.sun_angular_radius);
         if f <= 0.0 {
             return Vec4::ZERO;
         }
@@ -275,14 +353,7 @@ impl SunAtRadius<'_> {
     /// radius shares it.
     #[inline]
     pub fn probe(&self, mu_s: f64) -> Option<SunProbe> {
-        let x = mu_s - self.cos_h;
-        let w = self.half_width;
-        let f = if w <= 0.0 {
-            if x >= 0.0 { 1.0 } else { 0.0 }
-        } else {
-            let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
-            t * t * (3.0 - 2.0 * t)
-        };
+        let f = horizon_factor(mu_s - self.cos_h, self.half_width);
         if f <= 0.0 {
             return None;
         }
