@@ -107,40 +107,66 @@ pub fn sun_visible_fraction(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius
     (t * t * (3.0 - 2.0 * t)) as f32
 }
 
-/// The solar disc's mean of `T(r, μ)` for a sun at zenith cosine `mu_s`, the part of the disc
-/// below the horizon counted as 0, as the reference takes it (`reference/single.rs`): a point
-/// of the disc at elevation offset `y ∈ [−α, α]` sees `μ(y) = cos(θs − y)`, with chord weight
-/// `√(α² − y²)`, integrated by Gauss–Chebyshev of the second kind (`y = α cos φ_k`, weights
-/// `sin² φ_k`). Near the horizon T changes by orders of magnitude across the disc (six e-folds
-/// at 600 nm from 40 km with the sun at 96°, where the disc spans 6 km of tangent altitude), and
-/// the mean is then well above T at the disc's centre.
-pub fn disc_average(
-    columns: &ColumnTable,
-    g: &super::medium::GroupCoefficients,
-    r: f64,
-    mu_s: f64,
-    sun_angular_radius: f64,
-) -> Vec4 {
-    let t_at = |mu: f64| super::medium::transmittance_of(g.optical_depth(columns.to_top(r, mu)));
-    let alpha = sun_angular_radius;
-    if alpha <= 0.0 {
-        return t_at(mu_s);
-    }
+/// The solar disc's mean of T over one row (radius r) of the sun table, `tau` the row's
+/// optical depths to the top, into `out`; the part of the disc below the horizon counts as 0,
+/// as the reference takes it (`reference/single.rs`). A point of the disc at elevation offset
+/// `y ∈ [−α, α]` sees `μ(y) = cos(θs − y)`, with chord weight `√(α² − y²)`, integrated by
+/// Gauss–Chebyshev of the second kind (`y = α cos φ_k`, weights `sin² φ_k`); τ at `μ(y)` is
+/// interpolated along the row. Near the horizon T changes by orders of magnitude across the
+/// disc (six e-folds at 600 nm from 40 km with the sun at 96°, where the disc spans 6 km of
+/// tangent altitude), and the mean is then well above T at the disc's centre. Where the whole
+/// disc is visible and T is close to a parabola across it (the three-point correction
+/// `(T₊ + T₋ − 2T₀)/8`, exact for a parabola, under 1e-3 of `T₀` in every lane: every texel
+/// by day), that is the mean.
+pub fn disc_average(shell: &Shell, r: f64, tau: &[Vec4], alpha: f64, out: &mut [Vec4]) {
     const NODES: usize = 16;
-    let cos_h = horizon_cosine(r, columns.shell.bottom_radius);
-    let sin_s = (1.0 - mu_s * mu_s).max(0.0).sqrt();
-    let (mut sum, mut total) = (Vec4::ZERO, 0.0f64);
-    for k in 1..=NODES {
-        let phi = k as f64 * std::f64::consts::PI / (NODES + 1) as f64;
-        let weight = phi.sin().powi(2);
-        total += weight;
-        let y = alpha * phi.cos();
-        let mu = mu_s * y.cos() + sin_s * y.sin();
-        if mu >= cos_h {
-            sum += t_at(mu) * weight as f32;
+    let n = tau.len();
+    let rho = shell.rho(r);
+    let cos_h = horizon_cosine(r, shell.bottom_radius);
+    let t_at = |mu: f64| {
+        let f = shell.unit_from_mu_sky_rho(r, rho, mu) * (n - 1).max(1) as f64;
+        let i = (f as usize).min(n.saturating_sub(2));
+        let w = (f - i as f64).clamp(0.0, 1.0) as f32;
+        let t = if n > 1 {
+            tau[i].lerp(tau[i + 1], w)
+        } else {
+            tau[0]
+        };
+        super::medium::transmittance_of(t)
+    };
+    let (sin_a, cos_a) = alpha.sin_cos();
+    // (weight, cos y, sin y) of each node.
+    let nodes: [(f64, f64, f64); NODES] = std::array::from_fn(|k| {
+        let phi = (k + 1) as f64 * std::f64::consts::PI / (NODES + 1) as f64;
+        let (sin_y, cos_y) = (alpha * phi.cos()).sin_cos();
+        (phi.sin().powi(2), cos_y, sin_y)
+    });
+    let total: f64 = nodes.iter().map(|n| n.0).sum();
+    for (imu, o) in out.iter_mut().enumerate() {
+        let mu_s = shell.mu_sky_from_unit(r, unit(imu, n));
+        if alpha <= 0.0 {
+            *o = super::medium::transmittance_of(tau[imu]);
+            continue;
         }
+        let sin_s = (1.0 - mu_s * mu_s).max(0.0).sqrt();
+        let lowest = mu_s * cos_a - sin_s * sin_a;
+        let t0 = super::medium::transmittance_of(tau[imu]);
+        if lowest >= cos_h {
+            let correction = (t_at(mu_s * cos_a + sin_s * sin_a) + t_at(lowest) - 2.0 * t0) / 8.0;
+            if correction.abs().cmple(t0 * 1e-3).all() {
+                *o = t0 + correction;
+                continue;
+            }
+        }
+        let mut sum = Vec4::ZERO;
+        for &(weight, cos_y, sin_y) in &nodes {
+            let mu = mu_s * cos_y + sin_s * sin_y;
+            if mu >= cos_h {
+                sum += t_at(mu) * weight as f32;
+            }
+        }
+        *o = sum / total as f32;
     }
-    sum / total as f32
 }
 
 /// What multiplies the sun table at `x = μs − μ_horizon`, the disc's half width `w` in μs: 1
@@ -238,14 +264,12 @@ impl SunTransmittance {
                     .enumerate()
                     .for_each(|(ir, row)| {
                         let r = shell.r_from_unit(unit(ir, n_r));
-                        for (imu, t) in row.iter_mut().enumerate() {
-                            let mu_s = shell.mu_sky_from_unit(r, unit(imu, n_mu));
-                            let mean = disc_average(columns, g, r, mu_s, sun_angular_radius);
-                            *t = if log {
-                                ln4(mean).max(Vec4::splat(LN_T_MIN))
-                            } else {
-                                mean
-                            };
+                        let tau: Vec<Vec4> = row.iter().map(|c| g.optical_depth(*c)).collect();
+                        disc_average(&shell, r, &tau, sun_angular_radius, row);
+                        if log {
+                            for t in row.iter_mut() {
+                                *t = ln4(*t).max(Vec4::splat(LN_T_MIN));
+                            }
                         }
                     });
                 if log {
