@@ -40,18 +40,13 @@ impl ColumnTable {
     /// Builds the table with `n_mu × n_r` texels, `steps` segments per ray.
     pub fn build(shell: Shell, media: &Media, n_mu: usize, n_r: usize, steps: usize) -> Self {
         let mut table = Table2::zeros(n_mu, n_r);
-        table
-            .data
-            .par_chunks_mut(n_mu)
-            .enumerate()
-            .for_each(|(ir, row)| {
-                let r = shell.r_from_unit(unit(ir, n_r));
-                for (imu, texel) in row.iter_mut().enumerate() {
-                    let mu = shell.mu_sky_from_unit(r, unit(imu, n_mu));
-                    let d = distance_to_outer_sphere(r, mu, shell.top_radius);
-                    *texel = column_along(media, r, mu, d, steps);
-                }
-            });
+        par_rows(&shell, &mut table, |r, row| {
+            for (imu, texel) in row.iter_mut().enumerate() {
+                let mu = shell.mu_sky_from_unit(r, unit(imu, n_mu));
+                let d = distance_to_outer_sphere(r, mu, shell.top_radius);
+                *texel = column_along(media, r, mu, d, steps);
+            }
+        });
         ColumnTable { shell, table }
     }
 
@@ -198,6 +193,16 @@ fn ln4(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 
+/// Runs `f(r, row)` over the μ rows of a (μ, r) table in parallel, r the row's radius.
+fn par_rows(shell: &Shell, table: &mut Table2, f: impl Fn(f64, &mut [Vec4]) + Sync + Send) {
+    let (n_mu, n_r) = (table.nx, table.ny);
+    table
+        .data
+        .par_chunks_mut(n_mu)
+        .enumerate()
+        .for_each(|(ir, row)| f(shell.r_from_unit(unit(ir, n_r)), row));
+}
+
 /// Unit coordinate of texel i of n.
 #[inline]
 pub fn unit(i: usize, n: usize) -> f64 {
@@ -253,25 +258,19 @@ impl SunTransmittance {
         log: bool,
     ) -> Vec<SunTransmittance> {
         let shell = columns.shell;
-        let (n_mu, n_r) = (columns.table.nx, columns.table.ny);
         groups
             .iter()
             .map(|g| {
                 let mut table = columns.table.clone();
-                table
-                    .data
-                    .par_chunks_mut(n_mu)
-                    .enumerate()
-                    .for_each(|(ir, row)| {
-                        let r = shell.r_from_unit(unit(ir, n_r));
-                        let tau: Vec<Vec4> = row.iter().map(|c| g.optical_depth(*c)).collect();
-                        disc_average(&shell, r, &tau, sun_angular_radius, row);
-                        if log {
-                            for t in row.iter_mut() {
-                                *t = ln4(*t).max(Vec4::splat(LN_T_MIN));
-                            }
+                par_rows(&shell, &mut table, |r, row| {
+                    let tau: Vec<Vec4> = row.iter().map(|c| g.optical_depth(*c)).collect();
+                    disc_average(&shell, r, &tau, sun_angular_radius, row);
+                    if log {
+                        for t in row.iter_mut() {
+                            *t = ln4(*t).max(Vec4::splat(LN_T_MIN));
                         }
-                    });
+                    }
+                });
                 if log {
                     table.log = true;
                     // Padding lanes hold ln 1 = 0: they answer 1, as a linear table's do.
