@@ -29,9 +29,9 @@ fn options() -> LutOptions {
 /// of the committed code, worst scene of each band, plus about a quarter (docs/accuracy.md,
 /// "The stored reference", has the table). Worst, clear skies (`earth`, `rayleigh-only`),
 /// full / scene plan: by day 0.68 / 1.40 % sky (the target is 1 %, met by the full tables
-/// alone), ground 0.88 / 1.54 %; sun 90° 0.87 / 2.24 % sky, 3.0 (from space) / 6.0 % ground; sun 96° 5.7 %
-/// / 7.3 % sky (from 0–2 km, on 7–14 views with 2.6–3.3 % reference noise), 4.0 % ground seen
-/// from space. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.2 % ground; sun
+/// alone), ground 0.88 / 1.54 %; sun 90° 0.87 / 2.24 % sky, 3.0 (from space) / 6.0 % ground;
+/// sun 96° 5.7 % / 7.3 % sky (from 0–2 km, on 7–14 views with 2.6–3.3 % reference noise),
+/// 4.0 % ground seen from space. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.2 % ground; sun
 /// 90° 5.7 % and 7.7 %; sun 96° 8.1 % sky, 6.2 % ground (from space, noise 2.3 %).
 fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let hazy = scene.family == "earth-hazy";

@@ -122,7 +122,7 @@ impl Quality {
                 // without its phase functions, so ν moves it only through the sun's geometry
                 // along the ray, which is smooth, while a view along the horizon at sunset
                 // crosses degrees of local sun angle over which the light falls by orders of
-                // magnitude (docs/accuracy.md, "Sunset"). Same cells as 32 × 8.
+                // magnitude (docs/accuracy.md, "The full tables' sunset"). Same cells as 32 × 8.
                 single: Grid4 {
                     r: 32,
                     mu: 128,

@@ -28,8 +28,9 @@ fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
     (floor, live)
 }
 
+/// `ln` per lane.
 #[inline]
-fn ln4(v: Vec4) -> Vec4 {
+pub(super) fn ln4(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 

@@ -7,7 +7,7 @@
 //! ground and the mirrored form for rays that do (Bruneton 2017, "Transmittance").
 
 use super::medium::{Columns, Media};
-use super::table::Table2;
+use super::table::{Table2, ln4};
 use crate::geometry::param::Shell;
 use crate::geometry::{
     distance_to_inner_sphere, distance_to_outer_sphere, horizon_cosine, mu_at, radius_at,
@@ -91,15 +91,27 @@ impl ColumnTable {
 /// "Transmittance to the sun"), a step when the angular radius α is zero.
 #[inline]
 pub fn sun_visible_fraction(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius: f64) -> f32 {
+    let (x, w) = above_horizon(shell, r, mu_s, sun_angular_radius);
+    visible_fraction(x, w) as f32
+}
+
+/// `(μs − μ_horizon, sinθh·α)` at radius r: the disc's centre above the horizon and its half
+/// width, both in μs.
+#[inline]
+fn above_horizon(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius: f64) -> (f64, f64) {
     let sin_h = (shell.bottom_radius / r).min(1.0);
     let cos_h = horizon_cosine(r, shell.bottom_radius);
-    let w = sin_h * sun_angular_radius;
-    let x = mu_s - cos_h;
+    (mu_s - cos_h, sin_h * sun_angular_radius)
+}
+
+/// The smoothstep of [`sun_visible_fraction`] at `x = μs − μ_horizon`, half width `w`.
+#[inline]
+fn visible_fraction(x: f64, w: f64) -> f64 {
     if w <= 0.0 {
         return if x >= 0.0 { 1.0 } else { 0.0 };
     }
     let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
-    (t * t * (3.0 - 2.0 * t)) as f32
+    t * t * (3.0 - 2.0 * t)
 }
 
 /// The solar disc's mean of T over one row (radius r) of the sun table, `tau` the row's
@@ -138,14 +150,14 @@ pub fn disc_average(shell: &Shell, r: f64, tau: &[Vec4], alpha: f64, out: &mut [
     });
     let total: f64 = nodes.iter().map(|n| n.0).sum();
     for (imu, o) in out.iter_mut().enumerate() {
-        let mu_s = shell.mu_sky_from_unit(r, unit(imu, n));
+        let t0 = super::medium::transmittance_of(tau[imu]);
         if alpha <= 0.0 {
-            *o = super::medium::transmittance_of(tau[imu]);
+            *o = t0;
             continue;
         }
+        let mu_s = shell.mu_sky_from_unit(r, unit(imu, n));
         let sin_s = (1.0 - mu_s * mu_s).max(0.0).sqrt();
         let lowest = mu_s * cos_a - sin_s * sin_a;
-        let t0 = super::medium::transmittance_of(tau[imu]);
         if lowest >= cos_h {
             let correction = (t_at(mu_s * cos_a + sin_s * sin_a) + t_at(lowest) - 2.0 * t0) / 8.0;
             if correction.abs().cmple(t0 * 1e-3).all() {
@@ -171,26 +183,10 @@ pub fn disc_average(shell: &Shell, r: f64, tau: &[Vec4], alpha: f64, out: &mut [
 #[inline]
 fn horizon_factor(x: f64, w: f64) -> f64 {
     if x >= 0.0 {
-        return 1.0;
+        1.0
+    } else {
+        2.0 * visible_fraction(x, w)
     }
-    if w <= 0.0 {
-        return 0.0;
-    }
-    let t = ((x + w) / (2.0 * w)).clamp(0.0, 1.0);
-    2.0 * t * t * (3.0 - 2.0 * t)
-}
-
-/// [`horizon_factor`] at radius r.
-#[inline]
-fn below_horizon_factor(shell: &Shell, r: f64, mu_s: f64, sun_angular_radius: f64) -> f32 {
-    let sin_h = (shell.bottom_radius / r).min(1.0);
-    let cos_h = horizon_cosine(r, shell.bottom_radius);
-    horizon_factor(mu_s - cos_h, sin_h * sun_angular_radius) as f32
-}
-
-#[inline]
-fn ln4(v: Vec4) -> Vec4 {
-    Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 
 /// Runs `f(r, row)` over the μ rows of a (μ, r) table in parallel, r the row's radius.
@@ -295,7 +291,8 @@ impl SunTransmittance {
     /// `T(x→sun)` times the visible fraction of the disc; zero once the sun is set at x.
     #[inline]
     pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
-        let f = below_horizon_factor(&self.shell, r, mu_s, self.sun_angular_radius);
+        let (x, w) = above_horizon(&self.shell, r, mu_s, self.sun_angular_radius);
+        let f = horizon_factor(x, w) as f32;
         if f <= 0.0 {
             return Vec4::ZERO;
         }
