@@ -54,6 +54,7 @@ fn bench(c: &mut Criterion) {
         grid: spec.multiple,
         rays: &rays,
         steps: spec.multiple_steps,
+        linear_source: false,
         directions: &directions,
         hemisphere: &hemisphere,
         lobe: None,

@@ -446,6 +446,39 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
     }
 }
 
+/// A haze without a forward-lobe grid (g = 0, τ = 5, white ground, `draft`), whose altitude
+/// rows are placed by optical depth: held to the bounds it meets today, 5 % (full set) and
+/// 4 % (scene plan); the target is the grid's 2 %. Measured −4.4 / −2.4 / +0.2 % (full,
+/// sun 30 / 60 / 80°, the worst channel) and +3.3 / +1.8 % (scene, 30 / 80°); on Bruneton's
+/// rows, −12.4 / −7.9 / −3.5 % and −8.0 / −5.9 %.
+#[test]
+fn a_haze_without_a_lobe_grid_keeps_its_light() {
+    let mut p = haze(5.0, 1.0);
+    if let Some(m) = p.mie.as_mut() {
+        m.g = 0.0;
+    }
+    let cases = [
+        (Plan::Full, 30.0, 0.05),
+        (Plan::Full, 60.0, 0.05),
+        (Plan::Full, 80.0, 0.05),
+        (Plan::Scene, 30.0, 0.04),
+        (Plan::Scene, 80.0, 0.04),
+    ];
+    let mut failed = Vec::new();
+    for (plan, sun, bound) in cases {
+        let b = balance(&p, Quality::Draft, plan, sun, TOP);
+        let line = format!(
+            "haze τ 5, g 0 {plan:?} sun {sun}°: {:+.4} {:+.4} {:+.4}",
+            b[0], b[1], b[2]
+        );
+        println!("{line}");
+        if b.iter().any(|e| e.abs() > bound) {
+            failed.push(line);
+        }
+    }
+    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
+
 /// Every case of the grid; prints the table and fails on any case out of its bound.
 #[test]
 #[ignore = "the whole grid: several minutes"]

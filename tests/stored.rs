@@ -50,7 +50,17 @@ fn views() -> Vec<DVec3> {
 /// same answers — radiance with and without the sun's disc, and the raw components — bit for
 /// bit, from the given observer radii.
 fn round_trip(name: &str, options: LutOptions, domain: Domain, radii: &[f64], sun: DVec3) {
-    let a = atmosphere(name);
+    round_trip_of(name, atmosphere(name), options, domain, radii, sun);
+}
+
+fn round_trip_of(
+    name: &str,
+    a: Arc<Atmosphere>,
+    options: LutOptions,
+    domain: Domain,
+    radii: &[f64],
+    sun: DVec3,
+) {
     let key = LutKey::new(&a, &options, &domain);
     let set = LutSet::build_domain(Arc::clone(&a), options, domain);
     let blob = stored::write(&set, &key);
@@ -66,6 +76,7 @@ fn round_trip(name: &str, options: LutOptions, domain: Domain, radii: &[f64], su
     assert_eq!(back.plan, set.plan);
     assert_eq!(back.orders, set.orders);
     assert_eq!(back.domain, set.domain);
+    assert_eq!(back.shell, set.shell);
     let mut ca = vec![Components::default(); set.groups.len()];
     let mut cb = ca.clone();
     for &r in radii {
@@ -104,6 +115,30 @@ fn full_sets_read_back_bit_for_bit() {
     };
     let rb = atmosphere("earth").bottom_radius;
     round_trip("earth", single, Domain::Full, &[rb + 10.0], sun);
+    // An optically thick sky, whose altitude rows are placed by optical depth: full set and
+    // scene.
+    let mut p = preset("earth-rgb").expect("preset");
+    if let Some(r) = p.rayleigh.as_mut() {
+        r.scattering_per_m.iter_mut().for_each(|v| *v *= 10.0);
+    }
+    let thick = Arc::new(Atmosphere::new(&p).expect("valid"));
+    let set = LutSet::build(Arc::clone(&thick), draft());
+    assert!(set.shell.rows_by_depth().is_some(), "{:?}", set.plan);
+    let radii = [rb, rb + 2000.0, rb + 4e5];
+    round_trip_of(
+        "rayleigh ×10",
+        Arc::clone(&thick),
+        draft(),
+        Domain::Full,
+        &radii,
+        sun,
+    );
+    let scene = Domain::Scene {
+        observer_radius: rb + 2.0,
+        mu_s: sun.y,
+        ground_views: true,
+    };
+    round_trip_of("rayleigh ×10", thick, draft(), scene, &[rb + 2.0], sun);
 }
 
 #[test]

@@ -22,6 +22,9 @@ pub struct Shell {
     /// `Some((lo, hi))`: the μs axis is linear over [lo, hi] (a scene's narrow range of sun
     /// angles) instead of Bruneton's map over [mu_s_min, 1].
     mu_s_linear: Option<(f64, f64)>,
+    /// `Some(L)`: the altitude axis is placed half by Bruneton's `ρ/H` and half by the optical
+    /// depth of an exponential layer of scale `L` ([`Shell::with_rows_by_depth`]).
+    rows_by_depth: Option<f64>,
 }
 
 impl Shell {
@@ -36,12 +39,13 @@ impl Shell {
             mu_s_min,
             mu_s_big_a: (big_d - d_min) / (horizon_length - d_min),
             mu_s_linear: None,
+            rows_by_depth: None,
         }
     }
 
     /// Every field, derived ones included, for the stored form of a set (`lut::stored`):
-    /// `(bottom, top, horizon length, mu_s_min, A, linear μs range)`.
-    pub fn raw(&self) -> ([f64; 5], Option<(f64, f64)>) {
+    /// `(bottom, top, horizon length, mu_s_min, A, linear μs range, depth scale of the rows)`.
+    pub fn raw(&self) -> ([f64; 5], Option<(f64, f64)>, Option<f64>) {
         (
             [
                 self.bottom_radius,
@@ -51,11 +55,16 @@ impl Shell {
                 self.mu_s_big_a,
             ],
             self.mu_s_linear,
+            self.rows_by_depth,
         )
     }
 
     /// The shell [`Shell::raw`] gave, bit for bit (nothing recomputed).
-    pub fn from_raw(v: [f64; 5], mu_s_linear: Option<(f64, f64)>) -> Shell {
+    pub fn from_raw(
+        v: [f64; 5],
+        mu_s_linear: Option<(f64, f64)>,
+        rows_by_depth: Option<f64>,
+    ) -> Shell {
         let [
             bottom_radius,
             top_radius,
@@ -70,6 +79,7 @@ impl Shell {
             mu_s_min,
             mu_s_big_a,
             mu_s_linear,
+            rows_by_depth,
         }
     }
 
@@ -85,16 +95,63 @@ impl Shell {
         safe_sqrt((r - self.bottom_radius) * (r + self.bottom_radius))
     }
 
-    /// Radius from the unit coordinate `x_r = ρ / H`.
+    /// The same shell with its altitude rows placed by optical depth as much as by `ρ/H`:
+    /// `x_r = ½ ρ/H + ½ (1 − e^{−h/L}) / (1 − e^{−h_top/L})` (h = r − rb), the second term
+    /// the share of an exponential layer of scale `L` below h. Bruneton's `ρ/H` is
+    /// `√(h/h_top)` on a flat planet and puts a few rows inside a thick layer, across which
+    /// its light changes as e^{−τ}; an optically thick sky takes this axis instead
+    /// (docs/accuracy.md, "Energy"). `L` > 0.
+    pub fn with_rows_by_depth(mut self, scale_m: f64) -> Shell {
+        self.rows_by_depth = Some(scale_m.max(1.0));
+        self
+    }
+
+    /// The scale of [`Shell::with_rows_by_depth`], when the rows are placed so.
+    pub fn rows_by_depth(&self) -> Option<f64> {
+        self.rows_by_depth
+    }
+
+    /// Radius from the unit coordinate `x_r` ([`Shell::unit_from_r`]).
     #[inline]
     pub fn r_from_unit(&self, x_r: f64) -> f64 {
+        if self.rows_by_depth.is_some() {
+            // The map is increasing in r and cheap; its inverse is needed at table texels only.
+            let (mut lo, mut hi) = (self.bottom_radius, self.top_radius);
+            for _ in 0..64 {
+                let mid = 0.5 * (lo + hi);
+                if self.unit_from_r(mid) < x_r {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return 0.5 * (lo + hi);
+        }
         let rho = self.horizon_length * x_r;
         (rho * rho + self.bottom_radius * self.bottom_radius).sqrt()
     }
 
+    /// The altitude coordinate: `x_r = ρ / H` (Bruneton), or its blend with an optical depth
+    /// ([`Shell::with_rows_by_depth`]).
     #[inline]
     pub fn unit_from_r(&self, r: f64) -> f64 {
-        (self.rho(r) / self.horizon_length).clamp(0.0, 1.0)
+        self.unit_from_r_rho(r, self.rho(r))
+    }
+
+    /// [`Shell::unit_from_r`] with `ρ(r)` already known.
+    #[inline]
+    pub fn unit_from_r_rho(&self, r: f64, rho: f64) -> f64 {
+        let x = (rho / self.horizon_length).clamp(0.0, 1.0);
+        match self.rows_by_depth {
+            None => x,
+            Some(scale) => {
+                let top = self.top_radius - self.bottom_radius;
+                let h = (r - self.bottom_radius).clamp(0.0, top);
+                // (1 − e^{−h/L}) / (1 − e^{−h_top/L}), both as expm1 for a thin layer's digits.
+                let depth = (-h / scale).exp_m1() / (-top / scale).exp_m1();
+                (0.5 * x + 0.5 * depth).clamp(0.0, 1.0)
+            }
+        }
     }
 
     /// [`Shell::unit_from_mu_sky`] with `ρ(r)` already known (hot loops fix r per segment).
@@ -344,6 +401,31 @@ mod tests {
                     assert!(x60 > 0.2, "{h} m, ground {ground}: {x60}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn rows_placed_by_depth_round_trip_and_crowd_into_the_layer() {
+        for base in [shell(), Shell::new(1e8, 1e8 + 60_000.0, -0.2)] {
+            let s = base.with_rows_by_depth(3000.0);
+            let mut last = -1.0;
+            for i in 0..=20 {
+                let x = i as f64 / 20.0;
+                let r = s.r_from_unit(x);
+                assert!(r > last, "the axis rises");
+                last = r;
+                assert!((s.unit_from_r(r) - x).abs() < 1e-9, "{x}: {r}");
+            }
+            assert_eq!(s.unit_from_r(s.bottom_radius), 0.0);
+            assert_eq!(s.unit_from_r(s.top_radius), 1.0);
+            // Below 3 km: a quarter of the rows of Bruneton's map (ρ/H ≈ √(h/60 km) on the
+            // flat planet), over two fifths here.
+            let h3 = s.bottom_radius + 3000.0;
+            assert!(base.unit_from_r(h3) < 0.25);
+            assert!(s.unit_from_r(h3) > 0.4, "{}", s.unit_from_r(h3));
+            // The stored form keeps it.
+            let (v, linear, depth) = s.raw();
+            assert_eq!(Shell::from_raw(v, linear, depth), s);
         }
     }
 

@@ -202,6 +202,17 @@ pub fn segment_escape(tau: Vec4, t: Vec4) -> Vec4 {
     Vec4::select(tau.cmplt(Vec4::splat(0.02)), series, (Vec4::ONE - t) / tau)
 }
 
+/// Where the weight of a segment lies: the centroid of `e^{−τ(s)}` over it, as a fraction of
+/// its length, `f(Δτ) = 1/Δτ − e^{−Δτ} / (1 − e^{−Δτ})` for constant extinction (`t` =
+/// e^{−Δτ}). A source linear along the segment contributes its value at that fraction:
+/// ½ for a thin segment, one mean free path `1/Δτ` of a thick one.
+pub fn segment_centroid(tau: Vec4, t: Vec4) -> Vec4 {
+    // 1/2 − Δτ/12 + Δτ³/720 below Δτ = 0.02, where the quotient loses its digits.
+    let series = Vec4::splat(0.5) - tau * (Vec4::splat(1.0 / 12.0) - tau * tau * (1.0 / 720.0));
+    let exact = Vec4::ONE / tau - t / (Vec4::ONE - t);
+    Vec4::select(tau.cmplt(Vec4::splat(0.02)), series, exact)
+}
+
 /// Mie work done by this process: texels of Mie tables built and Mie phase-weighted density
 /// integrals evaluated. Only tests read it, to show that a sky without Mie does no Mie work.
 pub static MIE_WORK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);

@@ -11,7 +11,9 @@
 
 use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, cell_nu, mu_s_cells};
 pub use super::directions::{Directions, SUBSAMPLES};
-use super::medium::{Columns, GroupCoefficients, Media, segment_escape, transmittance_of};
+use super::medium::{
+    Columns, GroupCoefficients, Media, segment_centroid, segment_escape, transmittance_of,
+};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
@@ -19,7 +21,7 @@ use super::table::{Corners, Grid4, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::{Shell, unit_from_nu};
-use crate::geometry::{mu_s_at, safe_sqrt};
+use crate::geometry::{mu_at, mu_s_at, radius_at, safe_sqrt};
 pub use density::{Density, GroupOrder, density};
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
@@ -297,11 +299,31 @@ pub struct OrderContext<'a> {
     /// The grid's (r, μ) texels.
     pub rays: &'a Rays,
     pub steps: usize,
+    /// Whether a segment's source is taken as linear along it, read at its ends
+    /// ([`to_segment_ends`]), instead of constant and read at its middle: the optically
+    /// thick skies whose altitude rows are placed by depth ([`Shell::rows_by_depth`]).
+    pub linear_source: bool,
     pub directions: &'a Directions,
     /// Upper-hemisphere directions of the irradiance integral.
     pub hemisphere: &'a Directions,
     /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]).
     pub lobe: Option<Grid4>,
+}
+
+/// Segment weights handed to the segments' ends (`segs.len() + 1` of them) for a source
+/// linear along each segment: segment i gives `(1 − f_i)` of its weight to its start and
+/// `f_i` to its end, `f_i` where its weight lies ([`segment_centroid`]). Read at its
+/// middle, a segment of several mean free paths in a thick layer stands for light that
+/// comes from its first one.
+fn to_segment_ends(g: &GroupCoefficients, segs: &[Segment], w: &[Vec4]) -> Vec<Vec4> {
+    let mut ends = vec![Vec4::ZERO; segs.len() + 1];
+    for (i, (w, s)) in w.iter().zip(segs).enumerate() {
+        let tau = g.optical_depth(s.columns);
+        let f = segment_centroid(tau, transmittance_of(tau));
+        ends[i] += *w * (Vec4::ONE - f);
+        ends[i + 1] += *w * f;
+    }
+    ends
 }
 
 /// Scattering of order n: `L^(n)(x, ω) = ∫ T(x→y) J^(n)(y, ω) dy` on the coarse grid, from
@@ -329,7 +351,7 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             (
                 Vec::<Segment>::new(),
                 vec![Vec::<Vec4>::new(); ng],
-                Vec::<Lookup>::new(),
+                Vec::<(Lookup, f64, f64, f64)>::new(),
             )
         },
         |(segs, weights, points), (row, out)| {
@@ -344,22 +366,35 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 for (w, s) in w.iter_mut().zip(segs.iter()) {
                     *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
                 }
+                if ctx.linear_source {
+                    *w = to_segment_ends(g, segs, w);
+                }
             }
-            // (r, μ) of each segment is fixed for the row: map it once.
+            // The points the density is read at, (r, μ) fixed for the row: map them once.
             points.clear();
-            points.extend(
-                segs.iter()
-                    .map(|s| Lookup::new(shell, s.r_mid, s.mu_mid, ground, 1.0, 0.0)),
-            );
+            let at = |dk: f64| {
+                let rk = radius_at(r, mu, dk);
+                let muk = mu_at(r, mu, dk, rk);
+                (Lookup::new(shell, rk, muk, ground, 1.0, 0.0), dk, rk, muk)
+            };
+            if ctx.linear_source {
+                points.push(at(0.0));
+                points.extend(segs.iter().map(|s| at(s.d_mid + 0.5 * s.ds)));
+            } else {
+                points.extend(segs.iter().map(|s| {
+                    let p = Lookup::new(shell, s.r_mid, s.mu_mid, ground, 1.0, 0.0);
+                    (p, s.d_mid, s.r_mid, s.mu_mid)
+                }));
+            }
             for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
                     let cell = imu_s * grid.nu + inu;
-                    for (si, (s, p)) in segs.iter().zip(points.iter()).enumerate() {
-                        let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
+                    for (si, (p, dk, rk, muk)) in points.iter().enumerate() {
+                        let mu_s_y = mu_s_at(r, mu_s, nu, *dk, *rk);
                         let at = Lookup {
                             x_mu_s: shell.units_from_mu_s(mu_s_y),
-                            x_nu: unit_from_nu(nu, s.mu_mid, mu_s_y),
+                            x_nu: unit_from_nu(nu, *muk, mu_s_y),
                             ..*p
                         };
                         // Every group's density is on the order grid: one set of corners.

@@ -258,6 +258,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         grid,
         rays: &rays,
         steps: spec.multiple_steps,
+        linear_source: shell.rows_by_depth().is_some(),
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
     };

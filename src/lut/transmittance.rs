@@ -316,7 +316,7 @@ impl SunTransmittance {
             sun: self,
             r,
             rho,
-            x_r: (rho / self.shell.horizon_length).clamp(0.0, 1.0),
+            x_r: self.shell.unit_from_r_rho(r, rho),
             cos_h: if r <= self.shell.bottom_radius {
                 0.0
             } else {

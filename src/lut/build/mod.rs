@@ -189,6 +189,64 @@ pub(super) fn is_thick(suns: &[(GroupCoefficients, SunTransmittance)]) -> bool {
     suns.iter().any(|(_, s)| s.is_log())
 }
 
+/// How many times its layer's scale height the depth scale of a thick sky's altitude rows is
+/// ([`Shell::with_rows_by_depth`]). A τ = 5, 1.2 km haze (g = 0, white ground, `draft`,
+/// sun 30 / 60 / 80°) sent up −12.4 / −7.9 / −3.5 % of its light on Bruneton's rows; with
+/// the layer's own scale −6.5 / −4.3 / −3.9 %, with 1.7× −5.2 / −2.4 / −0.7 %, 2.5× −5.3 /
+/// −2.2 / 0.0 %, 4.2× −6.2 / −2.6 / +0.1 % (docs/accuracy.md, "Energy").
+const DEPTH_ROWS_SCALE: f64 = 2.5;
+
+/// Whether a sky's altitude rows are placed by optical depth, at what scale, and why: an
+/// optically thick sky (vertical optical depth above [`THICK_OPTICAL_DEPTH`] in some
+/// channel) without a forward-lobe grid. A haze with a lobe grid keeps Bruneton's rows:
+/// its lobe gains light when the sun is low (up to +1 % an order), which the rows' loss had
+/// been offsetting, and which this axis alone would leave uncovered (docs/accuracy.md).
+fn rows_by_depth(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> Option<(f64, String)> {
+    let shell = &columns.shell;
+    let groups = GroupCoefficients::groups(a);
+    let tau = SunTransmittance::vertical_optical_depth(columns, &groups);
+    if tau <= THICK_OPTICAL_DEPTH {
+        return None;
+    }
+    if groups
+        .iter()
+        .any(|g| lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN)
+    {
+        return None;
+    }
+    // The scattering layer that holds the most optical depth, and its equivalent scale
+    // height: its column over its density at the ground.
+    let up = columns.to_top(shell.bottom_radius, 1.0);
+    let most = |tau: &dyn Fn(&GroupCoefficients) -> glam::Vec4| {
+        groups
+            .iter()
+            .map(|g| tau(g).max_element())
+            .fold(0.0, f32::max)
+    };
+    let tau_r = most(&|g| g.rayleigh_scattering * up.x);
+    let tau_m = most(&|g| g.mie_extinction * up.y);
+    let (profile, column) = if tau_m > tau_r {
+        (media.mie, up.y)
+    } else {
+        (media.rayleigh, up.x)
+    };
+    let ground = profile.map_or(0.0, |p| p.density(0.0));
+    let height = if ground > 0.0 {
+        column as f64 / ground
+    } else {
+        column as f64
+    };
+    let scale = DEPTH_ROWS_SCALE * height.max(1.0);
+    Some((
+        scale,
+        format!(
+            "optically thick (vertical optical depth {tau:.2} > {THICK_OPTICAL_DEPTH}) without \
+             a forward-lobe grid: half the rows by the optical depth of a {:.1} km layer",
+            scale / 1000.0
+        ),
+    ))
+}
+
 impl Assembly {
     /// Puts an optically thick sky's order loop on [`THICK_ROWS`] times the altitude rows;
     /// what the plan says of it.
@@ -212,7 +270,14 @@ impl Assembly {
         let media = Media::new(&atmosphere);
         let mut plan = Plan::for_media(&atmosphere, &options);
         let (n_mu, n_r) = spec.transmittance;
-        let columns = ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        let build = |shell| ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
+        let mut columns = build(shell);
+        let mut shell = shell;
+        if let Some((scale, why)) = rows_by_depth(&atmosphere, &media, &columns) {
+            shell = shell.with_rows_by_depth(scale);
+            columns = build(shell);
+            plan.built("altitude rows by optical depth", why);
+        }
         plan.built(
             "transmittance",
             format!("column densities {n_mu}×{n_r}{scope}"),

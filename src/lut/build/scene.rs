@@ -76,6 +76,8 @@ pub(super) fn scene(
     let shell = base.with_linear_mu_s(lo, hi);
     let sun_radius = atmosphere.sun_angular_radius;
     let mut a = Assembly::new(atmosphere, options, spec, shell, " (scene size)");
+    // The assembly's shell: a thick sky's rows may be placed by optical depth.
+    let shell = a.shell;
     let mut timing = StageTimings {
         transmittance: t0.elapsed().as_secs_f64() * 1e3,
         ..Default::default()

@@ -102,7 +102,11 @@ impl<'a> In<'a> {
             *x = self.f64()?;
         }
         let linear = self.opt(|i| Ok((i.f64()?, i.f64()?)))?;
-        Ok(Shell::from_raw(v, linear))
+        let by_depth = self.opt(|i| i.f64())?;
+        if by_depth.is_some_and(|l| !(l.is_finite() && l > 0.0)) {
+            return Err(StoredError::Malformed("shell: depth scale of the rows"));
+        }
+        Ok(Shell::from_raw(v, linear, by_depth))
     }
     fn opt<T>(&mut self, each: impl FnOnce(&mut Self) -> Result<T>) -> Result<Option<T>> {
         if self.bool()? {

@@ -60,7 +60,7 @@ impl Out {
         }
     }
     fn shell(&mut self, s: &Shell) {
-        let (v, linear) = s.raw();
+        let (v, linear, by_depth) = s.raw();
         for x in v {
             self.f64(x);
         }
@@ -68,6 +68,7 @@ impl Out {
             o.f64(lo);
             o.f64(hi);
         });
+        self.opt(by_depth.as_ref(), |o, &l| o.f64(l));
     }
     fn opt<T>(&mut self, v: Option<&T>, each: impl FnOnce(&mut Out, &T)) {
         self.bool(v.is_some());
