@@ -401,7 +401,8 @@ fn thick_skies_of_every_plan_conserve_energy() {
 #[test]
 fn thick_skies_keep_their_light_in_the_scene_plan() {
     let cases = [
-        // −0.2 / −0.3 / −0.2 %; +0.3 / +1.9 / +6.4 % before the thick sky's order 1 was fixed.
+        // −0.1 / +0.1 / +0.7 % on the rows placed by optical depth (−0.2 / −0.3 / −0.2 % on
+        // Bruneton's); +0.3 / +1.9 / +6.4 % before the thick sky's order 1 was fixed.
         (
             "rayleigh ×10",
             rayleigh(10.0, 1.0),
@@ -409,7 +410,8 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             30.0,
             0.01,
         ),
-        // −0.4 / −0.4 / −0.7 %; +0.8 / +5.5 / +18 % before.
+        // −0.1 / +0.6 / +1.7 % (−0.4 / −0.4 / −0.7 % on Bruneton's rows); +0.8 / +5.5 /
+        // +18 % before.
         (
             "rayleigh ×10",
             rayleigh(10.0, 1.0),
@@ -417,7 +419,8 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             60.0,
             0.02,
         ),
-        // −0.4 / −0.7 / −1.2 %; +6.7 % in the blue before (optical depth 0.8: thick).
+        // −0.3 / −0.5 / −0.6 % (−0.4 / −0.7 / −1.2 % on Bruneton's rows); +6.7 % in the
+        // blue before (optical depth 0.8: thick).
         (
             "rayleigh ×3",
             rayleigh(3.0, 1.0),
