@@ -370,7 +370,9 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                     *w = to_segment_ends(g, segs, w);
                 }
             }
-            // The points the density is read at, (r, μ) fixed for the row: map them once.
+            // The points the density is read at — the segments' ends or middles — with their
+            // (r, μ), fixed for the row: mapped once. (A segment's middle is where
+            // `Segment::between` put it, by the same two formulas.)
             points.clear();
             let at = |dk: f64| {
                 let rk = radius_at(r, mu, dk);
@@ -381,10 +383,7 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 points.push(at(0.0));
                 points.extend(segs.iter().map(|s| at(s.d_mid + 0.5 * s.ds)));
             } else {
-                points.extend(segs.iter().map(|s| {
-                    let p = Lookup::new(shell, s.r_mid, s.mu_mid, ground, 1.0, 0.0);
-                    (p, s.d_mid, s.r_mid, s.mu_mid)
-                }));
+                points.extend(segs.iter().map(|s| at(s.d_mid)));
             }
             for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
                 for inu in 0..grid.nu {

@@ -217,14 +217,15 @@ fn rows_by_depth(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> Option
     // The scattering layer that holds the most optical depth, and its equivalent scale
     // height: its column over its density at the ground.
     let up = columns.to_top(shell.bottom_radius, 1.0);
-    let most = |tau: &dyn Fn(&GroupCoefficients) -> glam::Vec4| {
+    // The largest coefficient over the channels of every group.
+    let most = |of: fn(&GroupCoefficients) -> glam::Vec4| {
         groups
             .iter()
-            .map(|g| tau(g).max_element())
+            .map(|g| of(g).max_element())
             .fold(0.0, f32::max)
     };
-    let tau_r = most(&|g| g.rayleigh_scattering * up.x);
-    let tau_m = most(&|g| g.mie_extinction * up.y);
+    let tau_r = most(|g| g.rayleigh_scattering) * up.x;
+    let tau_m = most(|g| g.mie_extinction) * up.y;
     let (profile, column) = if tau_m > tau_r {
         (media.mie, up.y)
     } else {
