@@ -58,6 +58,7 @@ fn bench(c: &mut Criterion) {
         directions: &directions,
         hemisphere: &hemisphere,
         lobe: None,
+        lobe_steps: spec.multiple_steps,
     };
     c.bench_function(
         "one scattering order, every channel group (density + integral, balanced grid)",

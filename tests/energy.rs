@@ -97,6 +97,41 @@ enum Plan {
     Scene,
 }
 
+/// A haze whose forward lobe is itself optically thick (τ = 2, g = 0.7, white ground,
+/// `draft`, full set): its lobe on twice the scattering-angle texels and twice the segments,
+/// and the rows by optical depth of the thick skies. Measured −0.4 / −0.2 / +1.2 / +2.8 %
+/// (sun 0 / 30 / 60 / 80°, worst channel); on the lobe and rows of a thin haze −2.5 / −2.6 /
+/// +2.0 / +4.2 %. Held to the grid's 2 % by a high sun and to 3 % at 80°, where it is still
+/// 0.8 points out (docs/accuracy.md, "Energy").
+#[test]
+fn a_haze_with_a_thick_lobe_keeps_its_light() {
+    let p = haze(2.0, 1.0);
+    let lut = LutSet::build(atmosphere(&p), options(Quality::Draft));
+    assert!(
+        lut.plan
+            .built
+            .iter()
+            .any(|i| i.what == "optically thick forward lobe"),
+        "{}",
+        lut.plan.summary()
+    );
+    let mut failed = Vec::new();
+    for (sun_zenith, bound) in [(0.0, 0.02), (30.0, 0.02), (60.0, 0.02), (80.0, 0.03)] {
+        let sun = sun_at(sun_zenith);
+        let up = hemisphere_flux(|v| radiance(&lut, TOP, v, sun, NO_SUN), -1.0);
+        let b: [f64; 3] = std::array::from_fn(|c| up[c] / (p.solar_irradiance[c] * sun.y) - 1.0);
+        let line = format!(
+            "haze τ 2, thick lobe, sun {sun_zenith}°: {:+.4} {:+.4} {:+.4}",
+            b[0], b[1], b[2]
+        );
+        println!("{line}");
+        if b.iter().any(|e| e.abs() > bound) {
+            failed.push(line);
+        }
+    }
+    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
+
 /// One case: the flux balance per channel, (what leaves the top + what the ground absorbs)
 /// / (μs E) − 1, seen from `observer` (a radius at the top or in space).
 fn balance(

@@ -139,6 +139,24 @@ fn full_sets_read_back_bit_for_bit() {
         ground_views: true,
     };
     round_trip_of("rayleigh ×10", thick, draft(), scene, &[rb + 2.0], sun);
+    // A haze whose forward lobe is optically thick: the lobe's own texels and segments.
+    let mut p = preset("earth-rgb").expect("preset");
+    if let Some(m) = p.mie.as_mut() {
+        m.scattering_per_m = vec![2.0 / m.scale_height_m; 3];
+        m.extinction_per_m = m.scattering_per_m.clone();
+        m.g = 0.7;
+    }
+    let haze = Arc::new(Atmosphere::new(&p).expect("valid"));
+    let set = LutSet::build(Arc::clone(&haze), draft());
+    assert!(
+        set.plan
+            .built
+            .iter()
+            .any(|i| i.what == "optically thick forward lobe"),
+        "{:?}",
+        set.plan
+    );
+    round_trip_of("haze τ 2", haze, draft(), Domain::Full, &radii, sun);
 }
 
 #[test]

@@ -91,49 +91,76 @@ pub fn grid(multiple: Grid4, (gamma, psi): (usize, usize)) -> Grid4 {
     }
 }
 
+/// One channel group's part in [`scattering`]: its coefficients, its order's lobe density
+/// and the opacity its radiance is stored per unit of.
+pub type GroupLobe<'a> = (&'a GroupCoefficients, &'a Table4, &'a Opacity<'a>);
+
 /// Scattering of the lobe: `L(x, ω) = ∫ T(x→y) J_lobe(y, ω) dy` for every texel of the
-/// sun-centred grid (each its own ray), stored per unit opacity of the ray ([`Opacity`]).
+/// sun-centred grid (each its own ray), stored per unit opacity of the ray ([`Opacity`]),
+/// one table per group of `parts`. The groups share each ray's segments, the segments'
+/// places on the grid and the ray's columns; each group's sums are what it would get alone.
 pub fn scattering(
     shell: &Shell,
     media: &Media,
-    g: &GroupCoefficients,
     grid: Grid4,
     steps: usize,
-    density: &Table4,
-    opacity: &Opacity,
-) -> Table4 {
+    parts: &[GroupLobe],
+) -> Vec<Table4> {
     let half = grid.half_mu();
     let mu_s_cells = mu_s_cells(shell, &grid);
-    let mut t = Table4::zeros(grid);
-    t.data
-        .par_chunks_mut(grid.row_len())
-        .enumerate()
-        .for_each_init(
-            || (Vec::<Segment>::new(), Vec::<Vec4>::new()),
-            |scratch, (row, out)| {
-                let ir = row / grid.mu;
-                let ig = row % grid.mu;
-                let ground = ig < half;
-                let gamma = sunframe::gamma_of(ig % half, half);
-                let r = super::coords::cell_r(shell, &grid, ir);
-                for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
-                    for ipsi in 0..grid.nu {
-                        let psi = sunframe::psi_of(ipsi, grid.nu);
-                        let (mu, nu) = sunframe::radiance_cell(shell, r, gamma, psi, mu_s, ground);
-                        let ray = Ray {
-                            r,
-                            mu,
-                            mu_s,
-                            nu,
-                            ground,
-                        };
-                        let l = gather(shell, media, g, density, &ray, steps, scratch);
-                        out[imu_s * grid.nu + ipsi] = l / opacity.at(r, mu, ground);
+    let ng = parts.len();
+    let row_len = grid.row_len();
+    // `[row][group][μs, ψ]`, split into one table per group at the end.
+    let mut all = vec![Vec4::ZERO; grid.cells() * ng];
+    all.par_chunks_mut(row_len * ng).enumerate().for_each_init(
+        || {
+            (
+                Vec::<Segment>::new(),
+                Vec::<Vec4>::new(),
+                Vec::<Lookup>::new(),
+            )
+        },
+        |(segs, weights, at), (row, out)| {
+            let ir = row / grid.mu;
+            let ig = row % grid.mu;
+            let ground = ig < half;
+            let gamma = sunframe::gamma_of(ig % half, half);
+            let r = super::coords::cell_r(shell, &grid, ir);
+            for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
+                for ipsi in 0..grid.nu {
+                    let psi = sunframe::psi_of(ipsi, grid.nu);
+                    let (mu, nu) = sunframe::radiance_cell(shell, r, gamma, psi, mu_s, ground);
+                    let ray = Ray {
+                        r,
+                        mu,
+                        mu_s,
+                        nu,
+                        ground,
+                    };
+                    let d = ray_length(shell, r, mu, ground);
+                    segments(media, r, mu, d, steps, segs);
+                    lookups(shell, &ray, segs, at);
+                    let cell = imu_s * grid.nu + ipsi;
+                    let mut cols = None;
+                    for (k, &(g, density, opacity)) in parts.iter().enumerate() {
+                        segment_weights(g, segs, weights);
+                        let l = gather_at(density, g.mie_scattering, at, segs, weights);
+                        let c = *cols.get_or_insert_with(|| opacity.columns_of(r, mu, ground));
+                        out[k * row_len + cell] = l / opacity.of(c);
                     }
                 }
-            },
-        );
-    t
+            }
+        },
+    );
+    (0..ng)
+        .map(|k| {
+            let mut t = Table4::zeros(grid);
+            for (chunk, row) in t.data.chunks_mut(row_len).zip(all.chunks(row_len * ng)) {
+                chunk.copy_from_slice(&row[k * row_len..(k + 1) * row_len]);
+            }
+            t
+        })
+        .collect()
 }
 
 /// Scratch space of [`gather`]: the segments of a ray and their weights.

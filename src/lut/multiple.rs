@@ -308,6 +308,8 @@ pub struct OrderContext<'a> {
     pub hemisphere: &'a Directions,
     /// The forward lobe's sun-centred grid, when the plan keeps one ([`super::lobe`]).
     pub lobe: Option<Grid4>,
+    /// Segments per ray of the lobe's radiance table ([`super::lobe::scattering`]).
+    pub lobe_steps: usize,
 }
 
 /// Segment weights handed to the segments' ends (`segs.len() + 1` of them) for a source

@@ -261,6 +261,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         linear_source: shell.rows_by_depth().is_some(),
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
+        lobe_steps: spec.lobe_steps.unwrap_or(spec.multiple_steps),
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
@@ -340,11 +341,12 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
                 .map(|(&k, j)| (state[k].input.coefficients, &j.smooth))
                 .collect::<Vec<_>>(),
         );
+        let mut lobes = order_lobes(&ctx, &state, &active, &densities).into_iter();
         let steps: Vec<OrderStep> = active
             .iter()
             .zip(densities)
             .zip(orders)
-            .map(|((&k, j), order)| state[k].account(&ctx, n, rules, j, order))
+            .map(|((&k, j), order)| state[k].account(&ctx, n, rules, j, order, lobes.next()))
             .collect();
         // E^(n) of every active group, from L^(n) as the next order reads it.
         let fields: Vec<Field> = active
@@ -368,8 +370,33 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
     state.into_iter().map(GroupLoop::into_orders).collect()
 }
 
+/// The lobe's radiance of this order for every group of `active` whose plan keeps a lobe
+/// (all of a class or none), in their order: one pass over the sun-centred grid for all.
+fn order_lobes(
+    ctx: &OrderContext,
+    state: &[GroupLoop],
+    active: &[usize],
+    densities: &[super::multiple::Density],
+) -> Vec<Table4> {
+    let parts: Vec<lobe::GroupLobe> = active
+        .iter()
+        .zip(densities)
+        .filter_map(|(&k, j)| {
+            let st = &state[k];
+            j.lobe
+                .as_ref()
+                .map(|jl| (st.input.coefficients, jl, &st.opacity))
+        })
+        .collect();
+    match (ctx.lobe, parts.is_empty()) {
+        (Some(grid), false) => lobe::scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, &parts),
+        _ => Vec::new(),
+    }
+}
+
 impl GroupLoop<'_> {
-    /// Adds order n (its density `j`, its radiance `order`) to the sums and measures it.
+    /// Adds order n (its density `j`, its radiance `order` and its lobe's, `order_lobe`) to
+    /// the sums and measures it.
     fn account(
         &mut self,
         ctx: &OrderContext,
@@ -377,13 +404,9 @@ impl GroupLoop<'_> {
         rules: Rules,
         j: super::multiple::Density,
         order: Table4,
+        order_lobe: Option<Table4>,
     ) -> OrderStep {
-        let (shell, media, grid) = (ctx.shell, ctx.media, ctx.grid);
-        let g = self.input.coefficients;
-        let order_lobe = j
-            .lobe
-            .as_ref()
-            .map(|jl| lobe::scattering(shell, media, g, jl.grid, ctx.steps, jl, &self.opacity));
+        let (shell, grid) = (ctx.shell, ctx.grid);
         // L^(n) exists, so the ground light of order n−1 it implies is counted too.
         self.total_irradiance.table.add_assign(&self.e_prev1.table);
         self.multiple.add_assign(&order);

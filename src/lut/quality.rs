@@ -104,6 +104,7 @@ impl Quality {
                 multiple_steps: 20,
                 lobe: (12, 6),
                 lobe_r_factor: 2,
+                lobe_steps: None,
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
@@ -143,6 +144,7 @@ impl Quality {
                 multiple_steps: 32,
                 lobe: (16, 8),
                 lobe_r_factor: 2,
+                lobe_steps: None,
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
@@ -175,6 +177,7 @@ impl Quality {
                 multiple_steps: 48,
                 lobe: (24, 12),
                 lobe_r_factor: 2,
+                lobe_steps: None,
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
@@ -220,6 +223,11 @@ pub struct QualitySpec {
     /// Bruneton's r map gives 3 texels of 16 below 2.4 km. Full tables 2; a scene 1, as its
     /// error did not fall with more (docs/accuracy.md, design).
     pub lobe_r_factor: usize,
+    /// Segments per ray of an optically thick lobe's radiance, in the order loop's table and
+    /// at render time; set by the plan, never by a quality level (`build`, [`super::lobe`]).
+    /// `None`: the order loop's own segments in its table and half of them at render time
+    /// ([`super::lobe::gather_steps`]).
+    pub lobe_steps: Option<usize>,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
     /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).

@@ -198,20 +198,22 @@ const DEPTH_ROWS_SCALE: f64 = 2.5;
 
 /// Whether a sky's altitude rows are placed by optical depth, at what scale, and why: an
 /// optically thick sky (vertical optical depth above [`THICK_OPTICAL_DEPTH`] in some
-/// channel) without a forward-lobe grid. A haze with a lobe grid keeps Bruneton's rows:
-/// its lobe gains light when the sun is low (up to +1 % an order), which the rows' loss had
-/// been offsetting, and which this axis alone would leave uncovered (docs/accuracy.md).
-fn rows_by_depth(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> Option<(f64, String)> {
+/// channel) whose forward lobe, if it keeps one, is optically thick too ([`thick_lobe`]). A
+/// haze with a thinner lobe grid keeps Bruneton's rows: its lobe, on the coarser grid, gains
+/// light when the sun is low, which the rows' loss offsets (docs/accuracy.md, "Energy").
+fn rows_by_depth(
+    a: &Atmosphere,
+    media: &Media,
+    columns: &ColumnTable,
+    lobe_strength: f64,
+) -> Option<(f64, String)> {
     let shell = &columns.shell;
     let groups = GroupCoefficients::groups(a);
     let tau = SunTransmittance::vertical_optical_depth(columns, &groups);
     if tau <= THICK_OPTICAL_DEPTH {
         return None;
     }
-    if groups
-        .iter()
-        .any(|g| lobe::strength(shell, media, g, columns) > lobe::LOBE_MIN)
-    {
+    if lobe_strength > lobe::LOBE_MIN && lobe_strength <= lobe::LOBE_THICK {
         return None;
     }
     // The scattering layer that holds the most optical depth, and its equivalent scale
@@ -248,6 +250,34 @@ fn rows_by_depth(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> Option
     ))
 }
 
+/// The strongest forward lobe over the sky's channel groups ([`lobe::strength`]; 0 without Mie).
+fn strongest_lobe(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> f64 {
+    GroupCoefficients::groups(a)
+        .iter()
+        .map(|g| lobe::strength(&columns.shell, media, g, columns))
+        .fold(0.0, f64::max)
+}
+
+/// Sizes an optically thick forward lobe's grid and rays (strength above
+/// [`lobe::LOBE_THICK`]); what the plan says of it. Each part measured against a converged
+/// one (docs/accuracy.md, "Energy"): the lobe's density, interpolated between scattering-angle
+/// texels 6° and 13° from the sun, put 8–13 % too much light into the views just below a low
+/// sun; its radiance on the order loop's segments, read at their middles, was 2–6 % off and
+/// gathered on half of them at render time up to 1 % high at a low sun. Twice the texels and
+/// twice the segments, with the rows by optical depth of the smooth part
+/// ([`rows_by_depth`]), which the lobe's gain had been offsetting.
+fn thick_lobe(spec: &mut QualitySpec, strength: f64) -> String {
+    spec.lobe.0 *= 2;
+    let steps = 2 * spec.multiple_steps;
+    spec.lobe_steps = Some(steps);
+    format!(
+        "vertical Mie optical depth × g {strength:.2} > {}: {} scattering-angle texels per \
+         half, {steps} segments per ray",
+        lobe::LOBE_THICK,
+        spec.lobe.0
+    )
+}
+
 impl Assembly {
     /// Puts an optically thick sky's order loop on [`THICK_ROWS`] times the altitude rows;
     /// what the plan says of it.
@@ -274,10 +304,18 @@ impl Assembly {
         let build = |shell| ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
         let mut columns = build(shell);
         let mut shell = shell;
-        if let Some((scale, why)) = rows_by_depth(&atmosphere, &media, &columns) {
+        let lobe_strength = strongest_lobe(&atmosphere, &media, &columns);
+        if let Some((scale, why)) = rows_by_depth(&atmosphere, &media, &columns, lobe_strength) {
             shell = shell.with_rows_by_depth(scale);
             columns = build(shell);
             plan.built("altitude rows by optical depth", why);
+        }
+        let mut spec = spec;
+        if lobe_strength > lobe::LOBE_THICK {
+            plan.built(
+                "optically thick forward lobe",
+                thick_lobe(&mut spec, lobe_strength),
+            );
         }
         plan.built(
             "transmittance",
@@ -337,7 +375,10 @@ impl Assembly {
             plan: self.plan,
             timing_ms: made.timing_ms,
             direct_sun: made.direct_sun,
-            lobe_steps: lobe::gather_steps(self.spec.multiple_steps),
+            lobe_steps: self
+                .spec
+                .lobe_steps
+                .unwrap_or_else(|| lobe::gather_steps(self.spec.multiple_steps)),
         }
     }
 }

@@ -77,15 +77,22 @@ fn apply_order(
     );
     let fields: Vec<Field> = (0..items.len()).map(field).collect();
     let e = irradiance(ctx, &fields.iter().collect::<Vec<_>>(), zeros);
+    let parts: Vec<lobe::GroupLobe> = items
+        .iter()
+        .zip(&densities)
+        .filter_map(|((g, o, _), j)| j.lobe.as_ref().map(|jl| (*g, jl, o)))
+        .collect();
+    let mut lobes = match (ctx.lobe, parts.is_empty()) {
+        (Some(grid), false) => lobe::scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, &parts),
+        _ => Vec::new(),
+    }
+    .into_iter();
     items
         .iter()
         .zip(densities)
         .zip(orders.into_iter().zip(e))
-        .map(|(((g, o, _), j), (l, e))| {
-            let lobe = j
-                .lobe
-                .as_ref()
-                .map(|jl| lobe::scattering(ctx.shell, ctx.media, g, jl.grid, ctx.steps, jl, o));
+        .map(|((_, j), (l, e))| {
+            let lobe = j.lobe.as_ref().and_then(|_| lobes.next());
             (krylov::Vector { l, lobe, e }, j.lobe)
         })
         .collect()
