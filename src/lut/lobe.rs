@@ -152,15 +152,7 @@ pub fn scattering(
             }
         },
     );
-    (0..ng)
-        .map(|k| {
-            let mut t = Table4::zeros(grid);
-            for (chunk, row) in t.data.chunks_mut(row_len).zip(all.chunks(row_len * ng)) {
-                chunk.copy_from_slice(&row[k * row_len..(k + 1) * row_len]);
-            }
-            t
-        })
-        .collect()
+    Table4::split_groups(grid, &all, ng)
 }
 
 /// Scratch space of [`gather`]: the segments of a ray and their weights.

@@ -177,6 +177,21 @@ pub struct Table4 {
 }
 
 impl Table4 {
+    /// One table per channel group from rows laid out `[row][group][cell]` (each group's row
+    /// of [`Grid4::row_len`] cells beside the others'), as integrals that share each row's
+    /// geometry over the groups fill them.
+    pub fn split_groups(grid: Grid4, all: &[Vec4], groups: usize) -> Vec<Table4> {
+        let row_len = grid.row_len();
+        (0..groups)
+            .map(|k| {
+                let mut t = Table4::zeros(grid);
+                for (chunk, row) in t.data.chunks_mut(row_len).zip(all.chunks(row_len * groups)) {
+                    chunk.copy_from_slice(&row[k * row_len..(k + 1) * row_len]);
+                }
+                t
+            })
+            .collect()
+    }
     pub fn zeros(grid: Grid4) -> Table4 {
         Table4 {
             grid,
