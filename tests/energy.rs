@@ -108,10 +108,7 @@ fn a_haze_with_a_thick_lobe_keeps_its_light() {
     let p = haze(2.0, 1.0);
     let lut = LutSet::build(atmosphere(&p), options(Quality::Draft));
     assert!(
-        lut.plan
-            .built
-            .iter()
-            .any(|i| i.what == "optically thick forward lobe"),
+        lut.plan.has_built("optically thick forward lobe"),
         "{}",
         lut.plan.summary()
     );

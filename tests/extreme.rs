@@ -427,7 +427,7 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
             sq += e * e;
         }
         let rms = (sq / views.len() as f64).sqrt();
-        let lobe = lut.plan.built.iter().any(|i| i.what == "forward lobe");
+        let lobe = lut.plan.has_built("forward lobe");
         println!(
             "{name}: RMS {rms:.4}, orders {}, forward lobe grid {lobe}",
             lut.orders.orders_computed

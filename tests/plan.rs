@@ -75,7 +75,7 @@ fn leave_out_rules_take_effect() {
     let e_bal = LutSet::build(earth.clone(), options(Quality::Balanced, None));
     assert!(e_scene.skyview.is_some() && e_scene.groups[0].single.rayleigh.is_none());
     assert!(skipped(&e_scene, "4-D single scattering"));
-    assert!(e_scene.plan.built.iter().any(|i| i.what == "sky view"));
+    assert!(e_scene.plan.has_built("sky view"));
     // Far less built: measured in table bytes, not wall time (a timed assertion flakes on
     // a shared 2-core machine; `skyserve bench` measures the time: 245 ms against 1.76 s).
     assert!(

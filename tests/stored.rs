@@ -149,10 +149,7 @@ fn full_sets_read_back_bit_for_bit() {
     let haze = Arc::new(Atmosphere::new(&p).expect("valid"));
     let set = LutSet::build(Arc::clone(&haze), draft());
     assert!(
-        set.plan
-            .built
-            .iter()
-            .any(|i| i.what == "optically thick forward lobe"),
+        set.plan.has_built("optically thick forward lobe"),
         "{:?}",
         set.plan
     );

@@ -30,7 +30,7 @@
 
 use super::coords::{Lookup, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
-use super::multiple::Opacity;
+use super::multiple::{Opacity, OrderContext};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
@@ -153,6 +153,17 @@ pub fn scattering(
         },
     );
     Table4::split_groups(grid, &all, ng)
+}
+
+/// [`scattering`] of one order on the order loop's lobe grid and segments: one table per
+/// part, none where the class keeps no lobe grid (or no part brought a lobe density).
+pub fn of_order(ctx: &OrderContext, parts: &[GroupLobe]) -> Vec<Table4> {
+    match ctx.lobe {
+        Some(grid) if !parts.is_empty() => {
+            scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, parts)
+        }
+        _ => Vec::new(),
+    }
 }
 
 /// Scratch space of [`gather`]: the segments of a ray and their weights.

@@ -261,7 +261,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         linear_source: shell.rows_by_depth().is_some(),
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
-        lobe_steps: spec.lobe_steps.unwrap_or(spec.multiple_steps),
+        lobe_steps: spec.lobe_table_steps(),
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
@@ -388,10 +388,7 @@ fn order_lobes(
                 .map(|jl| (st.input.coefficients, jl, &st.opacity))
         })
         .collect();
-    match (ctx.lobe, parts.is_empty()) {
-        (Some(grid), false) => lobe::scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, &parts),
-        _ => Vec::new(),
-    }
+    lobe::of_order(ctx, &parts)
 }
 
 impl GroupLoop<'_> {

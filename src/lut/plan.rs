@@ -64,6 +64,11 @@ impl Plan {
         });
     }
 
+    /// Whether the plan built `what` (a [`PlanItem::what`]).
+    pub fn has_built(&self, what: &str) -> bool {
+        self.built.iter().any(|i| i.what == what)
+    }
+
     pub fn skip(&mut self, what: impl Into<String>, why: impl Into<String>) {
         self.skipped.push(PlanItem {
             what: what.into(),

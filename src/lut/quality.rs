@@ -244,6 +244,17 @@ pub struct QualitySpec {
 }
 
 impl QualitySpec {
+    /// Segments per ray of the lobe's radiance table in the order loop ([`Self::lobe_steps`]).
+    pub fn lobe_table_steps(&self) -> usize {
+        self.lobe_steps.unwrap_or(self.multiple_steps)
+    }
+
+    /// Segments per view of the lobe's gather at render time ([`Self::lobe_steps`]).
+    pub fn lobe_gather_steps(&self) -> usize {
+        self.lobe_steps
+            .unwrap_or_else(|| super::lobe::gather_steps(self.multiple_steps))
+    }
+
     /// The multiple-scattering grid of a sky with or without its own forward-lobe grid: its
     /// view axis mixed with a linear one ([`SunAxis::EvenWithView`]), and with a lobe grid
     /// [`QualitySpec::lobe_r_factor`] times the altitude texels.

@@ -294,7 +294,7 @@ impl Assembly {
     fn new(
         atmosphere: Arc<Atmosphere>,
         options: LutOptions,
-        spec: QualitySpec,
+        mut spec: QualitySpec,
         shell: Shell,
         scope: &str,
     ) -> Assembly {
@@ -310,7 +310,6 @@ impl Assembly {
             columns = build(shell);
             plan.built("altitude rows by optical depth", why);
         }
-        let mut spec = spec;
         if lobe_strength > lobe::LOBE_THICK {
             plan.built(
                 "optically thick forward lobe",
@@ -375,10 +374,7 @@ impl Assembly {
             plan: self.plan,
             timing_ms: made.timing_ms,
             direct_sun: made.direct_sun,
-            lobe_steps: self
-                .spec
-                .lobe_steps
-                .unwrap_or_else(|| lobe::gather_steps(self.spec.multiple_steps)),
+            lobe_steps: self.spec.lobe_gather_steps(),
         }
     }
 }

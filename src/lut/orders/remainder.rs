@@ -82,11 +82,7 @@ fn apply_order(
         .zip(&densities)
         .filter_map(|((g, o, _), j)| j.lobe.as_ref().map(|jl| (*g, jl, o)))
         .collect();
-    let mut lobes = match (ctx.lobe, parts.is_empty()) {
-        (Some(grid), false) => lobe::scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, &parts),
-        _ => Vec::new(),
-    }
-    .into_iter();
+    let mut lobes = lobe::of_order(ctx, &parts).into_iter();
     items
         .iter()
         .zip(densities)
