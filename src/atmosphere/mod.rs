@@ -11,7 +11,7 @@ pub mod spectrum;
 mod validate;
 
 pub use params::{AtmosphereParams, AtmosphereSpec, MieParams, OzoneParams, RayleighParams};
-pub use phase::{phase_mie, phase_rayleigh};
+pub use phase::{MiePhase, phase_mie, phase_rayleigh};
 pub use presets::{PRESET_NAMES, preset, preset_at};
 pub use profile::DensityProfile;
 pub use validate::ValidationError;

@@ -12,10 +12,37 @@ pub fn phase_rayleigh(cos_theta: f64) -> f64 {
 /// `p(θ) = 3/(8π) · (1−g²)/(2+g²) · (1+cos²θ) / (1+g²−2g·cosθ)^{3/2}`.
 #[inline]
 pub fn phase_mie(cos_theta: f64, g: f64) -> f64 {
-    let g2 = g * g;
-    let k = 3.0 / (8.0 * PI) * (1.0 - g2) / (2.0 + g2);
-    let t = (1.0 + g2 - 2.0 * g * cos_theta).max(1e-300);
-    k * (1.0 + cos_theta * cos_theta) / (t * t.sqrt())
+    MiePhase::new(g).at(cos_theta)
+}
+
+/// [`phase_mie`] for one `g`, its factors that do not depend on the angle taken once: a
+/// per-pixel caller pays one square root and one division instead of two divisions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MiePhase {
+    /// `3/(8π) · (1−g²)/(2+g²)`.
+    k: f64,
+    /// `1 + g²`.
+    a: f64,
+    /// `2g`.
+    b: f64,
+}
+
+impl MiePhase {
+    #[inline]
+    pub fn new(g: f64) -> MiePhase {
+        let g2 = g * g;
+        MiePhase {
+            k: 3.0 / (8.0 * PI) * (1.0 - g2) / (2.0 + g2),
+            a: 1.0 + g2,
+            b: 2.0 * g,
+        }
+    }
+
+    #[inline]
+    pub fn at(&self, cos_theta: f64) -> f64 {
+        let t = (self.a - self.b * cos_theta).max(1e-300);
+        self.k * (1.0 + cos_theta * cos_theta) / (t * t.sqrt())
+    }
 }
 
 #[cfg(test)]

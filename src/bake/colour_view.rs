@@ -65,13 +65,15 @@ impl<'a> ColourView<'a> {
     #[inline]
     pub fn sample_at(&self, (z0, wz): (usize, f32), (a0, wa): (usize, f32)) -> [Vec3A; 3] {
         let n = self.view.azimuth;
-        let at = |iz: usize, ia: usize| &self.cells[iz * n + ia];
         let lerp = |a: &[Vec3A; 3], b: &[Vec3A; 3], w: f32| -> [Vec3A; 3] {
             std::array::from_fn(|k| a[k].lerp(b[k], w))
         };
-        let lo = lerp(at(z0, a0), at(z0, a0 + 1), wa);
-        let hi = lerp(at(z0 + 1, a0), at(z0 + 1, a0 + 1), wa);
-        lerp(&lo, &hi, wz)
+        // The two texels of a zenith row side by side: one bounds check per row.
+        let row = |iz: usize| match &self.cells[iz * n + a0..iz * n + a0 + 2] {
+            [a, b] => lerp(a, b, wa),
+            _ => [Vec3A::ZERO; 3],
+        };
+        lerp(&row(z0), &row(z0 + 1), wz)
     }
 }
 

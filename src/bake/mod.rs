@@ -128,6 +128,11 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
             .collect(),
         None => Vec::new(),
     };
+    // ν = v · sun = sin θ (cos φ-part · sun) + cos θ sun.y: the column's horizontal part once.
+    let col_nu: Vec<f64> = columns
+        .iter()
+        .map(|&(x, z)| x * sun.x + z * sun.z)
+        .collect();
     let weights = output_weights(&conv, order, scene.atmosphere.channels());
     // The sky-view table in the image's channels: a pixel reads three 3-vectors.
     let colour = skyview.map(|sv| ColourView::new(sv, &weights));
@@ -140,29 +145,31 @@ pub fn bake_equirect(lut: &LutSet, scene: &Scene, width: usize) -> EnvMap {
             let (st, ct) = theta.sin_cos();
             let ground = ray_hits_sphere(r, ct, rb);
             let z = colour.as_ref().map(|cv| cv.view().zenith_at(theta, ground));
-            for (i, px) in row.iter_mut().enumerate() {
-                let (cx, cz) = columns[i];
-                let v = DVec3::new(st * cx, ct, st * cz);
-                *px = match (&colour, z) {
-                    (Some(cv), Some(z)) => {
-                        let [ray, mie, rest] = cv.sample_at(z, col_az[i]);
-                        let nu = v.dot(sun).clamp(-1.0, 1.0);
+            match (&colour, z) {
+                (Some(cv), Some(z)) => {
+                    let nu_row = ct * sun.y;
+                    for ((px, &az), &nu_col) in row.iter_mut().zip(&col_az).zip(&col_nu) {
+                        let [ray, mie, rest] = cv.sample_at(z, az);
+                        let nu = (st * nu_col + nu_row).clamp(-1.0, 1.0);
                         let (p_r, p_m) = shader.phases(nu);
                         let mut rgb = ray * p_r + mie * p_m + rest;
-                        if shader.disc(nu, Background::of(ground, r, v.y), groups) {
+                        if shader.disc(nu, Background::of(ground, r, ct), groups) {
                             rgb += Vec3A::from_array(to_output(&weights, groups));
                         }
                         // Radiance is clamped at 0 per channel, as the spectral path does.
                         if clamp {
                             rgb = rgb.max(Vec3A::ZERO);
                         }
-                        rgb.to_array()
+                        *px = rgb.to_array();
                     }
-                    _ => {
+                }
+                _ => {
+                    for (px, &(cx, cz)) in row.iter_mut().zip(&columns) {
+                        let v = DVec3::new(st * cx, ct, st * cz);
                         radiance_groups(lut, r, v, sun, parts, groups);
-                        to_output(&weights, groups)
+                        *px = to_output(&weights, groups);
                     }
-                };
+                }
             }
         },
     );

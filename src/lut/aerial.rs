@@ -13,6 +13,7 @@
 use super::lobe;
 use super::medium::Media;
 use super::segments::{Segment, segment_weights, segments, total_transmittance};
+use super::table::Corners;
 use super::transmittance::SunProbe;
 use super::{LutSet, coords, transfer};
 use crate::atmosphere::{DensityProfile, phase_mie, phase_rayleigh};
@@ -86,7 +87,7 @@ pub struct SegmentScratch {
     weights: Vec<Vec4>,
     probes: Vec<Option<SunProbe>>,
     nodes: transfer::Nodes,
-    lobe_at: Vec<coords::Lookup>,
+    lobe_at: Vec<Corners>,
 }
 
 impl LutSet {
@@ -160,8 +161,8 @@ impl LutSet {
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.of(&ray, segs);
         }
-        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
-            lobe::lookups(shell, &ray, segs, lobe_at);
+        if let Some(grid) = lobe::grid_of(self.groups.iter().map(|g| g.lobe_density.as_ref())) {
+            lobe::lookups(shell, &grid, &ray, segs, lobe_at);
         }
         let p_r = phase_rayleigh(nu) as f32;
         let p_m = phase_mie(nu, self.media.mie_g) as f32;

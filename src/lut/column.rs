@@ -14,6 +14,7 @@ use super::aerial::{SegmentLight, SegmentScratch};
 use super::lobe;
 use super::medium::transmittance_of;
 use super::segments::{Segment, segment_weights};
+use super::table::Corners;
 use super::transmittance::SunProbe;
 use super::{LutSet, coords, transfer};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
@@ -47,7 +48,7 @@ pub struct ColumnScratch {
     /// and the forward lobe's lookups at each piece.
     nodes: Vec<transfer::Nodes>,
     probes: Vec<Option<SunProbe>>,
-    lobe_at: Vec<coords::Lookup>,
+    lobe_at: Vec<Corners>,
     segment: SegmentScratch,
 }
 
@@ -104,8 +105,8 @@ impl LutSet {
             lobe_at,
             ..
         } = scratch;
-        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
-            lobe::lookups(&self.shell, &ray, segs, lobe_at);
+        if let Some(grid) = lobe::grid_of(self.groups.iter().map(|g| g.lobe_density.as_ref())) {
+            lobe::lookups(&self.shell, &grid, &ray, segs, lobe_at);
         }
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.resize_with(ends.len(), Default::default);

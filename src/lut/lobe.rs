@@ -28,13 +28,13 @@
 //! A hard cone makes a ring at its edge that neither grid holds; the smooth weight over 120°
 //! was the best of the splits measured (docs/accuracy.md, design).
 
-use super::coords::{Lookup, mu_s_cells};
+use super::coords::mu_s_cells;
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{Opacity, OrderContext};
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
-use super::table::{Grid4, Table4};
+use super::table::{Corners, Grid4, Table4};
 use super::transmittance::ColumnTable;
 use crate::geometry::param::Shell;
 use crate::geometry::{Ray, mu_s_at};
@@ -117,7 +117,7 @@ pub fn scattering(
             (
                 Vec::<Segment>::new(),
                 Vec::<Vec4>::new(),
-                Vec::<Lookup>::new(),
+                Vec::<Corners>::new(),
             )
         },
         |(segs, weights, at), (row, out)| {
@@ -139,7 +139,7 @@ pub fn scattering(
                     };
                     let d = ray_length(shell, r, mu, ground);
                     segments(media, r, mu, d, steps, segs);
-                    lookups(shell, &ray, segs, at);
+                    lookups(shell, &grid, &ray, segs, at);
                     let cell = imu_s * grid.nu + ipsi;
                     let mut cols = None;
                     for (k, &(g, density, opacity)) in parts.iter().enumerate() {
@@ -197,13 +197,13 @@ pub fn gather_segments(
     weights: &[Vec4],
 ) -> Vec4 {
     let mut at = Vec::with_capacity(segs.len());
-    lookups(shell, ray, segs, &mut at);
+    lookups(shell, &density.grid, ray, segs, &mut at);
     gather_at(density, mie_scattering, &at, segs, weights)
 }
 
-/// Where each segment of `ray` falls on a sun-centred table (into `out`): the same for every
+/// Where each segment of `ray` falls on a sun-centred `grid` (into `out`): the same for every
 /// channel group's table of one set, so made once per ray.
-pub fn lookups(shell: &Shell, ray: &Ray, segs: &[Segment], out: &mut Vec<Lookup>) {
+pub fn lookups(shell: &Shell, grid: &Grid4, ray: &Ray, segs: &[Segment], out: &mut Vec<Corners>) {
     let Ray {
         r,
         mu_s,
@@ -215,8 +215,15 @@ pub fn lookups(shell: &Shell, ray: &Ray, segs: &[Segment], out: &mut Vec<Lookup>
     out.clear();
     out.extend(segs.iter().map(|s| {
         let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-        to_sun.lookup(shell, s.r_mid, s.mu_mid, ground, mu_s_y)
+        to_sun
+            .lookup(shell, s.r_mid, s.mu_mid, ground, mu_s_y)
+            .corners(grid)
     }));
+}
+
+/// The grid of a set's lobe tables, if any group has one (they share it).
+pub fn grid_of<'a>(mut tables: impl Iterator<Item = Option<&'a Table4>>) -> Option<Grid4> {
+    tables.find_map(|t| t.map(|t| t.grid))
 }
 
 /// [`gather_segments`] at the segments' [`lookups`]: `Σ_k w_k β_M N_M,k S(y_k)`, N_M the
@@ -225,14 +232,14 @@ pub fn lookups(shell: &Shell, ray: &Ray, segs: &[Segment], out: &mut Vec<Lookup>
 pub fn gather_at(
     density: &Table4,
     mie_scattering: Vec4,
-    at: &[Lookup],
+    at: &[Corners],
     segs: &[Segment],
     weights: &[Vec4],
 ) -> Vec4 {
     debug_assert!(!density.log, "sun-centred tables are linear");
     let mut sum = Vec4::ZERO;
     for ((s, w), at) in segs.iter().zip(weights).zip(at) {
-        sum += *w * at.sample(density) * s.columns.y;
+        sum += *w * density.sample_at(at) * s.columns.y;
     }
     sum * mie_scattering
 }

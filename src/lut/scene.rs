@@ -217,8 +217,8 @@ impl SceneTables<'_> {
             nodes.of(&ray, &row.segs);
         }
         let mut lobe_at = Vec::new();
-        if self.groups.iter().any(|g| g.lobe_density.is_some()) {
-            super::lobe::lookups(shell, &ray, &row.segs, &mut lobe_at);
+        if let Some(grid) = super::lobe::grid_of(self.groups.iter().map(|g| g.lobe_density)) {
+            super::lobe::lookups(shell, &grid, &ray, &row.segs, &mut lobe_at);
         }
         for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
             let g = sg.coefficients;

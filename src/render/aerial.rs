@@ -249,7 +249,8 @@ pub fn lanes(
         .map(f64::from)
 }
 
-/// Segments per parallel task: a few hundred keep both cores busy without a task per segment.
+/// Fewest segments per parallel task: a few hundred keep both cores busy without a task per
+/// segment.
 const CHUNK: usize = 256;
 
 /// Answers a validated segments request from a set built for its scene.
@@ -259,38 +260,41 @@ pub fn segments_answer(req: &ValidSegments, lut: &LutSet, precompute_ms: f64) ->
     let conv = UnitConverter::new(&scene.atmosphere, scene.units);
     let n = scene.atmosphere.channels();
     let rb = scene.atmosphere.bottom_radius;
+    // An indexed map: rayon writes each answer in its place, with no per-chunk vectors to
+    // join; the scratch space is made once per task rayon splits the list into.
     let segments = req
         .segments
-        .par_chunks(CHUNK)
-        .flat_map_iter(|chunk| {
-            let mut scratch = SegmentScratch::default();
-            let mut out = vec![SegmentLight::default(); lut.groups.len()];
-            let mut spectral = Vec::with_capacity(n);
-            let conv = &conv;
-            chunk
-                .iter()
-                .map(|&(view, distance)| {
-                    let end = lut.segment(
-                        scene.observer_radius,
-                        (view, scene.sun),
-                        distance,
-                        &mut scratch,
-                        &mut out,
-                    );
-                    spectral.clear();
-                    spectral.extend(lanes(&out, n, |s| s.inscatter));
-                    SegmentAnswer {
-                        transmittance: lanes(&out, n, |s| s.transmittance).collect(),
-                        inscatter: conv.convert(&spectral),
-                        sun_transmittance: lanes(&out, n, |s| s.sun_transmittance).collect(),
-                        sun_visible: end.sun_visible,
-                        distance_m: end.distance,
-                        end_altitude_m: end.radius - rb,
-                        end_on_ground: end.on_ground,
-                    }
-                })
-                .collect::<Vec<_>>()
-        })
+        .par_iter()
+        .with_min_len(CHUNK)
+        .map_init(
+            || {
+                (
+                    SegmentScratch::default(),
+                    vec![SegmentLight::default(); lut.groups.len()],
+                    Vec::with_capacity(n),
+                )
+            },
+            |(scratch, out, spectral), &(view, distance)| {
+                let end = lut.segment(
+                    scene.observer_radius,
+                    (view, scene.sun),
+                    distance,
+                    scratch,
+                    out,
+                );
+                spectral.clear();
+                spectral.extend(lanes(out, n, |s| s.inscatter));
+                SegmentAnswer {
+                    transmittance: lanes(out, n, |s| s.transmittance).collect(),
+                    inscatter: conv.convert(spectral),
+                    sun_transmittance: lanes(out, n, |s| s.sun_transmittance).collect(),
+                    sun_visible: end.sun_visible,
+                    distance_m: end.distance,
+                    end_altitude_m: end.radius - rb,
+                    end_on_ground: end.on_ground,
+                }
+            },
+        )
         .collect();
     SegmentsAnswer {
         segments,

@@ -11,7 +11,7 @@ pub mod request;
 pub mod transmittance;
 pub mod units;
 
-use crate::atmosphere::{phase_mie, phase_rayleigh};
+use crate::atmosphere::{MiePhase, phase_rayleigh};
 pub use crate::lut::Background;
 use crate::lut::LutSet;
 use crate::lut::medium::transmittance_of;
@@ -34,6 +34,7 @@ pub struct Shader<'a> {
     sun_disc: bool,
     /// `cos α`, α the sun's angular radius: views with `ν ≥ cos α` look into the disc.
     cos_disc: f64,
+    mie: MiePhase,
 }
 
 impl<'a> Shader<'a> {
@@ -42,6 +43,7 @@ impl<'a> Shader<'a> {
             lut,
             sun_disc: parts.sun_disc,
             cos_disc: lut.atmosphere.sun_angular_radius.cos(),
+            mie: MiePhase::new(lut.media.mie_g),
         }
     }
 
@@ -61,10 +63,7 @@ impl<'a> Shader<'a> {
     /// The phase functions at `ν = view · sun`: Rayleigh's and Mie's.
     #[inline]
     pub fn phases(&self, nu: f64) -> (f32, f32) {
-        (
-            phase_rayleigh(nu) as f32,
-            phase_mie(nu, self.lut.media.mie_g) as f32,
-        )
+        (phase_rayleigh(nu) as f32, self.mie.at(nu) as f32)
     }
 
     /// The sun's disc alone seen through `background` at ν, per channel group, into `out`;
