@@ -114,9 +114,8 @@ fn a_haze_with_a_thick_lobe_keeps_its_light() {
     );
     let mut failed = Vec::new();
     for (sun_zenith, bound) in [(0.0, 0.02), (30.0, 0.02), (60.0, 0.02), (80.0, 0.03)] {
-        let sun = sun_at(sun_zenith);
-        let up = hemisphere_flux(|v| radiance(&lut, TOP, v, sun, NO_SUN), -1.0);
-        let b: [f64; 3] = std::array::from_fn(|c| up[c] / (p.solar_irradiance[c] * sun.y) - 1.0);
+        // One set for every sun ([`balance`] builds its own per case).
+        let b = balance_of(&p, sun_at(sun_zenith), (&lut, &lut), TOP);
         let line = format!(
             "haze τ 2, thick lobe, sun {sun_zenith}°: {:+.4} {:+.4} {:+.4}",
             b[0], b[1], b[2]
@@ -140,28 +139,32 @@ fn balance(
 ) -> [f64; 3] {
     let atm = atmosphere(p);
     let sun = sun_at(sun_zenith);
-    let full = (plan == Plan::Full).then(|| LutSet::build(atm.clone(), options(quality)));
-    let scene = |r: f64| scene_set(&atm, quality, r, sun);
-    let above;
-    let lut_above = match &full {
-        Some(f) => f,
-        None => {
-            above = scene(observer);
-            &above
+    match plan {
+        Plan::Full => {
+            let full = LutSet::build(atm.clone(), options(quality));
+            balance_of(p, sun, (&full, &full), observer)
         }
-    };
+        Plan::Scene => {
+            let above = scene_set(&atm, quality, observer, sun);
+            // The ground's set is needed only where the ground absorbs.
+            let below = (p.ground_albedo[0] < 1.0).then(|| scene_set(&atm, quality, BOTTOM, sun));
+            balance_of(p, sun, (&above, below.as_ref().unwrap_or(&above)), observer)
+        }
+    }
+}
+
+/// [`balance`] from sets already built: `above` seen from `observer`, `below` from the
+/// ground (read only where the ground absorbs).
+fn balance_of(
+    p: &AtmosphereParams,
+    sun: DVec3,
+    (lut_above, lut_below): (&LutSet, &LutSet),
+    observer: f64,
+) -> [f64; 3] {
     let up = hemisphere_flux(|v| radiance(lut_above, observer, v, sun, NO_SUN), -1.0);
     let albedo = p.ground_albedo[0];
     // The ground absorbs (1 − a) of what reaches it: direct sun and the sky's light.
     let ground = if albedo < 1.0 {
-        let below;
-        let lut_below = match &full {
-            Some(f) => f,
-            None => {
-                below = scene(BOTTOM);
-                &below
-            }
-        };
         let g = &lut_below.groups[0];
         let direct =
             g.sun.direct_irradiance_factor(BOTTOM, sun.y) * g.coefficients.solar_irradiance;

@@ -69,9 +69,9 @@ impl<'a> ColourView<'a> {
             std::array::from_fn(|k| a[k].lerp(b[k], w))
         };
         // The two texels of a zenith row side by side: one bounds check per row.
-        let row = |iz: usize| match &self.cells[iz * n + a0..iz * n + a0 + 2] {
-            [a, b] => lerp(a, b, wa),
-            _ => [Vec3A::ZERO; 3],
+        let row = |iz: usize| {
+            let pair = &self.cells[iz * n + a0..iz * n + a0 + 2];
+            lerp(&pair[0], &pair[1], wa)
         };
         lerp(&row(z0), &row(z0 + 1), wz)
     }

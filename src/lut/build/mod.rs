@@ -250,11 +250,15 @@ fn rows_by_depth(
     ))
 }
 
-/// The strongest forward lobe over the sky's channel groups ([`lobe::strength`]; 0 without Mie).
-fn strongest_lobe(a: &Atmosphere, media: &Media, columns: &ColumnTable) -> f64 {
-    GroupCoefficients::groups(a)
-        .iter()
-        .map(|g| lobe::strength(&columns.shell, media, g, columns))
+/// The forward lobe's strength, `τ_Mie · g` ([`lobe::strength`]), of the strongest of the
+/// channel groups `coefficients`; 0 without Mie.
+fn strongest_lobe(
+    media: &Media,
+    columns: &ColumnTable,
+    coefficients: impl Iterator<Item = GroupCoefficients>,
+) -> f64 {
+    coefficients
+        .map(|c| lobe::strength(&columns.shell, media, &c, columns))
         .fold(0.0, f64::max)
 }
 
@@ -304,7 +308,8 @@ impl Assembly {
         let build = |shell| ColumnTable::build(shell, &media, n_mu, n_r, spec.transmittance_steps);
         let mut columns = build(shell);
         let mut shell = shell;
-        let lobe_strength = strongest_lobe(&atmosphere, &media, &columns);
+        let groups = GroupCoefficients::groups(&atmosphere);
+        let lobe_strength = strongest_lobe(&media, &columns, groups.into_iter());
         if let Some((scale, why)) = rows_by_depth(&atmosphere, &media, &columns, lobe_strength) {
             shell = shell.with_rows_by_depth(scale);
             columns = build(shell);

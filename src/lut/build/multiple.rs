@@ -24,9 +24,7 @@ pub(super) fn lobe_strength(
     a: &Assembly,
     coefficients: impl Iterator<Item = GroupCoefficients>,
 ) -> f64 {
-    coefficients
-        .map(|c| lobe::strength(&a.shell, &a.media, &c, &a.columns))
-        .fold(0.0, f64::max)
+    super::strongest_lobe(&a.media, &a.columns, coefficients)
 }
 
 /// Says in the plan whether the forward lobe got its own grid, and why.
