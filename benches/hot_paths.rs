@@ -59,6 +59,7 @@ fn bench(c: &mut Criterion) {
         hemisphere: &hemisphere,
         lobe: None,
         lobe_steps: spec.multiple_steps,
+        geometric_mu_s: false,
     };
     c.bench_function(
         "one scattering order, every channel group (density + integral, balanced grid)",

@@ -99,10 +99,11 @@ enum Plan {
 
 /// A haze whose forward lobe is itself optically thick (τ = 2, g = 0.7, white ground,
 /// `draft`, full set): its lobe on twice the scattering-angle texels and twice the segments,
-/// and the rows by optical depth of the thick skies. Measured −0.4 / −0.2 / +1.2 / +2.8 %
-/// (sun 0 / 30 / 60 / 80°, worst channel); on the lobe and rows of a thin haze −2.5 / −2.6 /
-/// +2.0 / +4.2 %. Held to the grid's 2 % by a high sun and to 3 % at 80°, where it is still
-/// 0.8 points out (docs/accuracy.md, "Energy").
+/// and the rows by optical depth of the thick skies, its radiance tables read geometrically
+/// along μs. Measured −0.41 / −0.60 / +0.73 / +0.21 % (sun 0 / 30 / 60 / 80°, worst channel);
+/// with the chord along μs −0.4 / −0.2 / +1.2 / +2.8 %, and on the lobe and rows of a thin
+/// haze −2.5 / −2.6 / +2.0 / +4.2 %. Held to 1 %, half the grid's bound at `draft`
+/// (docs/accuracy.md, "Energy").
 #[test]
 fn a_haze_with_a_thick_lobe_keeps_its_light() {
     let p = haze(2.0, 1.0);
@@ -113,7 +114,7 @@ fn a_haze_with_a_thick_lobe_keeps_its_light() {
         lut.plan.summary()
     );
     let mut failed = Vec::new();
-    for (sun_zenith, bound) in [(0.0, 0.02), (30.0, 0.02), (60.0, 0.02), (80.0, 0.03)] {
+    for (sun_zenith, bound) in [(0.0, 0.01), (30.0, 0.01), (60.0, 0.01), (80.0, 0.01)] {
         // One set for every sun ([`balance`] builds its own per case).
         let b = balance_of(&p, sun_at(sun_zenith), (&lut, &lut), TOP);
         let line = format!(

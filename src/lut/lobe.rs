@@ -160,7 +160,11 @@ pub fn scattering(
 pub fn of_order(ctx: &OrderContext, parts: &[GroupLobe]) -> Vec<Table4> {
     match ctx.lobe {
         Some(grid) if !parts.is_empty() => {
-            scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, parts)
+            let mut tables = scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, parts);
+            for t in &mut tables {
+                t.geometric_mu_s = ctx.geometric_mu_s;
+            }
+            tables
         }
         _ => Vec::new(),
     }

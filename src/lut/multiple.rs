@@ -310,6 +310,9 @@ pub struct OrderContext<'a> {
     pub lobe: Option<Grid4>,
     /// Segments per ray of the lobe's radiance table ([`super::lobe::scattering`]).
     pub lobe_steps: usize,
+    /// Whether this class's radiance tables and lobe density are read geometrically along μs
+    /// ([`QualitySpec::mu_s_geometric`](super::QualitySpec::mu_s_geometric)).
+    pub geometric_mu_s: bool,
 }
 
 /// Segment weights handed to the segments' ends (`segs.len() + 1` of them) for a source
@@ -409,7 +412,11 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             }
         },
     );
-    Table4::split_groups(grid, &all, ng)
+    let mut tables = Table4::split_groups(grid, &all, ng);
+    for t in &mut tables {
+        t.geometric_mu_s = ctx.geometric_mu_s;
+    }
+    tables
 }
 
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:

@@ -105,6 +105,7 @@ impl Quality {
                 lobe: (12, 6),
                 lobe_r_factor: 2,
                 lobe_steps: None,
+                mu_s_geometric: false,
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
@@ -145,6 +146,7 @@ impl Quality {
                 lobe: (16, 8),
                 lobe_r_factor: 2,
                 lobe_steps: None,
+                mu_s_geometric: false,
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
@@ -178,6 +180,7 @@ impl Quality {
                 lobe: (24, 12),
                 lobe_r_factor: 2,
                 lobe_steps: None,
+                mu_s_geometric: false,
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
@@ -228,6 +231,10 @@ pub struct QualitySpec {
     /// `None`: the order loop's own segments in its table and half of them at render time
     /// ([`super::lobe::gather_steps`]).
     pub lobe_steps: Option<usize>,
+    /// Whether the order loop's radiance tables and the lobe's density of a sky with a
+    /// forward-lobe grid are read geometrically along μs ([`Table4::geometric_mu_s`]); set by
+    /// the plan for an optically thick lobe, never by a quality level (`build`).
+    pub mu_s_geometric: bool,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
     /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).

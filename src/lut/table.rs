@@ -34,6 +34,17 @@ pub(super) fn ln4(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 
+/// `a^(1−w) b^w` per lane where both are positive, the chord elsewhere.
+#[inline]
+fn geometric_lerp(a: Vec4, b: Vec4, w: f32) -> Vec4 {
+    let both = a.cmpgt(Vec4::ZERO) & b.cmpgt(Vec4::ZERO);
+    if !both.any() {
+        return a.lerp(b, w);
+    }
+    let g = exp4(ln4(a.max(Vec4::splat(1e-30))).lerp(ln4(b.max(Vec4::splat(1e-30))), w));
+    Vec4::select(both, g, a.lerp(b, w))
+}
+
 /// A 2-D table over unit coordinates (x, y), x fastest.
 #[derive(Clone, Debug)]
 pub struct Table2 {
@@ -174,6 +185,8 @@ pub struct Table4 {
     pub log: bool,
     /// Per lane, 1 where the table holds anything, 0 for empty (padding) lanes.
     pub live: Vec4,
+    /// `true` when a linear table is read geometrically along μs.
+    pub geometric_mu_s: bool,
 }
 
 impl Table4 {
@@ -198,6 +211,7 @@ impl Table4 {
             data: vec![Vec4::ZERO; grid.cells()],
             log: false,
             live: Vec4::ONE,
+            geometric_mu_s: false,
         }
     }
 
@@ -244,6 +258,18 @@ impl Table4 {
     /// [`Table4::sample`] at corners made on this table's grid ([`Grid4::corners`]).
     #[inline]
     pub fn sample_at(&self, c: &Corners) -> Vec4 {
+        // One branch per lookup, not per plane: the linear path stays as it was.
+        let v = if self.geometric_mu_s {
+            self.interpolate(c, geometric_lerp)
+        } else {
+            self.interpolate(c, Vec4::lerp)
+        };
+        if self.log { exp4(v) * self.live } else { v }
+    }
+
+    /// Quadrilinear interpolation of the texels, with `along_mu_s` between the two μs texels.
+    #[inline(always)]
+    fn interpolate(&self, c: &Corners, along_mu_s: impl Fn(Vec4, Vec4, f32) -> Vec4) -> Vec4 {
         let g = self.grid;
         debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
         let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
@@ -253,12 +279,11 @@ impl Table4 {
             let base = (ir * g.mu + im) * g.mu_s;
             let a = d[(base + s0) * g.nu + n0].lerp(d[(base + s0) * g.nu + n1], wn);
             let b = d[(base + s1) * g.nu + n0].lerp(d[(base + s1) * g.nu + n1], wn);
-            a.lerp(b, ws)
+            along_mu_s(a, b, ws)
         };
         let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
         let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
-        let v = lo.lerp(hi, wr);
-        if self.log { exp4(v) * self.live } else { v }
+        lo.lerp(hi, wr)
     }
 
     pub fn bytes(&self) -> usize {
@@ -316,5 +341,35 @@ mod tests {
         assert_eq!(t.sample(0.5, 1.0, true, 1.0, 0.0).x, 1110.0);
         // Halfway in ν.
         assert_eq!(t.sample(0.0, 0.0, false, 0.0, 0.5).x, 200.5);
+    }
+
+    #[test]
+    fn geometric_reading_along_mu_s_follows_an_exponential() {
+        let grid = Grid4 {
+            r: 2,
+            mu: 2,
+            mu_s: 2,
+            nu: 2,
+            sun_axis: SunAxis::Even,
+        };
+        let mut t = Table4::zeros(grid);
+        for ir in 0..2 {
+            for imu in 0..2 {
+                for n in 0..2 {
+                    // e^{−4} at the first μs texel, 1 at the second; lane w is 0 then 1.
+                    t.data[grid.index(ir, imu, 0, n)] = Vec4::new((-4.0f32).exp(), 2.0, -1.0, 0.0);
+                    t.data[grid.index(ir, imu, 1, n)] = Vec4::new(1.0, 8.0, 3.0, 1.0);
+                }
+            }
+        }
+        let chord = t.sample(0.0, 0.0, false, 0.25, 0.0);
+        t.geometric_mu_s = true;
+        let v = t.sample(0.0, 0.0, false, 0.25, 0.0);
+        // e^{−4 · 0.75} on the exponential, 2^{0.75} 8^{0.25} = 2^{1.5} on the other.
+        assert!((v.x / (-3.0f32).exp() - 1.0).abs() < 1e-5, "{}", v.x);
+        assert!((v.y / 2f32.powf(1.5) - 1.0).abs() < 1e-5, "{}", v.y);
+        // A lane that is not positive at both texels keeps the chord.
+        assert_eq!((v.z, v.w), (chord.z, chord.w));
+        assert!(v.x < chord.x && v.y < chord.y);
     }
 }

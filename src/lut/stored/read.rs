@@ -150,6 +150,7 @@ impl<'a> In<'a> {
             .try_fold(1usize, usize::checked_mul)
             .ok_or(StoredError::Malformed("size"))?;
         let log = self.bool()?;
+        let geometric_mu_s = self.bool()?;
         let live = self.vec4()?;
         let data = self.texels(cells)?;
         Ok(Table4 {
@@ -157,6 +158,7 @@ impl<'a> In<'a> {
             data,
             log,
             live,
+            geometric_mu_s,
         })
     }
     fn opt_table4(&mut self) -> Result<Option<Table4>> {

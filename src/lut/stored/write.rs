@@ -94,6 +94,7 @@ impl Out {
             SunAxis::EvenWithView => 2,
         });
         self.bool(t.log);
+        self.bool(t.geometric_mu_s);
         self.vec4(t.live);
         self.texels(&t.data);
     }
