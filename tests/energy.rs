@@ -375,10 +375,12 @@ fn single_scattering_of_a_thick_sky_leaves_the_top_as_the_quadrature_says() {
 /// Cases that miss the 1 % / 2 % target (docs/accuracy.md, "Energy"): the scene plan of a
 /// thick sky gains light in its orders ≥ 2 (Rayleigh ×10, white ground, sun 30°: −0.1 / +0.5
 /// / +2.6 % at `balanced`, +0.1 / +1.5 / +5.1 % at `draft`; +0.3 / +1.9 / +6.4 % and up to
-/// +18 % before order 1 was fixed), a τ = 2 haze loses 5 % in the blue at `draft`, and a
-/// τ = 5 haze over a black ground is −4 / −5 / −6 % in the scene plan and +18 / +16 / +12 %
-/// in the full set at `draft`. (The full set of Rayleigh ×10 at `draft`, +9 % in the blue
-/// before, is now within the bound: [`thick_rayleigh_skies_seen_from_above_conserve_energy`].)
+/// +18 % before order 1 was fixed), and a τ = 5 haze over a black ground at `draft`, sun 60°,
+/// is +9.4 / +9.2 / +8.6 % in the scene plan and +2.0 / +2.0 / +1.8 % in the full set (the
+/// haze grid at `draft`: docs/accuracy.md, "Energy"). The τ = 2 haze of the full set at 30°,
+/// −5 % in the blue before the thick lobe's grid, is now −0.6 / −0.5 / −0.4 %; the full set of
+/// Rayleigh ×10 at `draft`, +9 % in the blue before, is within the bound
+/// ([`thick_rayleigh_skies_seen_from_above_conserve_energy`]).
 #[test]
 #[ignore = "known misses of the energy target; see docs/accuracy.md"]
 fn thick_skies_of_every_plan_conserve_energy() {
@@ -464,10 +466,11 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             60.0,
             0.02,
         ),
-        // +10.7 / +11.3 / +12.3 %: the light seen from the ground under the haze is too
-        // bright (docs/accuracy.md, "Energy"); −4.4 / −4.7 / −5.6 % before the lobe was stored
-        // as the smooth part is, two errors that cancelled.
-        ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.13),
+        // +9.4 / +9.2 / +8.6 % (+10.7 / +11.3 / +12.3 % when this bound was first set, at 13 %):
+        // the light seen from the ground under the haze is too bright, its
+        // order 1 read at the segments' middles (docs/accuracy.md, "Energy"); −4.4 / −4.7 /
+        // −5.6 % before the lobe was stored as the smooth part is, two errors that cancelled.
+        ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.11),
     ];
     for (name, p, q, sun, bound) in cases {
         let b = balance(&p, q, Plan::Scene, sun, TOP);
