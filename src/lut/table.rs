@@ -315,6 +315,21 @@ impl Table4 {
 mod tests {
     use super::*;
 
+    /// A table of `grid` whose texel (r, μ, μs, ν) is `texel(ir, imu, imu_s, inu)`.
+    fn filled(grid: Grid4, texel: impl Fn(usize, usize, usize, usize) -> Vec4) -> Table4 {
+        let mut t = Table4::zeros(grid);
+        for ir in 0..grid.r {
+            for imu in 0..grid.mu {
+                for s in 0..grid.mu_s {
+                    for n in 0..grid.nu {
+                        t.data[grid.index(ir, imu, s, n)] = texel(ir, imu, s, n);
+                    }
+                }
+            }
+        }
+        t
+    }
+
     #[test]
     fn interpolation_hits_texels_and_is_linear_between() {
         let grid = Grid4 {
@@ -324,17 +339,9 @@ mod tests {
             nu: 2,
             sun_axis: SunAxis::Twilight,
         };
-        let mut t = Table4::zeros(grid);
-        for ir in 0..3 {
-            for imu in 0..4 {
-                for s in 0..2 {
-                    for n in 0..2 {
-                        t.data[grid.index(ir, imu, s, n)] =
-                            Vec4::splat((ir * 1000 + imu * 100 + s * 10 + n) as f32);
-                    }
-                }
-            }
-        }
+        let t = filled(grid, |ir, imu, s, n| {
+            Vec4::splat((ir * 1000 + imu * 100 + s * 10 + n) as f32)
+        });
         // Sky half texel 1 (imu = 3) at r = 1, μs = 1, ν = 0.
         assert_eq!(t.sample(0.5, 1.0, false, 1.0, 0.0).x, 1310.0);
         // Ground half never reads the sky half.
@@ -352,16 +359,14 @@ mod tests {
             nu: 2,
             sun_axis: SunAxis::Even,
         };
-        let mut t = Table4::zeros(grid);
-        for ir in 0..2 {
-            for imu in 0..2 {
-                for n in 0..2 {
-                    // e^{−4} at the first μs texel, 1 at the second; lane w is 0 then 1.
-                    t.data[grid.index(ir, imu, 0, n)] = Vec4::new((-4.0f32).exp(), 2.0, -1.0, 0.0);
-                    t.data[grid.index(ir, imu, 1, n)] = Vec4::new(1.0, 8.0, 3.0, 1.0);
-                }
+        // e^{−4} at the first μs texel, 1 at the second; lane w is 0 then 1.
+        let mut t = filled(grid, |_, _, s, _| {
+            if s == 0 {
+                Vec4::new((-4.0f32).exp(), 2.0, -1.0, 0.0)
+            } else {
+                Vec4::new(1.0, 8.0, 3.0, 1.0)
             }
-        }
+        });
         let chord = t.sample(0.0, 0.0, false, 0.25, 0.0);
         t.geometric_mu_s = true;
         let v = t.sample(0.0, 0.0, false, 0.25, 0.0);
