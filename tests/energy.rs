@@ -467,9 +467,9 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             0.02,
         ),
         // +9.4 / +9.2 / +8.6 % (+10.7 / +11.3 / +12.3 % when this bound was first set, at 13 %):
-        // the light seen from the ground under the haze is too bright, its
-        // order 1 read at the segments' middles (docs/accuracy.md, "Energy"); −4.4 / −4.7 /
-        // −5.6 % before the lobe was stored as the smooth part is, two errors that cancelled.
+        // the light seen from the ground under the haze is too bright, a gain per order of
+        // the scene's loop that q ≈ 0.89 carries about 9 times (docs/accuracy.md, "Energy");
+        // −4.4 / −4.7 / −5.6 % before the lobe was stored as the smooth part is, two errors that cancelled.
         ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.11),
     ];
     for (name, p, q, sun, bound) in cases {

@@ -160,11 +160,10 @@ pub fn scattering(
 pub fn of_order(ctx: &OrderContext, parts: &[GroupLobe]) -> Vec<Table4> {
     match ctx.lobe {
         Some(grid) if !parts.is_empty() => {
-            let mut tables = scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, parts);
-            for t in &mut tables {
-                t.geometric_mu_s = ctx.geometric_mu_s;
-            }
-            tables
+            scattering(ctx.shell, ctx.media, grid, ctx.lobe_steps, parts)
+                .into_iter()
+                .map(|t| t.with_geometric_mu_s(ctx.geometric_mu_s))
+                .collect()
         }
         _ => Vec::new(),
     }

@@ -311,7 +311,7 @@ pub struct OrderContext<'a> {
     /// Segments per ray of the lobe's radiance table ([`super::lobe::scattering`]).
     pub lobe_steps: usize,
     /// Whether this class's radiance tables and lobe density are read geometrically along μs
-    /// ([`QualitySpec::mu_s_geometric`](super::QualitySpec::mu_s_geometric)).
+    /// ([`QualitySpec::geometric_mu_s`](super::QualitySpec::geometric_mu_s)).
     pub geometric_mu_s: bool,
 }
 
@@ -412,11 +412,10 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             }
         },
     );
-    let mut tables = Table4::split_groups(grid, &all, ng);
-    for t in &mut tables {
-        t.geometric_mu_s = ctx.geometric_mu_s;
-    }
-    tables
+    Table4::split_groups(grid, &all, ng)
+        .into_iter()
+        .map(|t| t.with_geometric_mu_s(ctx.geometric_mu_s))
+        .collect()
 }
 
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:

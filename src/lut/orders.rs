@@ -262,7 +262,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         directions: &directions,
         lobe: forward_lobe.then(|| lobe::grid(grid, spec.lobe)),
         lobe_steps: spec.lobe_table_steps(),
-        geometric_mu_s: forward_lobe && spec.mu_s_geometric,
+        geometric_mu_s: forward_lobe && spec.geometric_mu_s,
     };
     // Order 1, the input of the order-2 density and of E^(1).
     let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
@@ -291,10 +291,9 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             e_prev2: None,
             prev: None,
             multiple: Table4::zeros(grid),
-            lobe_density: ctx.lobe.map(|g| Table4 {
-                geometric_mu_s: ctx.geometric_mu_s,
-                ..Table4::zeros(g)
-            }),
+            lobe_density: ctx
+                .lobe
+                .map(|g| Table4::zeros(g).with_geometric_mu_s(ctx.geometric_mu_s)),
             report: OrderReport {
                 method: ORDER_LOOP,
                 order_norms: vec![total_norm],

@@ -105,7 +105,7 @@ impl Quality {
                 lobe: (12, 6),
                 lobe_r_factor: 2,
                 lobe_steps: None,
-                mu_s_geometric: false,
+                geometric_mu_s: false,
                 directions: (8, 16),
                 hemisphere: (8, 16),
                 irradiance: (1, 64),
@@ -146,7 +146,7 @@ impl Quality {
                 lobe: (16, 8),
                 lobe_r_factor: 2,
                 lobe_steps: None,
-                mu_s_geometric: false,
+                geometric_mu_s: false,
                 directions: (12, 24),
                 hemisphere: (12, 24),
                 irradiance: (1, 128),
@@ -180,7 +180,7 @@ impl Quality {
                 lobe: (24, 12),
                 lobe_r_factor: 2,
                 lobe_steps: None,
-                mu_s_geometric: false,
+                geometric_mu_s: false,
                 directions: (16, 32),
                 hemisphere: (16, 32),
                 irradiance: (1, 256),
@@ -234,7 +234,7 @@ pub struct QualitySpec {
     /// Whether the order loop's radiance tables and the lobe's density of a sky with a
     /// forward-lobe grid are read geometrically along μs ([`Table4::geometric_mu_s`]); set by
     /// the plan for an optically thick lobe, never by a quality level (`build`).
-    pub mu_s_geometric: bool,
+    pub geometric_mu_s: bool,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),
     /// Upper-hemisphere directions of the ground-irradiance integral: (θ, φ).

@@ -215,6 +215,12 @@ impl Table4 {
         }
     }
 
+    /// This table, read geometrically along μs where `on` ([`Table4::geometric_mu_s`]).
+    pub fn with_geometric_mu_s(mut self, on: bool) -> Table4 {
+        self.geometric_mu_s = on;
+        self
+    }
+
     /// Stores `ln(max(L / d, floor))` instead of L, where `d = row_length(ir, imu)` is the
     /// length of the texel's ray and `floor = 1e-12 ·` the largest value of each lane.
     ///
@@ -244,6 +250,9 @@ impl Table4 {
         }
         self.log = true;
         self.live = live;
+        // A log table is geometric along every axis; reading its logarithms geometrically
+        // along μs again would be wrong.
+        self.geometric_mu_s = false;
         self
     }
 

@@ -274,7 +274,7 @@ fn thick_lobe(spec: &mut QualitySpec, strength: f64) -> String {
     spec.lobe.0 *= 2;
     let steps = 2 * spec.multiple_steps;
     spec.lobe_steps = Some(steps);
-    spec.mu_s_geometric = true;
+    spec.geometric_mu_s = true;
     format!(
         "vertical Mie optical depth × g {strength:.2} > {}: {} scattering-angle texels per \
          half, {steps} segments per ray",
