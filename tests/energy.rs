@@ -208,8 +208,8 @@ fn check(
     (worst > bound(q)).then_some(line)
 }
 
-/// The full set: Rayleigh from ×0.01 to ×10 Earth within 2 % (the target is 1 % at
-/// `balanced`; Rayleigh ×10 over a white ground is +1.2 % in the blue, docs/accuracy.md).
+/// The full set: Rayleigh from ×0.01 to ×10 Earth within the target (1 % at `balanced`, 2 % at
+/// `draft`; Rayleigh ×10 over a white ground at `balanced` is −0.2 / −0.4 / −0.7 %).
 /// Before the order loop read each order per unit opacity, on a view axis that gives the
 /// vertical its texels, the ×10 sky lost 5 / 17 / 31 % (R / G / B).
 #[test]
@@ -265,7 +265,7 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
             b[2]
         );
         println!("{line}");
-        if b.iter().any(|e| e.abs() > 0.02) {
+        if b.iter().any(|e| e.abs() > bound(q)) {
             failed.push(line);
         }
     }
@@ -372,73 +372,21 @@ fn single_scattering_of_a_thick_sky_leaves_the_top_as_the_quadrature_says() {
     }
 }
 
-/// Cases that miss the 1 % / 2 % target (docs/accuracy.md, "Energy"): the scene plan of a
-/// thick sky gains light in its orders ≥ 2 (Rayleigh ×10, white ground, sun 30°: −0.1 / +0.5
-/// / +2.6 % at `balanced`, +0.1 / +1.5 / +5.1 % at `draft`; +0.3 / +1.9 / +6.4 % and up to
-/// +18 % before order 1 was fixed), and a τ = 5 haze over a black ground at `draft`, sun 60°,
-/// is +9.4 / +9.2 / +8.6 % in the scene plan and +2.0 / +2.0 / +1.8 % in the full set (the
-/// haze grid at `draft`: docs/accuracy.md, "Energy"). The τ = 2 haze of the full set at 30°,
-/// −5 % in the blue before the thick lobe's grid, is now −0.6 / −0.5 / −0.4 %; the full set of
-/// Rayleigh ×10 at `draft`, +9 % in the blue before, is within the bound
-/// ([`thick_rayleigh_skies_seen_from_above_conserve_energy`]).
+/// The scene plan of thick skies, held to the target (1 % at `balanced`, 2 % at `draft`):
+/// before the scene's order loop took the full set's view texels and rows for thick skies,
+/// Rayleigh ×10 over a white ground gained +13 % in the blue and a τ = 5 haze over a black
+/// ground gave 2.8 times the light.
 #[test]
-#[ignore = "known misses of the energy target; see docs/accuracy.md"]
-fn thick_skies_of_every_plan_conserve_energy() {
-    let mut failed = Vec::new();
-    for plan in [Plan::Full, Plan::Scene] {
-        let p = rayleigh(10.0, 1.0);
-        failed.extend(check(
-            "rayleigh ×10",
-            &p,
-            Quality::Balanced,
-            plan,
-            30.0,
-            TOP,
-        ));
-    }
-    let black = rayleigh(10.0, 0.0);
-    failed.extend(check(
-        "rayleigh ×10",
-        &black,
-        Quality::Draft,
-        Plan::Scene,
-        0.0,
-        TOP,
-    ));
-    failed.extend(check(
-        "haze τ 2",
-        &haze(2.0, 1.0),
-        Quality::Draft,
-        Plan::Full,
-        30.0,
-        TOP,
-    ));
-    failed.extend(check(
-        "haze τ 5",
-        &haze(5.0, 0.0),
-        Quality::Draft,
-        Plan::Scene,
-        60.0,
-        TOP,
-    ));
-    failed.extend(check(
-        "haze τ 5",
-        &haze(5.0, 0.0),
-        Quality::Draft,
-        Plan::Full,
-        60.0,
-        TOP,
-    ));
-    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
-}
-
-/// The scene plan of thick skies, held to the bounds it meets today (the target is the test
-/// above): before the scene's order loop took the full set's view texels and lobe rows for
-/// thick skies, Rayleigh ×10 over a white ground gained +13 % in the blue and a τ = 5 haze
-/// over a black ground gave 2.8 times the light.
-#[test]
-fn thick_skies_keep_their_light_in_the_scene_plan() {
+fn thick_skies_conserve_energy_in_the_scene_plan() {
     let cases = [
+        // −0.1 / +0.2 / +1.9 %: the closest of the grid's Rayleigh cases to its bound.
+        (
+            "rayleigh ×10, black ground",
+            rayleigh(10.0, 0.0),
+            Quality::Draft,
+            0.0,
+            0.02,
+        ),
         // −0.1 / +0.1 / +0.7 % on the rows placed by optical depth (−0.2 / −0.3 / −0.2 % on
         // Bruneton's); +0.3 / +1.9 / +6.4 % before the thick sky's order 1 was fixed.
         (
@@ -466,11 +414,11 @@ fn thick_skies_keep_their_light_in_the_scene_plan() {
             60.0,
             0.02,
         ),
-        // +9.4 / +9.2 / +8.6 % (+10.7 / +11.3 / +12.3 % when this bound was first set, at 13 %):
-        // the light seen from the ground under the haze is too bright, a gain per order of
-        // the scene's loop that q ≈ 0.89 carries about 9 times (docs/accuracy.md, "Energy");
-        // −4.4 / −4.7 / −5.6 % before the lobe was stored as the smooth part is, two errors that cancelled.
-        ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.11),
+        // An optically thick forward lobe takes the full set (the plan's fallback): +1.97 /
+        // +1.98 / +1.82 %. The scene's own order loop gave +9.4 / +9.2 / +8.6 % (sun 60°) and
+        // up to +19.4 % at 30°, a gain per order that the series' ratio of 0.89 carried about
+        // nine times (docs/accuracy.md, "Energy").
+        ("haze τ 5", haze(5.0, 0.0), Quality::Draft, 60.0, 0.02),
     ];
     for (name, p, q, sun, bound) in cases {
         let b = balance(&p, q, Plan::Scene, sun, TOP);

@@ -244,6 +244,31 @@ fn leave_out_rules_take_effect() {
     );
     assert!(space.skyview.is_none() && skipped(&space, "scene plan"));
 
+    // So does a scene under a haze whose forward lobe is optically thick (τ 2, g 0.7: the
+    // scene's coarse order loop gained light at every order); two orders keep it quick.
+    let mut p = preset("earth-rgb").unwrap();
+    if let Some(m) = p.mie.as_mut() {
+        m.scattering_per_m = vec![2.0 / m.scale_height_m; 3];
+        m.extinction_per_m = m.scattering_per_m.clone();
+        m.g = 0.7;
+    }
+    let thick = Arc::new(Atmosphere::new(&p).unwrap());
+    let thick_scene = LutSet::build_domain(thick.clone(), options(Quality::Draft, Some(2)), scene);
+    assert!(
+        thick_scene.domain == Domain::Full && skipped(&thick_scene, "scene plan"),
+        "{:?}",
+        thick_scene.plan
+    );
+    let thick_full = LutSet::build(thick, options(Quality::Draft, Some(2)));
+    for z in [0.0, 60.0, 89.0, 120.0] {
+        let v = dir(z, 30.0);
+        let (a, b) = (
+            radiance(&thick_scene, rb + 100.0, v, sun, parts),
+            radiance(&thick_full, rb + 100.0, v, sun, parts),
+        );
+        assert_eq!(a, b, "view {z}°: the fallback is the full set");
+    }
+
     // A thin sky's scene sums its orders ≥ 2 by the moments and the transfer series instead
     // of the order loop, and says so; the answer agrees with the loop's (run to the
     // tolerance with `max_orders`, which the series cannot honour) within the published

@@ -72,6 +72,32 @@ pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &C
     tau * media.mie_g.max(0.0)
 }
 
+/// The strongest channel group's lobe strength ([`strength`]) from the atmosphere alone: the
+/// vertical Mie column integrated straight up in 256 segments (exact for an exponential
+/// layer), so that a plan can be decided before any table is built.
+pub fn strength_of(a: &crate::atmosphere::Atmosphere) -> f64 {
+    let media = Media::new(a);
+    if media.mie.is_none() {
+        return 0.0;
+    }
+    let n = 256;
+    let height = a.top_radius - a.bottom_radius;
+    let column: f64 = (0..n)
+        .map(|i| {
+            let (h0, h1) = (
+                height * i as f64 / n as f64,
+                height * (i + 1) as f64 / n as f64,
+            );
+            media.segment_columns(h0, h1, h1 - h0).y as f64
+        })
+        .sum();
+    GroupCoefficients::groups(a)
+        .iter()
+        .map(|g| g.mie_scattering.max_element() as f64 * column)
+        .fold(0.0, f64::max)
+        * media.mie_g.max(0.0)
+}
+
 /// Segments per view when the lobe is gathered at render time: half the order loop's (at
 /// least 12). The lobe's density is smooth along a ray: half the segments cost no accuracy
 /// and halve a hazy map's bake from space (docs/accuracy.md, design).
@@ -245,4 +271,32 @@ pub fn gather_at(
         sum += *w * density.sample_at(at) * s.columns.y;
     }
     sum * mie_scattering
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atmosphere::{Atmosphere, preset};
+
+    /// The plan's strength (from the atmosphere alone) is the build's (from the column table)
+    /// to within the table's interpolation, so both sides of [`LOBE_THICK`] agree.
+    #[test]
+    fn the_plans_strength_is_the_column_tables() {
+        for name in ["earth", "earth-hazy", "earth-rgb"] {
+            let a = Atmosphere::new(&preset(name).expect("preset")).expect("valid");
+            let media = Media::new(&a);
+            let shell = Shell::new(a.bottom_radius, a.top_radius, -0.2);
+            let columns = ColumnTable::build(shell, &media, 64, 16, 64);
+            let from_table = GroupCoefficients::groups(&a)
+                .iter()
+                .map(|g| strength(&shell, &media, g, &columns))
+                .fold(0.0, f64::max);
+            let plan = strength_of(&a);
+            assert!(plan > 0.0);
+            assert!(
+                (plan / from_table - 1.0).abs() < 1e-3,
+                "{name}: plan {plan} table {from_table}"
+            );
+        }
+    }
 }

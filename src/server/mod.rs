@@ -165,7 +165,9 @@ impl AppState {
     /// Which table set answers a scene: decided from the request alone, never from what the
     /// cache holds, so every replica answers the same request with the same bytes (and the
     /// same strong `ETag`). Scenes of the prewarmed preset at the default options are
-    /// answered by its full set (one set for every sun, built at start); every other scene
+    /// answered by its full set (one set for every sun, built at start); so are the scenes
+    /// whose plan builds the full set anyway ([`crate::lut::Fallback`]: an observer in
+    /// space, an optically thick forward lobe), one set for all of them; every other scene
     /// by its own scene set.
     pub fn domain_for(
         &self,
@@ -174,7 +176,11 @@ impl AppState {
         scene: Domain,
     ) -> Domain {
         let full = LutKey::new(atmosphere, options, &Domain::Full);
-        if self.full_key.as_ref() == Some(&full) {
+        let falls_back = matches!(
+            crate::lut::build::plan(atmosphere, scene),
+            crate::lut::Strategy::FullInstead(_)
+        );
+        if falls_back || self.full_key.as_ref() == Some(&full) {
             Domain::Full
         } else {
             scene

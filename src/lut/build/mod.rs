@@ -59,13 +59,17 @@ pub enum Fallback {
     /// An altitude set of a sky whose orders ≥ 2 need the order loop, which runs over every
     /// altitude and sun anyway.
     AltitudeNeedsOrderLoop,
+    /// A scene of a sky whose forward lobe is optically thick ([`lobe::LOBE_THICK`]): the
+    /// scene's coarse order loop gains light at every order, which a series of ratio near 1
+    /// multiplies.
+    SceneThickLobe,
 }
 
 impl Fallback {
     /// The plan item the fallback leaves out.
     pub fn what(self) -> &'static str {
         match self {
-            Fallback::SceneFromSpace => "scene plan",
+            Fallback::SceneFromSpace | Fallback::SceneThickLobe => "scene plan",
             Fallback::AltitudeFromSpace | Fallback::AltitudeNeedsOrderLoop => "altitude set",
         }
     }
@@ -85,16 +89,31 @@ impl fmt::Display for Fallback {
                 "this sky needs the order loop, which runs over every altitude and sun anyway: \
                  the full tables are built"
             }
+            Fallback::SceneThickLobe => {
+                "the forward lobe is optically thick: the scene's coarse order loop gains light \
+                 at every order (up to +30 % from the ground), so the full tables are built"
+            }
         })
     }
 }
 
-/// The strategy for `domain`: what can be decided from the geometry alone.
+/// The strategy for `domain`: what can be decided from the atmosphere and the geometry alone,
+/// before any table is built.
 pub fn plan(atmosphere: &Atmosphere, domain: Domain) -> Strategy {
     let inside = |r: f64| r <= atmosphere.top_radius;
     match domain {
         Domain::Transmittance => Strategy::Transmittance,
         Domain::Full => Strategy::Full,
+        // The scene's order loop of an optically thick forward lobe gained light at every
+        // order (τ = 5 over a black ground, `draft`, sun 30°, from the ground: +22 / +33 /
+        // +44 % against the full set), and its series, of ratio near 0.9, multiplied that
+        // about ninefold; neither the full set's grid sizes nor its sun range in the scene's
+        // loop brought it within the energy target (docs/accuracy.md, "Energy").
+        Domain::Scene {
+            observer_radius, ..
+        } if inside(observer_radius) && lobe::strength_of(atmosphere) > lobe::LOBE_THICK => {
+            Strategy::FullInstead(Fallback::SceneThickLobe)
+        }
         Domain::Scene {
             observer_radius,
             mu_s,
@@ -277,7 +296,8 @@ fn thick_lobe(spec: &mut QualitySpec, strength: f64) -> String {
     spec.geometric_mu_s = true;
     format!(
         "vertical Mie optical depth × g {strength:.2} > {}: {} scattering-angle texels per \
-         half, {steps} segments per ray",
+         half, {steps} segments per ray, the order loop's radiance and the lobe's density \
+         read geometrically along μs",
         lobe::LOBE_THICK,
         spec.lobe.0
     )

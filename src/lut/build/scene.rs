@@ -190,10 +190,10 @@ pub(super) fn scene(
 const THICK_TAU: f64 = 1.5;
 
 /// Refines the scene's order-loop grid where the sky is optically thick, to the full set's
-/// sizes: the view axis when the vertical optical depth passes [`THICK_TAU`], the forward
-/// lobe's altitude rows when its strength passes [`lobe::LOBE_THICK`] (the sun's forward light
-/// falls by e^−τ across a layer the scene's rows cannot follow). Earth-like skies are below
-/// both and keep the scene's sizes. Says so in the plan.
+/// sizes: the view axis when the vertical optical depth passes [`THICK_TAU`], the altitude
+/// rows where the sky is thick. Earth-like skies are below both and keep the scene's sizes (an
+/// optically thick forward lobe gets the full set instead: [`Fallback::SceneThickLobe`]).
+/// Says so in the plan.
 ///
 /// Returns the grid of the loop's order-1 field: the loop's own, or in an optically thick sky
 /// without a forward-lobe grid ([`SunTransmittance::is_log`]) one with the full set's
@@ -227,15 +227,6 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
         why.push(format!(
             "order 1 on {} view texels, as the full set's single scattering",
             full.single.mu
-        ));
-    }
-    if strength > lobe::LOBE_THICK && a.spec.lobe_r_factor < full.lobe_r_factor {
-        a.spec.lobe_r_factor = full.lobe_r_factor;
-        why.push(format!(
-            "Mie optical depth × g = {strength:.2} > {}: the forward lobe on {}× the altitude \
-             rows, as the full set",
-            lobe::LOBE_THICK,
-            full.lobe_r_factor
         ));
     }
     // The loop of a sky with a lobe grid runs on lobe_r_factor times the altitude rows; its
