@@ -31,8 +31,10 @@ fn options() -> LutOptions {
 /// full / scene plan: by day 0.68 / 1.40 % sky (the target is 1 %, met by the full tables
 /// alone), ground 0.88 / 1.54 %; sun 90° 0.87 / 2.24 % sky, 3.0 (from space) / 6.0 % ground;
 /// sun 96° 5.7 % / 7.3 % sky (from 0–2 km, on 7–14 views with 2.6–3.3 % reference noise),
-/// 4.0 % ground seen from space. `earth-hazy`, full tables: by day 7.1 % sky (noise 3.3 %), 5.2 % ground; sun
-/// 90° 5.7 % and 7.7 %; sun 96° 8.1 % sky, 6.2 % ground (from space, noise 2.3 %).
+/// 4.0 % ground seen from space. `earth-hazy`, full tables, read geometrically along μs: by
+/// day 4.6 % sky (noise 3.3 %), 4.9 % ground; sun 90° 2.9 % and 3.7 % (5.7 % and 7.7 % with
+/// the chord); sun 96° 8.1 % sky (from 30 km), 3.7 % ground (from space, noise 2.3 %; 6.2 %
+/// with the chord).
 fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let hazy = scene.family == "earth-hazy";
     let z = scene.sun_zenith_deg;
@@ -43,9 +45,9 @@ fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
         (false, false, true, _) => (3.0, 7.5),
         (false, false, false, "full") => (10.0, 6.0),
         (false, false, false, _) => (9.0, 6.0),
-        (true, true, _, _) => (8.5, 6.5),
-        (true, false, true, _) => (7.5, 10.0),
-        (true, false, false, _) => (10.0, 8.0),
+        (true, true, _, _) => (5.8, 6.2),
+        (true, false, true, _) => (3.7, 4.7),
+        (true, false, false, _) => (10.0, 4.6),
     };
     (sky / 100.0, ground / 100.0)
 }

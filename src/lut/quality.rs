@@ -233,7 +233,7 @@ pub struct QualitySpec {
     pub lobe_steps: Option<usize>,
     /// Whether the order loop's radiance tables and the lobe's density of a sky with a
     /// forward-lobe grid are read geometrically along μs ([`Table4::geometric_mu_s`]); set by
-    /// the plan for an optically thick lobe, never by a quality level (`build`).
+    /// the plan for every sky with a forward-lobe grid, never by a quality level (`build`).
     pub geometric_mu_s: bool,
     /// Directions for the density and irradiance integrals: (θ, φ).
     pub directions: (usize, usize),

@@ -34,14 +34,16 @@ pub(super) fn ln4(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 
-/// `a^(1−w) b^w` per lane where both are positive, the chord elsewhere.
+/// `a^(1−w) b^w = a (b/a)^w` per lane where both are positive, the chord elsewhere.
 #[inline]
 fn geometric_lerp(a: Vec4, b: Vec4, w: f32) -> Vec4 {
-    let both = a.cmpgt(Vec4::ZERO) & b.cmpgt(Vec4::ZERO);
+    // Both above the smallest normal f32: the ratio and its logarithm stay finite.
+    let both = a.cmpgt(Vec4::splat(1e-30)) & b.cmpgt(Vec4::splat(1e-30));
     if !both.any() {
         return a.lerp(b, w);
     }
-    let g = exp4(ln4(a.max(Vec4::splat(1e-30))).lerp(ln4(b.max(Vec4::splat(1e-30))), w));
+    let safe = |v: Vec4| Vec4::select(both, v, Vec4::ONE);
+    let g = a * exp4(super::medium::ln4(safe(b) / safe(a)) * w);
     Vec4::select(both, g, a.lerp(b, w))
 }
 
@@ -269,7 +271,7 @@ impl Table4 {
     pub fn sample_at(&self, c: &Corners) -> Vec4 {
         // One branch per lookup, not per plane: the linear path stays as it was.
         let v = if self.geometric_mu_s {
-            self.interpolate(c, geometric_lerp)
+            self.interpolate_geometric_mu_s(c)
         } else {
             self.interpolate(c, Vec4::lerp)
         };
@@ -293,6 +295,28 @@ impl Table4 {
         let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
         let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
         lo.lerp(hi, wr)
+    }
+
+    /// Trilinear in (r, μ, ν) at each of the two μs texels, then geometric between them: one
+    /// logarithm and one exponential per lookup (per plane, they had cost 2.2 times the
+    /// instructions of a hazy sky's segments; docs/accuracy.md).
+    #[inline(always)]
+    fn interpolate_geometric_mu_s(&self, c: &Corners) -> Vec4 {
+        let g = self.grid;
+        debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
+        let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
+        let ((s0, s1, ws), (n0, n1, wn)) = (c.mu_s, c.nu);
+        let d = &self.data;
+        let at = |s: usize| {
+            let row = |ir: usize, im: usize| {
+                let k = (((ir * g.mu + im) * g.mu_s) + s) * g.nu;
+                d[k + n0].lerp(d[k + n1], wn)
+            };
+            let lo = row(r0, m0).lerp(row(r0, m1), wm);
+            let hi = row(r1, m0).lerp(row(r1, m1), wm);
+            lo.lerp(hi, wr)
+        };
+        geometric_lerp(at(s0), at(s1), ws)
     }
 
     pub fn bytes(&self) -> usize {

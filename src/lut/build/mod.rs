@@ -293,11 +293,9 @@ fn thick_lobe(spec: &mut QualitySpec, strength: f64) -> String {
     spec.lobe.0 *= 2;
     let steps = 2 * spec.multiple_steps;
     spec.lobe_steps = Some(steps);
-    spec.geometric_mu_s = true;
     format!(
         "vertical Mie optical depth × g {strength:.2} > {}: {} scattering-angle texels per \
-         half, {steps} segments per ray, the order loop's radiance and the lobe's density \
-         read geometrically along μs",
+         half, {steps} segments per ray",
         lobe::LOBE_THICK,
         spec.lobe.0
     )
@@ -336,6 +334,11 @@ impl Assembly {
             columns = build(shell);
             plan.built("altitude rows by optical depth", why);
         }
+        // A haze's lit layer changes as e^(−τ/μs) when the sun is low, convex in μs, and the
+        // chord between sun texels gained light: `earth-hazy` at sun 90°, full set, 5.5–5.7 %
+        // sky RMS against the stored reference with the chord, 2.3–2.9 % read geometrically
+        // (docs/accuracy.md, "Hazes: read geometrically along μs").
+        spec.geometric_mu_s = lobe_strength > lobe::LOBE_MIN;
         if lobe_strength > lobe::LOBE_THICK {
             plan.built(
                 "optically thick forward lobe",

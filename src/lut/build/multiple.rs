@@ -49,7 +49,8 @@ pub(super) fn record_lobe(a: &mut Assembly, groups: &[GroupLut], orders: &OrderR
         "forward lobe",
         format!(
             "Mie optical depth × g = {strength:.3} > {}: the Mie light of orders ≥ 2 from within \
-             {}° of the sun on a sun-centred grid {}×{}×{}×{} (r×γ×μs×ψ), gathered per view",
+             {}° of the sun on a sun-centred grid {}×{}×{}×{} (r×γ×μs×ψ), gathered per view; \
+             its density and the order loop's radiance read geometrically along μs",
             lobe::LOBE_MIN,
             lobe::CONE_DEG,
             g.r,
