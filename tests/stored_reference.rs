@@ -34,7 +34,9 @@ fn options() -> LutOptions {
 /// 4.0 % ground seen from space. `earth-hazy`, full tables, read geometrically along μs: by
 /// day 4.6 % sky (noise 3.3 %), 4.9 % ground; sun 90° 2.9 % and 3.7 % (5.7 % and 7.7 % with
 /// the chord); sun 96° 8.1 % sky (from 30 km), 3.7 % ground (from space, noise 2.3 %; 6.2 %
-/// with the chord).
+/// with the chord). `earth-hazy`, scene plan (its order loop, read the same way): by day 4.8 %
+/// sky (from the ground at 80°, noise 3.3 %), 5.3 % ground; sun 90° 5.5 % and 7.1 %; sun 96°
+/// 7.9 % (from 2 km, one view, noise 4.8 %) and 2.1 % from 30 km.
 fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let hazy = scene.family == "earth-hazy";
     let z = scene.sun_zenith_deg;
@@ -45,8 +47,10 @@ fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
         (false, false, true, _) => (3.0, 7.5),
         (false, false, false, "full") => (10.0, 6.0),
         (false, false, false, _) => (9.0, 6.0),
-        (true, true, _, _) => (5.8, 6.2),
-        (true, false, true, _) => (3.7, 4.7),
+        (true, true, _, "full") => (5.8, 6.2),
+        (true, true, _, _) => (6.0, 6.6),
+        (true, false, true, "full") => (3.7, 4.7),
+        (true, false, true, _) => (6.8, 8.8),
         (true, false, false, _) => (10.0, 4.6),
     };
     (sky / 100.0, ground / 100.0)
@@ -62,7 +66,7 @@ fn every_bench_scene_against_the_stored_reference() {
         let full = LutSet::build_domain(atm.clone(), options(), Domain::Full);
         for scene in all.iter().filter(|s| s.family == family) {
             let mut plans = vec![("full", None)];
-            if family != "earth-hazy" && scene.altitude_m < 100_000.0 {
+            if scene.altitude_m < 100_000.0 {
                 let domain = Domain::Scene {
                     observer_radius: atm.bottom_radius + scene.altitude_m,
                     mu_s: sun_direction(scene).y,
