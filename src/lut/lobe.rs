@@ -67,35 +67,35 @@ pub fn strength(shell: &Shell, media: &Media, g: &GroupCoefficients, columns: &C
     if media.mie.is_none() {
         return 0.0;
     }
-    let column = columns.to_top(shell.bottom_radius, 1.0).y as f64;
-    let tau = (g.mie_scattering * column as f32).max_element() as f64;
-    tau * media.mie_g.max(0.0)
+    of_column(media, g, columns.to_top(shell.bottom_radius, 1.0).y)
+}
+
+/// `τ_Mie · g` of a group whose vertical Mie column (ground to top, metres) is `column`.
+fn of_column(media: &Media, g: &GroupCoefficients, column: f32) -> f64 {
+    (g.mie_scattering * column).max_element() as f64 * media.mie_g.max(0.0)
 }
 
 /// The strongest channel group's lobe strength ([`strength`]) from the atmosphere alone: the
 /// vertical Mie column integrated straight up in 256 segments (exact for an exponential
-/// layer), so that a plan can be decided before any table is built.
+/// layer, each end evaluated once), so that a plan can be decided before any table is built.
 pub fn strength_of(a: &crate::atmosphere::Atmosphere) -> f64 {
     let media = Media::new(a);
     if media.mie.is_none() {
         return 0.0;
     }
     let n = 256;
-    let height = a.top_radius - a.bottom_radius;
-    let column: f64 = (0..n)
-        .map(|i| {
-            let (h0, h1) = (
-                height * i as f64 / n as f64,
-                height * (i + 1) as f64 / n as f64,
-            );
-            media.segment_columns(h0, h1, h1 - h0).y as f64
-        })
-        .sum();
+    let dh = (a.top_radius - a.bottom_radius) / n as f64;
+    let mut below = media.profiles_at(0.0);
+    let mut column = 0.0;
+    for i in 1..=n {
+        let above = media.profiles_at(dh * i as f64);
+        column += media.columns_between(&below, &above, dh).y as f64;
+        below = above;
+    }
     GroupCoefficients::groups(a)
         .iter()
-        .map(|g| g.mie_scattering.max_element() as f64 * column)
+        .map(|g| of_column(&media, g, column as f32))
         .fold(0.0, f64::max)
-        * media.mie_g.max(0.0)
 }
 
 /// Segments per view when the lobe is gathered at render time: half the order loop's (at

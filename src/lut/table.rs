@@ -28,16 +28,18 @@ fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
     (floor, live)
 }
 
-/// `ln` per lane.
+/// `f32::ln` per lane: the tables' logarithms, made once per texel ([`super::medium::ln4`] is
+/// the polynomial of the lookups).
 #[inline]
-pub(super) fn ln4(v: Vec4) -> Vec4 {
+pub(super) fn ln_each(v: Vec4) -> Vec4 {
     Vec4::new(v.x.ln(), v.y.ln(), v.z.ln(), v.w.ln())
 }
 
 /// `a^(1−w) b^w = a (b/a)^w` per lane where both are positive, the chord elsewhere.
 #[inline]
 fn geometric_lerp(a: Vec4, b: Vec4, w: f32) -> Vec4 {
-    // Both above the smallest normal f32: the ratio and its logarithm stay finite.
+    // Both above 1e-30 (the log tables' floor too): the ratio is a normal f32 for the values
+    // these tables hold, and [`super::medium::ln4`] needs one.
     let both = a.cmpgt(Vec4::splat(1e-30)) & b.cmpgt(Vec4::splat(1e-30));
     if !both.any() {
         return a.lerp(b, w);
@@ -80,7 +82,7 @@ impl Table2 {
         }
         let (floor, live) = log_floor(&self.data);
         for v in &mut self.data {
-            *v = ln4(v.max(floor));
+            *v = ln_each(v.max(floor));
         }
         self.log = true;
         self.live = live;
@@ -248,7 +250,7 @@ impl Table4 {
         }
         let (floor, live) = log_floor(&self.data);
         for v in &mut self.data {
-            *v = ln4(v.max(floor));
+            *v = ln_each(v.max(floor));
         }
         self.log = true;
         self.live = live;
@@ -273,14 +275,14 @@ impl Table4 {
         let v = if self.geometric_mu_s {
             self.interpolate_geometric_mu_s(c)
         } else {
-            self.interpolate(c, Vec4::lerp)
+            self.interpolate(c)
         };
         if self.log { exp4(v) * self.live } else { v }
     }
 
-    /// Quadrilinear interpolation of the texels, with `along_mu_s` between the two μs texels.
+    /// Quadrilinear interpolation of the texels.
     #[inline(always)]
-    fn interpolate(&self, c: &Corners, along_mu_s: impl Fn(Vec4, Vec4, f32) -> Vec4) -> Vec4 {
+    fn interpolate(&self, c: &Corners) -> Vec4 {
         let g = self.grid;
         debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
         let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
@@ -290,7 +292,7 @@ impl Table4 {
             let base = (ir * g.mu + im) * g.mu_s;
             let a = d[(base + s0) * g.nu + n0].lerp(d[(base + s0) * g.nu + n1], wn);
             let b = d[(base + s1) * g.nu + n0].lerp(d[(base + s1) * g.nu + n1], wn);
-            along_mu_s(a, b, ws)
+            a.lerp(b, ws)
         };
         let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
         let hi = plane(r1, m0).lerp(plane(r1, m1), wm);

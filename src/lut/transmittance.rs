@@ -7,7 +7,7 @@
 //! ground and the mirrored form for rays that do (Bruneton 2017, "Transmittance").
 
 use super::medium::{Columns, Media};
-use super::table::{Table2, ln4};
+use super::table::{Table2, ln_each};
 use crate::geometry::param::Shell;
 use crate::geometry::{
     distance_to_inner_sphere, distance_to_outer_sphere, horizon_cosine, mu_at, radius_at,
@@ -263,7 +263,7 @@ impl SunTransmittance {
                     disc_average(&shell, r, &tau, sun_angular_radius, row);
                     if log {
                         for t in row.iter_mut() {
-                            *t = ln4(*t).max(Vec4::splat(LN_T_MIN));
+                            *t = ln_each(*t).max(Vec4::splat(LN_T_MIN));
                         }
                     }
                 });

@@ -176,11 +176,14 @@ impl AppState {
         scene: Domain,
     ) -> Domain {
         let full = LutKey::new(atmosphere, options, &Domain::Full);
-        let falls_back = matches!(
-            crate::lut::build::plan(atmosphere, scene),
-            crate::lut::Strategy::FullInstead(_)
-        );
-        if falls_back || self.full_key.as_ref() == Some(&full) {
+        // The prewarmed preset first: it needs no look at the plan.
+        let falls_back = || {
+            matches!(
+                crate::lut::build::plan(atmosphere, scene),
+                crate::lut::Strategy::FullInstead(_)
+            )
+        };
+        if self.full_key.as_ref() == Some(&full) || falls_back() {
             Domain::Full
         } else {
             scene
