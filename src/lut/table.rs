@@ -300,8 +300,8 @@ impl Table4 {
     }
 
     /// Trilinear in (r, μ, ν) at each of the two μs texels, then geometric between them: one
-    /// logarithm and one exponential per lookup (per plane, they had cost 2.2 times the
-    /// instructions of a hazy sky's segments; docs/accuracy.md).
+    /// logarithm and one exponential per lookup, not per plane (docs/accuracy.md has the
+    /// cost of each).
     #[inline(always)]
     fn interpolate_geometric_mu_s(&self, c: &Corners) -> Vec4 {
         let g = self.grid;

@@ -91,7 +91,7 @@ impl fmt::Display for Fallback {
             }
             Fallback::SceneThickLobe => {
                 "the forward lobe is optically thick: the scene's coarse order loop gains light \
-                 at every order (up to +30 % from the ground), so the full tables are built"
+                 at every order, which the slow series multiplies, so the full tables are built"
             }
         })
     }
@@ -104,11 +104,10 @@ pub fn plan(atmosphere: &Atmosphere, domain: Domain) -> Strategy {
     match domain {
         Domain::Transmittance => Strategy::Transmittance,
         Domain::Full => Strategy::Full,
-        // The scene's order loop of an optically thick forward lobe gained light at every
-        // order (τ = 5 over a black ground, `draft`, sun 30°, from the ground: +22 / +33 /
-        // +44 % against the full set), and its series, of ratio near 0.9, multiplied that
-        // about ninefold; neither the full set's grid sizes nor its sun range in the scene's
-        // loop brought it within the energy target (docs/accuracy.md, "Energy").
+        // The scene's order loop of an optically thick forward lobe gains light at every
+        // order, and its slow series multiplies that; neither the full set's grid sizes nor
+        // its sun range in the scene's loop brought it within the energy target
+        // (docs/accuracy.md, "Thick hazes: the scene plan takes the full set").
         Domain::Scene {
             observer_radius, ..
         } if inside(observer_radius) && lobe::strength_of(atmosphere) > lobe::LOBE_THICK => {
@@ -335,9 +334,8 @@ impl Assembly {
             plan.built("altitude rows by optical depth", why);
         }
         // A haze's lit layer changes as e^(−τ/μs) when the sun is low, convex in μs, and the
-        // chord between sun texels gained light: `earth-hazy` at sun 90°, full set, 5.5–5.7 %
-        // sky RMS against the stored reference with the chord, 2.3–2.9 % read geometrically
-        // (docs/accuracy.md, "Hazes: read geometrically along μs").
+        // chord between sun texels gains light at sunset (docs/accuracy.md, "Hazes: read
+        // geometrically along μs").
         spec.geometric_mu_s = lobe_strength > lobe::LOBE_MIN;
         if lobe_strength > lobe::LOBE_THICK {
             plan.built(
