@@ -163,6 +163,11 @@ fn balance_of(
     observer: f64,
 ) -> [f64; 3] {
     let up = hemisphere_flux(|v| radiance(lut_above, observer, v, sun, NO_SUN), -1.0);
+    // Above the atmosphere the light that left the top spreads over a larger sphere: through
+    // concentric spheres the power is the same, so the flux at the observer's radius is
+    // (r_top / r)² of the flux at the top (−0.2 % at 100 km above this planet's top).
+    let dilution = (observer.max(TOP) / TOP).powi(2);
+    let up = up.map(|f| f * dilution);
     let albedo = p.ground_albedo[0];
     // The ground absorbs (1 − a) of what reaches it: direct sun and the sky's light.
     let ground = if albedo < 1.0 {
@@ -566,7 +571,7 @@ fn upwelling_light_of_a_thick_sky_matches_the_reference() {
 }
 
 #[test]
-#[ignore = "a few minutes; prints only (Rayleigh ×10 over a white ground: 1.7 / 1.5 / 2.0 % RMS)"]
+#[ignore = "about half an hour on 2 cores (the thick hazes build the full balanced set); prints only: docs/accuracy.md has the figures"]
 fn upwelling_light_of_hazy_and_white_skies_against_the_reference() {
     for (name, p) in [
         ("rayleigh ×10, white ground", rayleigh(10.0, 1.0)),
