@@ -277,6 +277,29 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
 }
 
+/// Nothing scatters above the top, so the upward flux seen from space, taken back to the
+/// top's sphere by the dilution, is the flux seen at the top. Under a high sun the space
+/// observer's footprint (2.6° of the planet each way) is lit alike, and the two agree within
+/// 0.1 % (measured +0.02 to +0.08 %; without the dilution they differ by −0.12 to −0.18 %).
+/// Under a low sun they do not quite (+0.4 % for the haze at 80°: the limb's light comes
+/// from ground lit at other sun angles, and the hemisphere quadrature cannot place the
+/// limb's edge exactly), which the grid's cases seen from space carry.
+#[test]
+fn the_flux_seen_from_space_is_the_flux_that_left_the_top() {
+    for p in [rayleigh(1.0, 1.0), haze(0.5, 1.0)] {
+        let full = LutSet::build(atmosphere(&p), options(Quality::Draft));
+        let sun = sun_at(0.0);
+        let top = balance_of(&p, sun, (&full, &full), TOP);
+        let space = balance_of(&p, sun, (&full, &full), SPACE);
+        let apart: [f64; 3] = std::array::from_fn(|c| (1.0 + space[c]) / (1.0 + top[c]) - 1.0);
+        println!(
+            "top {:+.5} {:+.5} {:+.5}, space / top − 1 {:+.5} {:+.5} {:+.5}",
+            top[0], top[1], top[2], apart[0], apart[1], apart[2]
+        );
+        assert!(apart.iter().all(|a| a.abs() < 1e-3), "{apart:?}");
+    }
+}
+
 /// A series too slow for the order cap (Rayleigh ×10 over a white ground: its ratio passes
 /// 0.9 by order 8) is handed to GMRES after a few orders; what GMRES solves for is the sum of
 /// the same orders, so it must agree with the order loop run on until the orders vanish (184
