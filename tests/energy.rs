@@ -280,10 +280,10 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
 /// Nothing scatters above the top, so the upward flux seen from space, taken back to the
 /// top's sphere by the dilution, is the flux seen at the top. Under a high sun the space
 /// observer's footprint (2.6° of the planet each way) is lit alike, and the two agree within
-/// 0.1 % (measured +0.02 to +0.08 %; without the dilution they differ by −0.12 to −0.18 %).
-/// Under a low sun they do not quite (+0.4 % for the haze at 80°: the limb's light comes
-/// from ground lit at other sun angles, and the hemisphere quadrature cannot place the
-/// limb's edge exactly), which the grid's cases seen from space carry.
+/// 0.1 %, half the dilution they would differ by without it. Under a low sun they do not
+/// quite: the limb's light comes from ground lit at other sun angles, and the hemisphere
+/// quadrature cannot place the limb's edge exactly (docs/accuracy.md, "The balance seen from
+/// space" has the figures of both).
 #[test]
 fn the_flux_seen_from_space_is_the_flux_that_left_the_top() {
     for p in [rayleigh(1.0, 1.0), haze(0.5, 1.0)] {
