@@ -593,6 +593,22 @@ fn upwelling_light_of_a_thick_sky_matches_the_reference() {
     }
 }
 
+/// Rayleigh ×30 over a white ground from 59 km (vertical optical depth 8 in the blue), full set
+/// at `balanced`: measured 0.9 / 1.3 / 1.35 % RMS with 8192 reference paths (their noise
+/// 1.4 / 1.2 / 1.3 %). The reference's camera paths had read 14 % low in the blue here, a
+/// variance of their own (docs/accuracy.md, "Energy").
+#[test]
+fn upwelling_light_of_a_thick_sky_over_a_white_ground_matches_the_reference() {
+    let rms = upwelling_rms(&rayleigh(30.0, 1.0), Quality::Balanced, Plan::Full, 8192);
+    println!(
+        "upwelling rayleigh ×30, white ground: RMS {:.4} {:.4} {:.4}",
+        rms[0], rms[1], rms[2]
+    );
+    for c in 0..3 {
+        assert!(rms[c] < 0.025, "channel {c}: RMS {:.4}", rms[c]);
+    }
+}
+
 #[test]
 #[ignore = "about half an hour on 2 cores (the thick hazes build the full balanced set); prints only: docs/accuracy.md has the figures"]
 fn upwelling_light_of_hazy_and_white_skies_against_the_reference() {

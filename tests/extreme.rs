@@ -439,8 +439,10 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
 
 /// The target: the three stiff skies within 2 % RMS luminance of the Monte Carlo
 /// reference, for the scene plan (what radiance and map requests are answered from) and the
-/// full tables (`"domain": "full"`, views from space). 16384 reference paths per view (noise
-/// 0.7–1.2 % per view; at 4096 it adds about 1 % to the RMS). Measured: full tables
+/// full tables (`"domain": "full"`, views from space). 32768 reference paths per view: with
+/// 16384 (noise 0.7–1.2 % per view) earth-hazy's RMS read 1.7–2.0 % from one random sequence
+/// of the reference to the next, against 1.72 % (full) and 1.59 % (scene) with 65536; at 4096
+/// the noise adds about 1 % to the RMS. Measured before that: full tables
 /// earth-hazy 1.7 %, ×50 Mie 0.9 %, conservative albedo 1 0.6 %; scene plan 1.8 %, 1.2 %,
 /// 0.9 %. Before the forward lobe had its own grid the haze was 24 % and the ×50 layer 13 %
 /// (full tables); before the ν axis went to azimuth, the sun axis of multiple scattering gave
@@ -450,7 +452,7 @@ fn stiff_errors(paths: usize, scene: bool) -> Vec<(&'static str, f64, bool)> {
 #[test]
 fn stiff_skies_match_the_reference() {
     for scene in [false, true] {
-        for (name, rms, lobe) in stiff_errors(16384, scene) {
+        for (name, rms, lobe) in stiff_errors(32768, scene) {
             assert!(rms < 0.02, "{name} (scene plan {scene}): RMS {rms:.4}");
             assert_eq!(
                 lobe,

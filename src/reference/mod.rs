@@ -20,6 +20,10 @@
 //!   quadrature optical depth (spectral mixture over channels), phase functions by exact or
 //!   Henyey–Greenstein sampling, Lambertian bounces by cosine sampling, absorption by
 //!   weighting, Russian roulette only at low throughput.
+//! - **Light leaving the top**, for near plane-parallel planets, by light paths from the sun
+//!   ([`energy_balance`]: where the flux goes; [`upwelling_radiance`]: the radiance seen from
+//!   above, binned by direction), which share no estimator with the camera paths and check
+//!   them in thick, bright skies.
 //!
 //! Results are deterministic: each path has its own generator seeded by (seed, view index,
 //! path index), per-path estimates are collected in order and summed sequentially, so the
@@ -39,12 +43,14 @@ mod single;
 mod tests;
 #[cfg(test)]
 mod tests_energy;
+mod upwelling;
 
 use crate::atmosphere::Atmosphere;
 use glam::DVec3;
 use medium::Media;
 use rayon::prelude::*;
 use rng::Rng;
+pub use upwelling::{ViewBin, upwelling_radiance};
 
 /// How hard the reference works.
 #[derive(Clone, Debug, PartialEq)]

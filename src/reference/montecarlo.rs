@@ -160,13 +160,26 @@ fn flight(m: &Media, x: DVec3, dir: DVec3, w: &[f64], rng: &mut Rng) -> Event {
 }
 
 /// A free flight of a camera path from `x` along `dir` with throughput `w`, with forced
-/// collisions (escaping carries no radiance, the sun disc being excluded): a volume vertex is
-/// sampled with probability `P_v` and pdf `P_v Σ_k q_k μe_k T_k(s) / (1 − T_k(L))`
-/// (`q_k ∝ w_k` over the channels with `T_k(L) < 1`), the ground point with probability
-/// `1 − P_v`. `P_v = 1` for a ray into the sky or onto a black ground, `0` with no
-/// scattering, else the natural `Σ_k q_k (1 − T_k(L))` clamped to [0.2, 0.8]. Weights
-/// `u_c = w_c T_c(s) / (P_v pdf)` resp. `w_c T_c(L) / (1 − P_v)`. `None`: the path ends.
-/// `limit`: the flight ends there if it gets that far (a view segment), escaping.
+/// collisions (escaping carries no radiance, the sun disc being excluded). A ray into the sky
+/// (or onto a black ground) always ends at a volume vertex, with pdf
+/// `Σ_k q_k μe_k T_k(s) / (1 − T_k(L))` (`q_k ∝ w_k` over the channels with `T_k(L) < 1`); a
+/// ray without a medium at the ground. A ray through a medium onto a bright ground picks a
+/// channel k with probability `∝ w_k` and ends in the volume with its probability
+/// `P_k = max(1 − T_k(L), 0.2)` (at the ground otherwise): the natural choice of that channel,
+/// with a floor that keeps sampling the volume above a ground seen through thin air. Weights
+/// `u_c = w_c T_c(s) / p(s)` resp. `w_c T_c(L) / P_ground`, p and `P_ground` the mixture over
+/// every channel's pick (one-sample MIS, balance heuristic), so a channel's weight grows by at
+/// most the inverse of its share of the pick, and for one channel through an opaque layer it
+/// does not grow at all. `None`: the path ends. `limit`: the flight ends there if it gets that
+/// far (a view segment), escaping.
+///
+/// The volume's probability was one mixture over the channels clamped to [0.2, 0.8]: a flight
+/// down through an opaque layer onto a bright ground then left the volume with weight ×1.25
+/// four times in five and put the rest on a ground it hardly lights, a multiplicative walk
+/// whose variance grows by a quarter per downward flight. In a thick, bright sky (Rayleigh
+/// ×30 over a white ground, vertical optical depth 8) camera paths take tens of them, and the
+/// estimates read 10–20 % low with standard errors that did not show it (docs/accuracy.md,
+/// "Energy"; the tests of `tests_energy` hold camera paths to light paths there).
 fn camera_flight(
     m: &Media,
     (x, dir, limit): (DVec3, DVec3, f64),
@@ -187,44 +200,73 @@ fn camera_flight(
     let qsum: f64 = q.iter().sum();
     let vol_ok = m.any_scattering() && positive(qsum);
     let ground_ok = seg.ground && m.max_albedo() > 0.0;
-    let pv = match (vol_ok, ground_ok) {
+    // Per channel: the probability of a volume vertex when that channel picks, and the
+    // channels' weights in the pick (`mix`, summing to `mix_sum`).
+    let wq: Vec<f64> = w.iter().map(|v| v.max(0.0)).collect();
+    let (pv, mix, mix_sum): (Vec<f64>, &[f64], f64) = match (vol_ok, ground_ok) {
         (false, false) => return None,
-        (true, false) => 1.0,
-        (false, true) => 0.0,
+        (true, false) | (false, true) => (vec![1.0; n], &q, qsum),
         (true, true) => {
-            let wsum: f64 = w.iter().sum();
-            let natural = (0..n).map(|c| w[c] * mass[c]).sum::<f64>() / wsum;
-            natural.clamp(0.2, 0.8)
+            let wsum: f64 = wq.iter().sum();
+            let pv = mass
+                .iter()
+                .map(|&a| if a > 0.0 { a.max(0.2) } else { 0.0 })
+                .collect();
+            (pv, &wq, wsum)
         }
     };
     let mut t = vec![0.0; n];
-    if rng.uniform() < pv {
-        let k = pick(&q, rng.uniform() * qsum);
+    // One uniform decides the branch of a one-sided flight (the ray into the sky, the ground
+    // without a medium) as it always did; with both, the picked channel's `pv` does.
+    let (volume, k) = if ground_ok && vol_ok {
+        let k = pick(mix, rng.uniform() * mix_sum);
+        (rng.uniform() < pv[k], k)
+    } else {
+        let volume = rng.uniform() < if vol_ok { 1.0 } else { 0.0 };
+        (
+            volume,
+            if volume {
+                pick(&q, rng.uniform() * qsum)
+            } else {
+                0
+            },
+        )
+    };
+    if volume {
         // τ* = −ln(1 − ξ (1 − T_k(L))), stable for thin rays.
         let tau_star = (-(rng.uniform() * (-tau_l[k]).exp_m1()).ln_1p()).min(tau_l[k]);
         let s = track.invert(m, k, tau_star);
         m.transmittance(&track.columns_at(m, s), &mut t);
         let d = m.densities(line.radius(s) - m.bottom);
+        // The density of this vertex over every channel's pick: Σ_c mix_c pv_c pdf_c(s).
         let pdf = (0..n)
-            .filter(|&c| q[c] > 0.0)
-            .map(|c| q[c] * m.extinction(c, &d) * t[c] / mass[c])
+            .filter(|&c| mix[c] > 0.0 && mass[c] > 0.0)
+            .map(|c| mix[c] * pv[c] * m.extinction(c, &d) * t[c] / mass[c])
             .sum::<f64>()
-            / qsum;
+            / mix_sum;
         if !positive(pdf) {
             return None;
         }
         Some(Event {
             kind: Kind::Volume,
             x: above_ground(m, x + dir * s),
-            u: (0..n).map(|c| w[c] * t[c] / (pv * pdf)).collect(),
+            u: (0..n).map(|c| w[c] * t[c] / pdf).collect(),
             d,
         })
     } else {
         m.transmittance(&total, &mut t);
+        let p_ground = if vol_ok {
+            (0..n).map(|c| mix[c] * (1.0 - pv[c])).sum::<f64>() / mix_sum
+        } else {
+            1.0
+        };
+        if !positive(p_ground) {
+            return None;
+        }
         Some(Event {
             kind: Kind::Ground,
             x: on_ground(m, x + dir * seg.s1),
-            u: (0..n).map(|c| w[c] * t[c] / (1.0 - pv)).collect(),
+            u: (0..n).map(|c| w[c] * t[c] / p_ground).collect(),
             d: [0.0; SLOTS],
         })
     }
@@ -424,14 +466,15 @@ pub(crate) struct Flux<'a> {
 /// One light path entering at `start` (on the top sphere) along `dir`, followed through at
 /// most `max_orders` vertices (scattering events and ground bounces; what is left after them
 /// is counted nowhere). Absorption in the atmosphere is scored with the collision estimator
-/// `u_c (μe_c − μs_c)`.
+/// `u_c (μe_c − μs_c)`. Returns where the path left through the top and in which direction,
+/// if it did (the weights it carried out are in `flux.escaped`).
 pub(crate) fn energy_path(
     m: &Media,
     (start, dir): (DVec3, DVec3),
     max_orders: u32,
     rng: &mut Rng,
     flux: Flux<'_>,
-) {
+) -> Option<(DVec3, DVec3)> {
     let n = m.channels;
     let mut w = vec![1.0; n];
     let mut x = start;
@@ -445,7 +488,7 @@ pub(crate) fn energy_path(
                     .iter_mut()
                     .zip(&ev.u)
                     .for_each(|(a, u)| *a += u);
-                return;
+                return Some((ev.x, dir));
             }
             Kind::Ground => {
                 for c in 0..n {
@@ -459,17 +502,13 @@ pub(crate) fn energy_path(
                     let absorption = m.extinction(c, &ev.d) - m.scattering(c, &ev.d);
                     flux.atmosphere[c] += ev.u[c] * absorption.max(0.0);
                 }
-                let Some((new_dir, w)) = scatter(m, dir, &ev, rng) else {
-                    return;
-                };
+                let (new_dir, w) = scatter(m, dir, &ev, rng)?;
                 dir = new_dir;
                 w
             }
         };
-        let Some(next) = roulette(next, 1.0, rng) else {
-            return;
-        };
-        w = next;
+        w = roulette(next, 1.0, rng)?;
         x = ev.x;
     }
+    None
 }

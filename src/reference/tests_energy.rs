@@ -166,3 +166,102 @@ fn light_paths_cut_at_one_vertex_send_up_the_quadratures_single_scattering() {
         );
     }
 }
+
+/// A thick, bright, grey sky on a near plane-parallel planet: Rayleigh of vertical optical
+/// depth 8 in every channel over a white ground, nothing absorbed, so every photon that enters
+/// leaves through the top.
+fn thick_white_sky() -> Atmosphere {
+    let bottom = 1e8;
+    let mut p = base(bottom, bottom + 60_000.0, 1.0);
+    p.rayleigh = Some(crate::atmosphere::RayleighParams {
+        scattering_per_m: vec![1e-3; 3],
+        scale_height_m: 8000.0,
+    });
+    p.sun_angular_radius_rad = 0.0;
+    build(&p)
+}
+
+/// Camera paths from the top of `atm` with views drawn in `bin` with pdf ∝ |μ|: the mean of
+/// their radiance over the bin, weighted as the flux through it weighs it.
+fn camera_bin_mean(atm: &Atmosphere, mu_s: f64, bin: &ViewBin, o: &ReferenceOptions) -> McEstimate {
+    let m = medium::Media::new(atm, o.quadrature_tolerance);
+    let eye = glam::DVec3::new(0.0, atm.top_radius, 0.0);
+    let sun = glam::DVec3::new((1.0 - mu_s * mu_s).sqrt(), mu_s, 0.0);
+    let samples: Vec<f64> = (0..o.paths)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let mut rng = Rng::new(o.seed, 9, i as u64);
+            // |μ| uniform in μ²; the azimuth uniform in the bin, on either side of the sun.
+            let (a, b) = (bin.mu.0 * bin.mu.0, bin.mu.1 * bin.mu.1);
+            let mu = -(b + (a - b) * rng.uniform()).sqrt();
+            let phi = bin.azimuth.0 + (bin.azimuth.1 - bin.azimuth.0) * rng.uniform();
+            let side = if rng.uniform() < 0.5 { 1.0 } else { -1.0 };
+            let s = (1.0 - mu * mu).max(0.0).sqrt();
+            let view = glam::DVec3::new(s * phi.cos(), mu, side * s * phi.sin());
+            let mut out = vec![0.0; 3];
+            let ray = montecarlo::ViewRay {
+                eye,
+                dir: view,
+                limit: f64::INFINITY,
+            };
+            montecarlo::view_path(&m, ray, sun, 1..=u32::MAX, &mut rng, &mut out);
+            out.into_iter()
+        })
+        .collect();
+    statistics(&samples, 3)
+}
+
+#[test]
+fn camera_paths_keep_the_light_of_a_thick_white_sky() {
+    // Reciprocity where it is hardest for camera paths: hundreds of vertices, most of their
+    // downward flights through an opaque layer onto a bright ground. The flux they see
+    // leaving the top is all that entered (the cap of vertices loses 0.2 % of light paths).
+    let atm = thick_white_sky();
+    let mu_s = 0.6;
+    let hemisphere = ViewBin {
+        mu: (-1.0, 0.0),
+        azimuth: (0.0, PI),
+    };
+    let camera = camera_bin_mean(&atm, mu_s, &hemisphere, &opts(4096, 17, None));
+    for c in 0..3 {
+        // ∫ L |μ| dω = π ⟨L⟩ over the hemisphere.
+        let up = PI * camera.mean[c] / (atm.solar_irradiance[c] * mu_s);
+        let sigma = PI * camera.std_error[c] / (atm.solar_irradiance[c] * mu_s);
+        assert!(
+            (up - 1.0).abs() < 4.0 * sigma + 5e-3 && sigma < 0.02,
+            "channel {c}: camera paths send up {up} ± {sigma} of the incident flux"
+        );
+    }
+}
+
+#[test]
+fn light_paths_and_camera_paths_agree_on_the_upwelling_radiance_of_a_thick_white_sky() {
+    let atm = thick_white_sky();
+    let mu_s = 0.6;
+    let bins = [
+        ViewBin {
+            mu: (-1.0, -0.7),
+            azimuth: (0.0, PI),
+        },
+        ViewBin {
+            mu: (-0.7, -0.3),
+            azimuth: (0.0, PI / 2.0),
+        },
+        ViewBin {
+            mu: (-0.7, -0.3),
+            azimuth: (PI / 2.0, PI),
+        },
+    ];
+    let light = upwelling_radiance(&atm, mu_s, &bins, &opts(40_000, 23, None));
+    for (bin, l) in bins.iter().zip(&light) {
+        let camera = camera_bin_mean(&atm, mu_s, bin, &opts(1024, 29, None));
+        let (a, b) = (camera.mean[1], l.mean[1]);
+        let sigma = (camera.std_error[1].powi(2) + l.std_error[1].powi(2)).sqrt();
+        assert!(
+            (a - b).abs() < 4.0 * sigma && sigma < 0.03 * b,
+            "{bin:?}: camera paths {a} ± {}, light paths {b} ± {}",
+            camera.std_error[1],
+            l.std_error[1]
+        );
+    }
+}
