@@ -583,13 +583,24 @@ fn upwelling_rms(p: &AtmosphereParams, quality: Quality, plan: Plan, paths: usiz
 /// with 8192 reference paths (2.1 / 2.3 / 3.3 % before the order loop's fixes).
 #[test]
 fn upwelling_light_of_a_thick_sky_matches_the_reference() {
-    let rms = upwelling_rms(&rayleigh(10.0, 0.0), Quality::Balanced, Plan::Full, 4096);
+    upwelling_within(
+        "rayleigh ×10, black ground",
+        &rayleigh(10.0, 0.0),
+        4096,
+        0.02,
+    );
+}
+
+/// The full set's upwelling light at `balanced` within `bound` RMS per channel of the
+/// reference (`paths` per view), printed.
+fn upwelling_within(name: &str, p: &AtmosphereParams, paths: usize, bound: f64) {
+    let rms = upwelling_rms(p, Quality::Balanced, Plan::Full, paths);
     println!(
-        "upwelling rayleigh ×10, black ground: RMS {:.4} {:.4} {:.4}",
+        "upwelling {name}: RMS {:.4} {:.4} {:.4}",
         rms[0], rms[1], rms[2]
     );
     for c in 0..3 {
-        assert!(rms[c] < 0.02, "channel {c}: RMS {:.4}", rms[c]);
+        assert!(rms[c] < bound, "{name}, channel {c}: RMS {:.4}", rms[c]);
     }
 }
 
@@ -599,14 +610,12 @@ fn upwelling_light_of_a_thick_sky_matches_the_reference() {
 /// variance of their own (docs/accuracy.md, "Energy").
 #[test]
 fn upwelling_light_of_a_thick_sky_over_a_white_ground_matches_the_reference() {
-    let rms = upwelling_rms(&rayleigh(30.0, 1.0), Quality::Balanced, Plan::Full, 8192);
-    println!(
-        "upwelling rayleigh ×30, white ground: RMS {:.4} {:.4} {:.4}",
-        rms[0], rms[1], rms[2]
+    upwelling_within(
+        "rayleigh ×30, white ground",
+        &rayleigh(30.0, 1.0),
+        8192,
+        0.025,
     );
-    for c in 0..3 {
-        assert!(rms[c] < 0.025, "channel {c}: RMS {:.4}", rms[c]);
-    }
 }
 
 #[test]

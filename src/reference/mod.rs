@@ -349,28 +349,16 @@ pub fn energy_balance(
         absorbed_atmosphere: zero(),
         absorbed_atmosphere_std_error: zero(),
     };
-    if sun_zenith_cos.is_nan() || sun_zenith_cos <= 0.0 {
-        return result;
-    }
-    let mu = sun_zenith_cos.min(1.0);
-    let sun = DVec3::new(((1.0 - mu) * (1.0 + mu)).sqrt(), mu, 0.0);
-    let start = DVec3::new(0.0, atm.top_radius, 0.0);
     let m = Media::new(atm, opts.quadrature_tolerance);
     let last = opts.max_orders.unwrap_or(u32::MAX);
-    let paths = opts.paths.max(2);
-    let samples: Vec<f64> = (0..paths)
+    let Some(light) = montecarlo::LightPaths::new(&m, sun_zenith_cos, last, opts.seed) else {
+        return result;
+    };
+    let samples: Vec<f64> = (0..opts.paths.max(2))
         .into_par_iter()
         .flat_map_iter(|i| {
-            let mut rng = Rng::new(opts.seed, u64::MAX, i as u64);
             let mut out = vec![0.0; 3 * n];
-            let (escaped, rest) = out.split_at_mut(n);
-            let (ground, atmosphere) = rest.split_at_mut(n);
-            let flux = montecarlo::Flux {
-                escaped,
-                ground,
-                atmosphere,
-            };
-            montecarlo::energy_path(&m, (start, -sun), last, &mut rng, flux);
+            light.trace(u64::MAX, i, &mut out);
             out
         })
         .collect();

@@ -455,6 +455,57 @@ pub(crate) fn view_path(
     }
 }
 
+/// Light paths entering the top of a near plane-parallel planet: one unit of flux each at
+/// `(0, top, 0)`, travelling along `−ω_sun` with `ω_sun = (√(1 − μs²), μs, 0)` (a collimated
+/// beam: the disc is not spread), followed through `max_orders` vertices.
+pub(crate) struct LightPaths<'a> {
+    media: &'a Media,
+    start: DVec3,
+    pub sun: DVec3,
+    max_orders: u32,
+    seed: u64,
+}
+
+impl<'a> LightPaths<'a> {
+    /// `None` for a sun at or below the horizon (or NaN).
+    pub fn new(media: &'a Media, sun_zenith_cos: f64, max_orders: u32, seed: u64) -> Option<Self> {
+        if sun_zenith_cos.is_nan() || sun_zenith_cos <= 0.0 {
+            return None;
+        }
+        let mu = sun_zenith_cos.min(1.0);
+        Some(LightPaths {
+            media,
+            start: DVec3::new(0.0, media.top, 0.0),
+            sun: DVec3::new(((1.0 - mu) * (1.0 + mu)).sqrt(), mu, 0.0),
+            max_orders,
+            seed,
+        })
+    }
+
+    /// Path `i` of random stream `stream`: where its flux went, per channel, into `out`
+    /// (zeroed, `[escaped | ground | atmosphere]`), and where and along which direction it
+    /// left the top, if it did.
+    pub fn trace(&self, stream: u64, i: usize, out: &mut [f64]) -> Option<(DVec3, DVec3)> {
+        let n = self.media.channels;
+        out.fill(0.0);
+        let mut rng = Rng::new(self.seed, stream, i as u64);
+        let (escaped, rest) = out.split_at_mut(n);
+        let (ground, atmosphere) = rest.split_at_mut(n);
+        let flux = Flux {
+            escaped,
+            ground,
+            atmosphere,
+        };
+        energy_path(
+            self.media,
+            (self.start, -self.sun),
+            self.max_orders,
+            &mut rng,
+            flux,
+        )
+    }
+}
+
 /// Where one unit of incident flux went: escaped through the top, absorbed by the ground,
 /// absorbed in the atmosphere (per channel, added to the three accumulators).
 pub(crate) struct Flux<'a> {

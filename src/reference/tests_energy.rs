@@ -55,7 +55,7 @@ fn energy_is_conserved_on_a_near_plane_parallel_planet() {
 fn camera_paths_and_light_paths_agree_on_the_escaping_flux() {
     // Reciprocity on a near plane-parallel planet: the flux leaving the top, ∫ L μ dω over
     // the upward hemisphere, from camera paths (all orders, views drawn with pdf μ/π from
-    // the top: estimator π L) equals escaped_top · E μs from the light tracer.
+    // the top: estimator π ⟨L⟩) equals escaped_top · E μs from the light tracer.
     let bottom = 1e8;
     let mut p = base(bottom, bottom + 60_000.0, 0.6);
     p.rayleigh = rayleigh(4.0, 8000.0);
@@ -70,26 +70,7 @@ fn camera_paths_and_light_paths_agree_on_the_escaping_flux() {
     let mu_s = 0.6;
     let o = opts(16384, 31, None);
     let light = energy_balance(&atm, mu_s, &o);
-    let m = medium::Media::new(&atm, o.quadrature_tolerance);
-    let eye = glam::DVec3::new(0.0, atm.top_radius, 0.0);
-    let sun = glam::DVec3::new((1.0 - mu_s * mu_s).sqrt(), mu_s, 0.0);
-    let samples: Vec<f64> = (0..o.paths)
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let mut rng = Rng::new(o.seed, 7, i as u64);
-            let view = rng::sample_cosine(-glam::DVec3::Y, &mut rng);
-            let mut out = vec![0.0; 3];
-            let ray = montecarlo::ViewRay {
-                eye,
-                dir: view,
-                limit: f64::INFINITY,
-            };
-            montecarlo::view_path(&m, ray, sun, 1..=u32::MAX, &mut rng, &mut out);
-            let e = &atm.solar_irradiance;
-            (0..3).map(move |c| PI * out[c] / (e[c] * mu_s))
-        })
-        .collect();
-    let camera = statistics(&samples, 3);
+    let camera = camera_flux(&atm, mu_s, &o);
     for c in 0..3 {
         let sigma = (camera.std_error[c].powi(2) + light.escaped_top_std_error[c].powi(2)).sqrt();
         let d = (camera.mean[c] - light.escaped_top[c]).abs();
@@ -211,6 +192,25 @@ fn camera_bin_mean(atm: &Atmosphere, mu_s: f64, bin: &ViewBin, o: &ReferenceOpti
     statistics(&samples, 3)
 }
 
+/// The flux leaving the top of `atm` per unit of the incident `E μs`, from camera paths with
+/// views drawn ∝ μ over the downward hemisphere: `∫ L |μ| dω = π ⟨L⟩`.
+fn camera_flux(atm: &Atmosphere, mu_s: f64, o: &ReferenceOptions) -> McEstimate {
+    let hemisphere = ViewBin {
+        mu: (-1.0, 0.0),
+        azimuth: (0.0, PI),
+    };
+    let mean = camera_bin_mean(atm, mu_s, &hemisphere, o);
+    let per_flux = |v: &[f64]| -> Vec<f64> {
+        (0..3)
+            .map(|c| PI * v[c] / (atm.solar_irradiance[c] * mu_s))
+            .collect()
+    };
+    McEstimate {
+        mean: per_flux(&mean.mean),
+        std_error: per_flux(&mean.std_error),
+    }
+}
+
 #[test]
 fn camera_paths_keep_the_light_of_a_thick_white_sky() {
     // Reciprocity where it is hardest for camera paths: hundreds of vertices, most of their
@@ -218,15 +218,9 @@ fn camera_paths_keep_the_light_of_a_thick_white_sky() {
     // leaving the top is all that entered (the cap of vertices loses 0.2 % of light paths).
     let atm = thick_white_sky();
     let mu_s = 0.6;
-    let hemisphere = ViewBin {
-        mu: (-1.0, 0.0),
-        azimuth: (0.0, PI),
-    };
-    let camera = camera_bin_mean(&atm, mu_s, &hemisphere, &opts(4096, 17, None));
+    let camera = camera_flux(&atm, mu_s, &opts(4096, 17, None));
     for c in 0..3 {
-        // ∫ L |μ| dω = π ⟨L⟩ over the hemisphere.
-        let up = PI * camera.mean[c] / (atm.solar_irradiance[c] * mu_s);
-        let sigma = PI * camera.std_error[c] / (atm.solar_irradiance[c] * mu_s);
+        let (up, sigma) = (camera.mean[c], camera.std_error[c]);
         assert!(
             (up - 1.0).abs() < 4.0 * sigma + 5e-3 && sigma < 0.02,
             "channel {c}: camera paths send up {up} ± {sigma} of the incident flux"

@@ -17,8 +17,7 @@
 //! (one entry point stands for the whole top of a plane-parallel sky, as in
 //! [`super::energy_balance`]).
 
-use super::montecarlo::{self, Flux};
-use super::rng::Rng;
+use super::montecarlo;
 use super::{McEstimate, ReferenceOptions, medium::Media};
 use crate::atmosphere::Atmosphere;
 use glam::DVec3;
@@ -64,37 +63,24 @@ pub fn upwelling_radiance(
         mean: vec![0.0; n],
         std_error: vec![0.0; n],
     };
-    if sun_zenith_cos.is_nan() || sun_zenith_cos <= 0.0 || bins.is_empty() {
-        return bins.iter().map(|_| empty()).collect();
-    }
-    let mu_s = sun_zenith_cos.min(1.0);
-    let sun = DVec3::new(((1.0 - mu_s) * (1.0 + mu_s)).sqrt(), mu_s, 0.0);
-    let start = DVec3::new(0.0, atm.top_radius, 0.0);
     let m = Media::new(atm, opts.quadrature_tolerance);
     let last = opts.max_orders.unwrap_or(u32::MAX);
+    let light = match montecarlo::LightPaths::new(&m, sun_zenith_cos, last, opts.seed) {
+        Some(l) if !bins.is_empty() => l,
+        _ => return bins.iter().map(|_| empty()).collect(),
+    };
     let paths = opts.paths.max(2);
     // Per bin and channel: Σ u and Σ u² over the paths (a path leaves through one bin at most).
     let width = bins.len() * n;
     let sums = (0..paths)
         .into_par_iter()
         .fold(
-            || vec![0.0; 2 * width],
-            |mut acc, i| {
-                let mut rng = Rng::new(opts.seed, u64::MAX - 1, i as u64);
-                let mut out = vec![0.0; 3 * n];
-                let (escaped, rest) = out.split_at_mut(n);
-                let (ground, atmosphere) = rest.split_at_mut(n);
-                let flux = Flux {
-                    escaped,
-                    ground,
-                    atmosphere,
+            || (vec![0.0; 2 * width], vec![0.0; 3 * n]),
+            |(mut acc, mut out), i| {
+                let Some((x, dir)) = light.trace(u64::MAX - 1, i, &mut out) else {
+                    return (acc, out);
                 };
-                let Some((x, dir)) =
-                    montecarlo::energy_path(&m, (start, -sun), last, &mut rng, flux)
-                else {
-                    return acc;
-                };
-                let (mu, azimuth) = view_of(x, dir, sun);
+                let (mu, azimuth) = view_of(x, dir, light.sun);
                 if let Some(b) = bins.iter().position(|b| b.holds(mu, azimuth)) {
                     for c in 0..n {
                         let u = out[c];
@@ -102,9 +88,10 @@ pub fn upwelling_radiance(
                         acc[width + b * n + c] += u * u;
                     }
                 }
-                acc
+                (acc, out)
             },
         )
+        .map(|(acc, _)| acc)
         .reduce(
             || vec![0.0; 2 * width],
             |mut a, b| {
@@ -116,7 +103,7 @@ pub fn upwelling_radiance(
     bins.iter()
         .enumerate()
         .map(|(b, bin)| {
-            let scale = mu_s / bin.projected_solid_angle();
+            let scale = light.sun.y / bin.projected_solid_angle();
             let mut e = empty();
             for c in 0..n {
                 let mean = sums[b * n + c] / np;
