@@ -247,6 +247,16 @@ fn light_paths_and_camera_paths_agree_on_the_upwelling_radiance_of_a_thick_white
         },
     ];
     let light = upwelling_radiance(&atm, mu_s, &bins, &opts(40_000, 23, None));
+    // Collected in order, so the thread count changes no digit.
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool")
+        .install(|| upwelling_radiance(&atm, mu_s, &bins, &opts(2000, 23, None)));
+    assert_eq!(
+        one_thread,
+        upwelling_radiance(&atm, mu_s, &bins, &opts(2000, 23, None))
+    );
     for (bin, l) in bins.iter().zip(&light) {
         let camera = camera_bin_mean(&atm, mu_s, bin, &opts(1024, 29, None));
         let (a, b) = (camera.mean[1], l.mean[1]);

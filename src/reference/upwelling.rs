@@ -70,35 +70,29 @@ pub fn upwelling_radiance(
         _ => return bins.iter().map(|_| empty()).collect(),
     };
     let paths = opts.paths.max(2);
-    // Per bin and channel: Σ u and Σ u² over the paths (a path leaves through one bin at most).
-    let width = bins.len() * n;
-    let sums = (0..paths)
+    // Each path's bin and weights, collected in order and summed in order (the reference's
+    // results do not depend on the thread count).
+    let hits: Vec<Option<(usize, Vec<f64>)>> = (0..paths)
         .into_par_iter()
-        .fold(
-            || (vec![0.0; 2 * width], vec![0.0; 3 * n]),
-            |(mut acc, mut out), i| {
-                let Some((x, dir)) = light.trace(u64::MAX - 1, i, &mut out) else {
-                    return (acc, out);
-                };
+        .map_init(
+            || vec![0.0; 3 * n],
+            |out, i| {
+                let (x, dir) = light.trace(u64::MAX - 1, i, out)?;
                 let (mu, azimuth) = view_of(x, dir, light.sun);
-                if let Some(b) = bins.iter().position(|b| b.holds(mu, azimuth)) {
-                    for c in 0..n {
-                        let u = out[c];
-                        acc[b * n + c] += u;
-                        acc[width + b * n + c] += u * u;
-                    }
-                }
-                (acc, out)
+                let b = bins.iter().position(|b| b.holds(mu, azimuth))?;
+                Some((b, out[..n].to_vec()))
             },
         )
-        .map(|(acc, _)| acc)
-        .reduce(
-            || vec![0.0; 2 * width],
-            |mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                a
-            },
-        );
+        .collect();
+    // Per bin and channel: Σ u and Σ u² over the paths (a path leaves through one bin at most).
+    let width = bins.len() * n;
+    let mut sums = vec![0.0; 2 * width];
+    for (b, u) in hits.iter().flatten() {
+        for (c, u) in u.iter().enumerate() {
+            sums[b * n + c] += u;
+            sums[width + b * n + c] += u * u;
+        }
+    }
     let np = paths as f64;
     bins.iter()
         .enumerate()
