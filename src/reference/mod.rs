@@ -33,6 +33,7 @@
 //! Its cost and noise per view are in docs/accuracy.md ("The reference and its noise" and
 //! "Measurements behind the design"). `radiance_many` runs views and paths in parallel.
 
+mod light;
 mod medium;
 mod montecarlo;
 mod quadrature;
@@ -43,14 +44,13 @@ mod single;
 mod tests;
 #[cfg(test)]
 mod tests_energy;
-mod upwelling;
 
 use crate::atmosphere::Atmosphere;
 use glam::DVec3;
+pub use light::{ViewBin, energy_balance, upwelling_radiance};
 use medium::Media;
 use rayon::prelude::*;
 use rng::Rng;
-pub use upwelling::{ViewBin, upwelling_radiance};
 
 /// How hard the reference works.
 #[derive(Clone, Debug, PartialEq)]
@@ -323,51 +323,4 @@ pub fn transmittance(atm: &Atmosphere, r: f64, mu: f64, distance: f64) -> Vec<f6
         }
     }
     out
-}
-
-/// Energy bookkeeping by Monte Carlo light tracing: one unit of flux per path enters at the
-/// top, at `(0, top, 0)`, travelling along `−ω_sun` with `ω_sun = (√(1 − μs²), μs, 0)`
-/// (a collimated beam: the disc is not spread), and is followed through `opts.max_orders`
-/// orders (all when `None`: the escaped flux of orders ≤ k is what tables capped at k orders
-/// send up); the
-/// fractions that escape through the top, are absorbed by the ground, or are absorbed in the
-/// atmosphere are returned (they sum to 1 in expectation, up to the vertex cap). Meant for
-/// near plane-parallel planets, where one entry point stands for the whole top. Zero for
-/// `sun_zenith_cos ≤ 0`.
-pub fn energy_balance(
-    atm: &Atmosphere,
-    sun_zenith_cos: f64,
-    opts: &ReferenceOptions,
-) -> EnergyBalance {
-    let n = atm.channels();
-    let zero = || vec![0.0; n];
-    let mut result = EnergyBalance {
-        escaped_top: zero(),
-        escaped_top_std_error: zero(),
-        absorbed_ground: zero(),
-        absorbed_ground_std_error: zero(),
-        absorbed_atmosphere: zero(),
-        absorbed_atmosphere_std_error: zero(),
-    };
-    let m = Media::new(atm, opts.quadrature_tolerance);
-    let last = opts.max_orders.unwrap_or(u32::MAX);
-    let Some(light) = montecarlo::LightPaths::new(&m, sun_zenith_cos, last, opts.seed) else {
-        return result;
-    };
-    let samples: Vec<f64> = (0..opts.paths.max(2))
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let mut out = vec![0.0; 3 * n];
-            light.trace(u64::MAX, i, &mut out);
-            out
-        })
-        .collect();
-    let stats = statistics(&samples, 3 * n);
-    result.escaped_top = stats.mean[..n].to_vec();
-    result.escaped_top_std_error = stats.std_error[..n].to_vec();
-    result.absorbed_ground = stats.mean[n..2 * n].to_vec();
-    result.absorbed_ground_std_error = stats.std_error[n..2 * n].to_vec();
-    result.absorbed_atmosphere = stats.mean[2 * n..].to_vec();
-    result.absorbed_atmosphere_std_error = stats.std_error[2 * n..].to_vec();
-    result
 }

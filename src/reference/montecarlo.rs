@@ -200,38 +200,35 @@ fn camera_flight(
     let qsum: f64 = q.iter().sum();
     let vol_ok = m.any_scattering() && positive(qsum);
     let ground_ok = seg.ground && m.max_albedo() > 0.0;
-    // Per channel: the probability of a volume vertex when that channel picks, and the
-    // channels' weights in the pick (`mix`, summing to `mix_sum`).
-    let wq: Vec<f64> = w.iter().map(|v| v.max(0.0)).collect();
-    let (pv, mix, mix_sum): (Vec<f64>, &[f64], f64) = match (vol_ok, ground_ok) {
-        (false, false) => return None,
-        (true, false) | (false, true) => (vec![1.0; n], &q, qsum),
-        (true, true) => {
-            let wsum: f64 = wq.iter().sum();
-            let pv = mass
-                .iter()
-                .map(|&a| if a > 0.0 { a.max(0.2) } else { 0.0 })
-                .collect();
-            (pv, &wq, wsum)
-        }
-    };
+    // Whether the flight ends in the volume and which channel's distance it takes; per
+    // channel, the probability of the volume when that channel picks (`pv`), and the channels'
+    // weights in the pick (`mix`, summing to `mix_sum`). A one-sided flight draws one uniform
+    // for its branch, as it always did.
+    let wq: Vec<f64>;
+    let (volume, k, pv, mix, mix_sum): (bool, usize, Vec<f64>, &[f64], f64) =
+        match (vol_ok, ground_ok) {
+            (false, false) => return None,
+            (true, false) => {
+                rng.uniform();
+                let k = pick(&q, rng.uniform() * qsum);
+                (true, k, vec![1.0; n], &q, qsum)
+            }
+            (false, true) => {
+                rng.uniform();
+                (false, 0, vec![0.0; n], &q, qsum)
+            }
+            (true, true) => {
+                wq = w.iter().map(|v| v.max(0.0)).collect();
+                let wsum: f64 = wq.iter().sum();
+                let pv: Vec<f64> = mass
+                    .iter()
+                    .map(|&a| if a > 0.0 { a.max(0.2) } else { 0.0 })
+                    .collect();
+                let k = pick(&wq, rng.uniform() * wsum);
+                (rng.uniform() < pv[k], k, pv, &wq, wsum)
+            }
+        };
     let mut t = vec![0.0; n];
-    // One uniform decides the branch of a one-sided flight (the ray into the sky, the ground
-    // without a medium) as it always did; with both, the picked channel's `pv` does.
-    let (volume, k) = if ground_ok && vol_ok {
-        let k = pick(mix, rng.uniform() * mix_sum);
-        (rng.uniform() < pv[k], k)
-    } else {
-        let volume = rng.uniform() < if vol_ok { 1.0 } else { 0.0 };
-        (
-            volume,
-            if volume {
-                pick(&q, rng.uniform() * qsum)
-            } else {
-                0
-            },
-        )
-    };
     if volume {
         // τ* = −ln(1 − ξ (1 − T_k(L))), stable for thin rays.
         let tau_star = (-(rng.uniform() * (-tau_l[k]).exp_m1()).ln_1p()).min(tau_l[k]);
@@ -452,57 +449,6 @@ pub(crate) fn view_path(
         };
         ev = next;
         order += 1;
-    }
-}
-
-/// Light paths entering the top of a near plane-parallel planet: one unit of flux each at
-/// `(0, top, 0)`, travelling along `−ω_sun` with `ω_sun = (√(1 − μs²), μs, 0)` (a collimated
-/// beam: the disc is not spread), followed through `max_orders` vertices.
-pub(crate) struct LightPaths<'a> {
-    media: &'a Media,
-    start: DVec3,
-    pub sun: DVec3,
-    max_orders: u32,
-    seed: u64,
-}
-
-impl<'a> LightPaths<'a> {
-    /// `None` for a sun at or below the horizon (or NaN).
-    pub fn new(media: &'a Media, sun_zenith_cos: f64, max_orders: u32, seed: u64) -> Option<Self> {
-        if sun_zenith_cos.is_nan() || sun_zenith_cos <= 0.0 {
-            return None;
-        }
-        let mu = sun_zenith_cos.min(1.0);
-        Some(LightPaths {
-            media,
-            start: DVec3::new(0.0, media.top, 0.0),
-            sun: DVec3::new(((1.0 - mu) * (1.0 + mu)).sqrt(), mu, 0.0),
-            max_orders,
-            seed,
-        })
-    }
-
-    /// Path `i` of random stream `stream`: where its flux went, per channel, into `out`
-    /// (zeroed, `[escaped | ground | atmosphere]`), and where and along which direction it
-    /// left the top, if it did.
-    pub fn trace(&self, stream: u64, i: usize, out: &mut [f64]) -> Option<(DVec3, DVec3)> {
-        let n = self.media.channels;
-        out.fill(0.0);
-        let mut rng = Rng::new(self.seed, stream, i as u64);
-        let (escaped, rest) = out.split_at_mut(n);
-        let (ground, atmosphere) = rest.split_at_mut(n);
-        let flux = Flux {
-            escaped,
-            ground,
-            atmosphere,
-        };
-        energy_path(
-            self.media,
-            (self.start, -self.sun),
-            self.max_orders,
-            &mut rng,
-            flux,
-        )
     }
 }
 
