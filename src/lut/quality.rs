@@ -71,12 +71,28 @@ impl Quality {
         self.scene_spec((mu_s_min, 1.0))
     }
 
-    /// A scene's sky-view table: (texels per zenith half, azimuth texels).
-    pub fn skyview(self) -> (usize, usize) {
-        match self {
+    /// A scene's sky-view table: (texels per zenith half, azimuth texels), for a sun at
+    /// zenith cosine `mu_s` at the observer in a sky with a forward-lobe grid or without.
+    ///
+    /// With the sun above the horizon and no lobe grid, two thirds of the azimuth texels, 24
+    /// at least: the components are stored without their phase functions, so by day they
+    /// change slowly with the azimuth from the sun (`earth`, `balanced`, 24 against 36
+    /// texels: the same luminance within 0.001 % RMS of a 181-texel table on a 2° × 3° grid
+    /// of views from 2 m, 2 km and 30 km, suns 0°–90°; docs/accuracy.md, "Scene sizes by
+    /// the error budget"). Not in twilight, where the Earth's shadow seen from 30 km has azimuthal
+    /// structure (sun 94°: worst view 3.2 → 6.1 % with 24 texels), nor where the gathered
+    /// forward lobe peaks toward the sun.
+    pub fn skyview(self, mu_s: f64, lobe: bool) -> (usize, usize) {
+        let (half, azimuth) = match self {
             Quality::Draft => (48, 24),
             Quality::Balanced => (72, 36),
             Quality::High => (128, 64),
+        };
+        if mu_s >= 0.0 && !lobe {
+            // Never below the 24 measured (`draft` keeps its 24).
+            (half, (azimuth * 2 / 3).max(24).min(azimuth))
+        } else {
+            (half, azimuth)
         }
     }
 
@@ -153,7 +169,9 @@ impl Quality {
                 irradiance_mu_s_range: EVERY_SUN,
                 transfer: Some(TransferSpec {
                     r: 24,
-                    mu_s: 8,
+                    // 6 by day: the same luminance as 8 within 0.003 % RMS (docs/accuracy.md,
+                    // "Scene sizes by the error budget"); twilight takes its own count.
+                    mu_s: 6,
                     directions: (16, 12),
                     steps: 24,
                 }),
@@ -195,7 +213,8 @@ impl Quality {
 
 /// Sun texels of a transfer table over `(lo, hi)`: the quality's count by day; where the range
 /// reaches twilight (lo < 0.1), one texel per 0.035 of μs at least, as light there falls by
-/// orders of magnitude across the axis (docs/accuracy.md, design).
+/// orders of magnitude across the axis (docs/accuracy.md, design; at sunset this spacing is
+/// what holds the scene plan back: "Scene sizes by the error budget").
 fn transfer_mu_s(by_day: usize, (lo, hi): (f64, f64)) -> usize {
     if lo >= 0.1 {
         by_day
