@@ -156,6 +156,78 @@ impl Lookup {
     }
 }
 
+/// `asinh x = ln(|x| + √(x² + 1))` with the sign of x: one logarithm and one square root,
+/// a third of the instructions of the library's (its last bits near 0 do not matter to an
+/// axis whose span is of order 1).
+#[inline]
+fn asinh(x: f64) -> f64 {
+    let a = x.abs();
+    (a + (a * a + 1.0).sqrt()).ln().copysign(x)
+}
+
+/// A 1-D sun axis over the zenith cosines `(lo, hi)`, its texels crowded toward the
+/// terminator (μs = 0) by `crowd`: linear for `crowd = 0`, else even in `asinh(μs / crowd)`,
+/// so that texels near μs = 0 are about `cosh(asinh(μs_end / crowd))` times closer than at
+/// the ends. The light of a sunset falls by orders of magnitude across the terminator and
+/// hardly changes far from it (docs/accuracy.md, "Scene sizes by the error budget").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SunRange {
+    lo: f64,
+    hi: f64,
+    crowd: f64,
+    /// `asinh(lo / crowd)` and `asinh(hi / crowd) − asinh(lo / crowd)`.
+    warp_lo: f64,
+    warp_span: f64,
+}
+
+impl SunRange {
+    pub fn new((lo, hi): (f64, f64), crowd: f64) -> SunRange {
+        let (warp_lo, warp_span) = if crowd > 0.0 {
+            let a = asinh(lo / crowd);
+            (a, asinh(hi / crowd) - a)
+        } else {
+            (0.0, 0.0)
+        };
+        SunRange {
+            lo,
+            hi,
+            crowd,
+            warp_lo,
+            warp_span,
+        }
+    }
+
+    /// The range's ends.
+    pub fn range(&self) -> (f64, f64) {
+        (self.lo, self.hi)
+    }
+
+    /// The crowding scale (0: even texels).
+    pub fn crowd(&self) -> f64 {
+        self.crowd
+    }
+
+    /// The unit coordinate of `mu_s` (not clamped).
+    #[inline]
+    pub fn unit(&self, mu_s: f64) -> f64 {
+        if self.crowd > 0.0 {
+            (asinh(mu_s / self.crowd) - self.warp_lo) / self.warp_span
+        } else {
+            (mu_s - self.lo) / (self.hi - self.lo)
+        }
+    }
+
+    /// The zenith cosine at unit coordinate `x`.
+    #[inline]
+    pub fn mu_s(&self, x: f64) -> f64 {
+        if self.crowd > 0.0 {
+            self.crowd * (self.warp_lo + x * self.warp_span).sinh()
+        } else {
+            self.lo + x * (self.hi - self.lo)
+        }
+    }
+}
+
 /// Converts a finished table to its log form, per unit ray length ([`Table4::into_log`]).
 pub fn into_log_table(shell: &Shell, t: Table4) -> Table4 {
     let grid = t.grid;
@@ -164,4 +236,33 @@ pub fn into_log_table(shell: &Shell, t: Table4) -> Table4 {
         let (mu, ground) = cell_mu(shell, &grid, r, imu);
         integrated_length(shell, r, mu, ground)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SunRange;
+
+    /// The crowded axis is monotone, reaches both ends, inverts itself, and puts its texels
+    /// closer at the terminator than at the ends; the even one is the plain linear map.
+    #[test]
+    fn a_crowded_sun_axis_is_monotone_and_denser_at_the_terminator() {
+        let even = SunRange::new((-0.284, 0.284), 0.0);
+        let crowded = SunRange::new((-0.284, 0.284), 0.1);
+        for axis in [even, crowded] {
+            assert!(axis.unit(-0.284).abs() < 1e-12 && (axis.unit(0.284) - 1.0).abs() < 1e-12);
+            let mut last = f64::NEG_INFINITY;
+            for i in 0..=100 {
+                let x = i as f64 / 100.0;
+                let mu_s = axis.mu_s(x);
+                assert!(mu_s > last, "not monotone at {x}");
+                last = mu_s;
+                assert!((axis.unit(mu_s) - x).abs() < 1e-12, "round trip at {x}");
+            }
+        }
+        assert_eq!(even.mu_s(0.25), -0.284 + 0.25 * 0.568);
+        // Texel spacing of 18 texels at the terminator and at the ends.
+        let step = |x: f64| crowded.mu_s(x + 1.0 / 17.0) - crowded.mu_s(x);
+        let (middle, end) = (step(0.5 - 0.5 / 17.0), step(0.0));
+        assert!(middle < 0.022 && end > 2.5 * middle, "{middle} {end}");
+    }
 }

@@ -9,7 +9,7 @@
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
 //! sharp features (docs/design.md §5, the cost model).
 
-use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, cell_nu, mu_s_cells};
+use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, SunRange, cell_nu, mu_s_cells};
 pub use super::directions::{Directions, SUBSAMPLES};
 use super::medium::{
     Columns, GroupCoefficients, Media, segment_centroid, segment_escape, transmittance_of,
@@ -247,7 +247,8 @@ impl GroundIrradiance<'_> {
 pub struct IrradianceTable {
     pub shell: Shell,
     pub table: Table2,
-    pub mu_s_range: (f64, f64),
+    /// The sun zenith cosines the table covers, and how its texels are spaced.
+    pub sun_axis: SunRange,
 }
 
 impl IrradianceTable {
@@ -255,7 +256,7 @@ impl IrradianceTable {
         IrradianceTable {
             shell,
             table: Table2::zeros(n_mu_s, n_r),
-            mu_s_range,
+            sun_axis: SunRange::new(mu_s_range, 0.0),
         }
     }
 
@@ -263,16 +264,14 @@ impl IrradianceTable {
     pub fn at(&self, r: f64, mu_s: f64) -> Vec4 {
         let s = &self.shell;
         let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
-        let (lo, hi) = self.mu_s_range;
-        self.table.sample((mu_s - lo) / (hi - lo), y)
+        self.table.sample(self.sun_axis.unit(mu_s), y)
     }
 
     /// (r, μs) of texel (i_mu_s, ir).
     pub(super) fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
         let r = s.bottom_radius + Grid4::unit(ir, self.table.ny) * (s.top_radius - s.bottom_radius);
-        let (lo, hi) = self.mu_s_range;
-        (r, lo + Grid4::unit(i_mu_s, self.table.nx) * (hi - lo))
+        (r, self.sun_axis.mu_s(Grid4::unit(i_mu_s, self.table.nx)))
     }
 }
 

@@ -1,6 +1,7 @@
 //! Reading a set's fields back, refusing anything out of range (the layout is in the
 //! parent module's doc).
 
+use super::super::coords::SunRange;
 use super::super::medium::{GroupCoefficients, Media};
 use super::super::multiple::IrradianceTable;
 use super::super::orders::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
@@ -51,6 +52,17 @@ impl<'a> In<'a> {
     }
     fn f64(&mut self) -> Result<f64> {
         self.array().map(f64::from_le_bytes)
+    }
+    /// A 1-D sun axis ([`SunRange`]): its ends, and its crowding, finite and not negative, or
+    /// the axis would not be monotone.
+    fn sun_axis(&mut self) -> Result<SunRange> {
+        let range = (self.f64()?, self.f64()?);
+        let c = self.f64()?;
+        if c.is_finite() && c >= 0.0 {
+            Ok(SunRange::new(range, c))
+        } else {
+            Err(StoredError::Malformed("sun axis crowding"))
+        }
     }
     fn bool(&mut self) -> Result<bool> {
         match self.u8()? {
@@ -187,7 +199,7 @@ impl<'a> In<'a> {
         let shell = self.shell()?;
         let n_r = self.usize()?;
         let n_mu_s = self.usize()?;
-        let mu_s_range = (self.f64()?, self.f64()?);
+        let sun_axis = self.sun_axis()?;
         let (n, bytes) = self.items(std::mem::size_of::<Texel>())?;
         if Some(n) != n_r.checked_mul(n_mu_s) {
             return Err(StoredError::Malformed("transfer texel count"));
@@ -207,7 +219,7 @@ impl<'a> In<'a> {
             shell,
             n_r,
             n_mu_s,
-            mu_s_range,
+            sun_axis,
             texels,
             mie_k,
             f_max,
@@ -228,7 +240,7 @@ impl<'a> In<'a> {
         let irradiance = IrradianceTable {
             shell: self.shell()?,
             table: self.table2()?,
-            mu_s_range: (self.f64()?, self.f64()?),
+            sun_axis: self.sun_axis()?,
         };
         let lobe_density = self.opt_table4()?;
         let transfer = self.opt(Self::transfer)?;

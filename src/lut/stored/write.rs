@@ -1,5 +1,6 @@
 //! Writing a set's fields (the layout is in the parent module's doc).
 
+use super::super::coords::SunRange;
 use super::super::medium::GroupCoefficients;
 use super::super::orders::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
 use super::super::skyview::SkyView;
@@ -115,12 +116,17 @@ impl Out {
             self.vec4(v);
         }
     }
+    fn sun_axis(&mut self, a: &SunRange) {
+        let (lo, hi) = a.range();
+        self.f64(lo);
+        self.f64(hi);
+        self.f64(a.crowd());
+    }
     fn transfer(&mut self, t: &Transfer) {
         self.shell(&t.shell);
         self.usize(t.n_r);
         self.usize(t.n_mu_s);
-        self.f64(t.mu_s_range.0);
-        self.f64(t.mu_s_range.1);
+        self.sun_axis(&t.sun_axis);
         self.usize(t.texels.len());
         for texel in &t.texels {
             for v in texel {
@@ -141,8 +147,7 @@ impl Out {
         self.opt_table4(g.multiple.as_ref());
         self.shell(&g.irradiance.shell);
         self.table2(&g.irradiance.table);
-        self.f64(g.irradiance.mu_s_range.0);
-        self.f64(g.irradiance.mu_s_range.1);
+        self.sun_axis(&g.irradiance.sun_axis);
         self.opt_table4(g.lobe_density.as_ref());
         self.opt(g.transfer.as_ref(), |o, t| o.transfer(t));
     }

@@ -28,6 +28,7 @@
 
 mod quadrature;
 
+use super::coords::SunRange;
 use super::medium::{GroupCoefficients, Media, exp4};
 use super::multiple::{IrradianceTable, local_view};
 use super::segments::Segment;
@@ -74,7 +75,8 @@ pub struct Transfer {
     pub(in crate::lut) shell: Shell,
     pub(in crate::lut) n_r: usize,
     pub(in crate::lut) n_mu_s: usize,
-    pub(in crate::lut) mu_s_range: (f64, f64),
+    /// The sun zenith cosines the table covers, and how its texels are spaced.
+    pub(in crate::lut) sun_axis: SunRange,
     pub(in crate::lut) texels: Vec<Texel>,
     /// Legendre coefficients k₁, k₂ of the Mie phase function.
     pub(in crate::lut) mie_k: (f32, f32),
@@ -99,8 +101,7 @@ impl Transfer {
         let s = &self.shell;
         let unit = |i: usize, n: usize| super::table::Grid4::unit(i, n);
         let r = s.bottom_radius + unit(ir, self.n_r) * (s.top_radius - s.bottom_radius);
-        let (lo, hi) = self.mu_s_range;
-        (r, lo + unit(i_mu_s, self.n_mu_s) * (hi - lo))
+        (r, self.sun_axis.mu_s(unit(i_mu_s, self.n_mu_s)))
     }
 
     /// The interpolated texel at (r, μs), `L₀ / 4π` in place of its logarithm.
@@ -114,8 +115,7 @@ impl Transfer {
             let i = (f as usize).min(n - 2);
             (i, i + 1, (f - i as f64) as f32)
         };
-        let (lo, hi) = self.mu_s_range;
-        let (x0, x1, wx) = axis((mu_s - lo) / (hi - lo), self.n_mu_s);
+        let (x0, x1, wx) = axis(self.sun_axis.unit(mu_s), self.n_mu_s);
         let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
         let (y0, y1, wy) = axis(y, self.n_r);
         let at = |i: usize, j: usize| &self.texels[j * self.n_mu_s + i];
@@ -152,6 +152,18 @@ impl Transfer {
     }
 }
 
+/// The scale of a transfer table's crowding toward the terminator ([`SunRange`]): 0 (even
+/// texels) where the range stays in daylight (μs ≥ 0.1), else 0.1. With even texels (one per
+/// 0.033 of μs over ±0.28) the scene plan of `earth` at sun 90° from the ground was 1.8 %
+/// RMS from the same plan on 24 sun texels; crowded, the same count of texels is 0.02 apart
+/// at the terminator (docs/accuracy.md, "Scene sizes by the error budget").
+fn twilight_crowding((lo, _): (f64, f64)) -> f64 {
+    if lo >= 0.1 { 0.0 } else { TWILIGHT_CROWD }
+}
+
+/// See [`twilight_crowding`].
+const TWILIGHT_CROWD: f64 = 0.1;
+
 /// Builds the moments over (r, μs) for each channel group of `groups` (its coefficients and
 /// transmittance to the sun): the rings, the rays' segments and the sun's geometry along
 /// them are made once for all groups, and each group's sums run in the same order as alone.
@@ -167,7 +179,7 @@ pub fn build(
         shell: *shell,
         n_r: spec.r,
         n_mu_s: spec.mu_s,
-        mu_s_range,
+        sun_axis: SunRange::new(mu_s_range, twilight_crowding(mu_s_range)),
         texels: Vec::new(),
         mie_k: if media.mie.is_some() {
             mie_legendre(media.mie_g)
@@ -348,7 +360,8 @@ pub fn ground_irradiance(
         .collect();
     (0..ng)
         .map(|k| {
-            let mut out = IrradianceTable::zeros(*shell, 1, n, first.mu_s_range);
+            let mut out = IrradianceTable::zeros(*shell, 1, n, first.sun_axis.range());
+            out.sun_axis = first.sun_axis;
             out.table.data = cells.iter().map(|c| c[k]).collect();
             // Interpolated geometrically, as the order loop's: in twilight the sky's light
             // on the ground falls by orders of magnitude across the sun axis, and a straight

@@ -32,7 +32,7 @@ fn a_uniform_field_scatters_uniformly() {
         shell,
         n_r: 1,
         n_mu_s: 1,
-        mu_s_range: (-1.0, 1.0),
+        sun_axis: SunRange::new((-1.0, 1.0), 0.0),
         texels: vec![[
             Vec4::ZERO, // ln(L₀/4π) = 0
             Vec4::ZERO,
