@@ -342,8 +342,8 @@ fn leave_out_rules_take_effect() {
                 for c in 0..3 {
                     let e = x[c] / y[c] - 1.0;
                     // Twilight falls by ×5 per degree of sun: the two sun axes (the scene's
-                    // 8 texels over its own range, the altitude set's 32 over every sun)
-                    // interpolate it differently.
+                    // texels crowded at its own sun, the altitude set's 36 over every sun
+                    // crowded at the horizon) interpolate it differently.
                     let bound = if sun_z > 90.0 { 0.10 } else { 0.05 };
                     assert!(
                         e.abs() < bound,

@@ -165,16 +165,18 @@ fn asinh(x: f64) -> f64 {
     (a + (a * a + 1.0).sqrt()).ln().copysign(x)
 }
 
-/// A 1-D sun axis over the zenith cosines `(lo, hi)`, its texels crowded toward the
-/// terminator (μs = 0) by `crowd`: linear for `crowd = 0`, else even in `asinh(μs / crowd)`,
-/// so that texels near μs = 0 are about `cosh(asinh(μs_end / crowd))` times closer than at
-/// the ends. The light of a sunset falls by orders of magnitude across the terminator and
-/// hardly changes far from it (docs/accuracy.md, "Scene sizes by the error budget").
+/// A 1-D sun axis over the zenith cosines `(lo, hi)`, its texels crowded toward `centre` by
+/// `crowd`: linear for `crowd = 0`, else even in `asinh((μs − centre) / crowd)`, so that
+/// texels at the centre are about `cosh(asinh((μs_end − centre) / crowd))` times closer than
+/// at the ends. A twilight scene's light changes by orders of magnitude within a few degrees
+/// of its own sun angle and slowly far from it (docs/accuracy.md, "Scene sizes by the error
+/// budget").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SunRange {
     lo: f64,
     hi: f64,
     crowd: f64,
+    centre: f64,
     /// `asinh(lo / crowd)` and `asinh(hi / crowd) − asinh(lo / crowd)`.
     warp_lo: f64,
     warp_span: f64,
@@ -182,19 +184,36 @@ pub struct SunRange {
 
 impl SunRange {
     pub fn new((lo, hi): (f64, f64), crowd: f64) -> SunRange {
-        let (warp_lo, warp_span) = if crowd > 0.0 {
-            let a = asinh(lo / crowd);
-            (a, asinh(hi / crowd) - a)
-        } else {
-            (0.0, 0.0)
-        };
         SunRange {
             lo,
             hi,
             crowd,
+            centre: 0.0,
+            warp_lo: 0.0,
+            warp_span: 0.0,
+        }
+        .centred(0.0)
+    }
+
+    /// The same axis crowded toward `centre` instead of μs = 0.
+    pub fn centred(self, centre: f64) -> SunRange {
+        let (warp_lo, warp_span) = if self.crowd > 0.0 {
+            let a = asinh((self.lo - centre) / self.crowd);
+            (a, asinh((self.hi - centre) / self.crowd) - a)
+        } else {
+            (0.0, 0.0)
+        };
+        SunRange {
+            centre,
             warp_lo,
             warp_span,
+            ..self
         }
+    }
+
+    /// Where the texels crowd.
+    pub fn centre(&self) -> f64 {
+        self.centre
     }
 
     /// The range's ends.
@@ -211,7 +230,7 @@ impl SunRange {
     #[inline]
     pub fn unit(&self, mu_s: f64) -> f64 {
         if self.crowd > 0.0 {
-            (asinh(mu_s / self.crowd) - self.warp_lo) / self.warp_span
+            (asinh((mu_s - self.centre) / self.crowd) - self.warp_lo) / self.warp_span
         } else {
             (mu_s - self.lo) / (self.hi - self.lo)
         }
@@ -221,7 +240,7 @@ impl SunRange {
     #[inline]
     pub fn mu_s(&self, x: f64) -> f64 {
         if self.crowd > 0.0 {
-            self.crowd * (self.warp_lo + x * self.warp_span).sinh()
+            self.centre + self.crowd * (self.warp_lo + x * self.warp_span).sinh()
         } else {
             self.lo + x * (self.hi - self.lo)
         }
@@ -243,12 +262,14 @@ mod tests {
     use super::SunRange;
 
     /// The crowded axis is monotone, reaches both ends, inverts itself, and puts its texels
-    /// closer at the terminator than at the ends; the even one is the plain linear map.
+    /// closer at its centre than at the ends; the even one is the plain linear map.
     #[test]
     fn a_crowded_sun_axis_is_monotone_and_denser_at_the_terminator() {
         let even = SunRange::new((-0.284, 0.284), 0.0);
         let crowded = SunRange::new((-0.284, 0.284), 0.1);
-        for axis in [even, crowded] {
+        // A scene at sun 100° crowds at its own sun, off the middle of its range.
+        let off_centre = SunRange::new((-0.284, 0.284), 0.03).centred(-0.17);
+        for axis in [even, crowded, off_centre] {
             assert!(axis.unit(-0.284).abs() < 1e-12 && (axis.unit(0.284) - 1.0).abs() < 1e-12);
             let mut last = f64::NEG_INFINITY;
             for i in 0..=100 {
@@ -264,5 +285,7 @@ mod tests {
         let step = |x: f64| crowded.mu_s(x + 1.0 / 17.0) - crowded.mu_s(x);
         let (middle, end) = (step(0.5 - 0.5 / 17.0), step(0.0));
         assert!(middle < 0.022 && end > 2.5 * middle, "{middle} {end}");
+        let near = off_centre.mu_s(off_centre.unit(-0.17) + 1.0 / 17.0) + 0.17;
+        assert!(near > 0.0 && near < 0.01, "{near}");
     }
 }

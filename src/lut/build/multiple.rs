@@ -72,6 +72,7 @@ pub(super) type TransferGroups = Vec<(IrradianceTable, transfer::Transfer)>;
 pub(super) fn transfer_series(
     a: &mut Assembly,
     suns: &[(GroupCoefficients, SunTransmittance)],
+    sun_at_observer: Option<f64>,
 ) -> Option<(OrderReport, TransferGroups)> {
     if a.options.max_orders.is_some() {
         return None;
@@ -94,7 +95,7 @@ pub(super) fn transfer_series(
     let (shell, media) = (&a.shell, &a.media);
     let mu_s_range = a.spec.irradiance_mu_s_range;
     let pairs: Vec<_> = suns.iter().map(|(c, sun)| (c, sun)).collect();
-    let built = transfer::build(shell, media, &pairs, &ts, mu_s_range);
+    let built = transfer::build(shell, media, &pairs, &ts, (mu_s_range, sun_at_observer));
     let f_max = built.iter().map(|t| t.f_max).fold(0.0, f32::max);
     if f_max > transfer::F_MAX {
         a.plan.skip(

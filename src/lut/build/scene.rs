@@ -26,7 +26,7 @@ pub(super) fn altitude(
     let spec = options.quality.altitude_spec(shell.mu_s_min);
     let mut a = Assembly::new(atmosphere, options, spec, shell, " (scene size)");
     let suns = a.group_suns();
-    let Some((orders, found)) = transfer_series(&mut a, &suns) else {
+    let Some((orders, found)) = transfer_series(&mut a, &suns, None) else {
         return full_instead(a.atmosphere, options, Fallback::AltitudeNeedsOrderLoop);
     };
     a.plan.built(
@@ -86,7 +86,7 @@ pub(super) fn scene(
     let suns = a.group_suns();
     let groups;
     let orders;
-    if let Some(found) = transfer_series(&mut a, &suns) {
+    if let Some(found) = transfer_series(&mut a, &suns, Some(mu_s)) {
         orders = found.0;
         groups = transfer_groups(suns, found.1);
     } else {

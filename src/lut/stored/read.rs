@@ -58,8 +58,9 @@ impl<'a> In<'a> {
     fn sun_axis(&mut self) -> Result<SunRange> {
         let range = (self.f64()?, self.f64()?);
         let c = self.f64()?;
-        if c.is_finite() && c >= 0.0 {
-            Ok(SunRange::new(range, c))
+        let centre = self.f64()?;
+        if c.is_finite() && c >= 0.0 && centre.is_finite() {
+            Ok(SunRange::new(range, c).centred(centre))
         } else {
             Err(StoredError::Malformed("sun axis crowding"))
         }

@@ -121,6 +121,7 @@ impl Out {
         self.f64(lo);
         self.f64(hi);
         self.f64(a.crowd());
+        self.f64(a.centre());
     }
     fn transfer(&mut self, t: &Transfer) {
         self.shell(&t.shell);

@@ -152,17 +152,31 @@ impl Transfer {
     }
 }
 
-/// The scale of a transfer table's crowding toward the terminator ([`SunRange`]): 0 (even
-/// texels) where the range stays in daylight (μs ≥ 0.1), else 0.1. With even texels (one per
-/// 0.033 of μs over ±0.28) the scene plan of `earth` at sun 90° from the ground was 1.8 %
-/// RMS from the same plan on 24 sun texels; crowded, the same count of texels is 0.02 apart
-/// at the terminator (docs/accuracy.md, "Scene sizes by the error budget").
-fn twilight_crowding((lo, _): (f64, f64)) -> f64 {
-    if lo >= 0.1 { 0.0 } else { TWILIGHT_CROWD }
+/// A transfer table's sun axis over `(lo, hi)`: even by day (lo ≥ 0.1); a scene's that
+/// reaches twilight crowds its texels toward the scene's own sun `sun_at_observer`
+/// ([`SunRange`]), where the light its views see changes fastest; an altitude set's (every
+/// sun, `None`) toward μs = 0 with a wider scale, as every sunset passes there (its answers
+/// against each sun's own scene plan, `tests/plan.rs`, 2.1 % RMS apart even, 0.43 % crowded
+/// with a scale of 0.1, 0.59 % with 0.2). Against the same scene plan on 64 even texels (`earth`,
+/// `balanced`, observers 2 m, 2 km, 30 km, suns 80°–100°, luminance on a 4° × 6° view
+/// grid): even texels (one per 0.035 of μs) were up to 5.1 % RMS off (sun 93° from the
+/// ground) and 1.9 % RMS over the scenes; crowded at μs = 0 they were worse deep in
+/// twilight (sun 100°: 1.1 → 7.6 %); crowded at the scene's sun with a scale of 0.1 / 0.05 /
+/// 0.03 / 0.02, 0.57 / 0.25 / 0.17 / 0.18 % over the scenes, and with 0.03 every scene
+/// within 0.35 % (docs/accuracy.md, "Scene sizes by the error budget").
+fn twilight_axis((lo, hi): (f64, f64), sun_at_observer: Option<f64>) -> SunRange {
+    match sun_at_observer {
+        Some(centre) if lo < 0.1 => SunRange::new((lo, hi), TWILIGHT_CROWD).centred(centre),
+        None if lo < 0.1 => SunRange::new((lo, hi), ALTITUDE_CROWD),
+        _ => SunRange::new((lo, hi), 0.0),
+    }
 }
 
-/// See [`twilight_crowding`].
-const TWILIGHT_CROWD: f64 = 0.1;
+/// The scale of a scene transfer table's crowding in twilight ([`twilight_axis`]).
+const TWILIGHT_CROWD: f64 = 0.03;
+
+/// The scale of an altitude set's crowding toward μs = 0 ([`twilight_axis`]).
+const ALTITUDE_CROWD: f64 = 0.1;
 
 /// Builds the moments over (r, μs) for each channel group of `groups` (its coefficients and
 /// transmittance to the sun): the rings, the rays' segments and the sun's geometry along
@@ -172,14 +186,14 @@ pub fn build(
     media: &Media,
     groups: &[(&GroupCoefficients, &SunTransmittance)],
     spec: &TransferSpec,
-    mu_s_range: (f64, f64),
+    (mu_s_range, sun_at_observer): ((f64, f64), Option<f64>),
 ) -> Vec<Transfer> {
     let ng = groups.len();
     let template = Transfer {
         shell: *shell,
         n_r: spec.r,
         n_mu_s: spec.mu_s,
-        sun_axis: SunRange::new(mu_s_range, twilight_crowding(mu_s_range)),
+        sun_axis: twilight_axis(mu_s_range, sun_at_observer),
         texels: Vec::new(),
         mie_k: if media.mie.is_some() {
             mie_legendre(media.mie_g)
