@@ -13,7 +13,7 @@
 use super::coords::{Lookup, clamp_nu};
 use super::medium::{Columns, GroupCoefficients, Media, transmittance_of};
 use super::multiple::IrradianceTable;
-use super::segments::{Segment, cut_ray, segment_weights};
+use super::segments::{Segment, Spacing, cut_ray_spaced, segment_weights};
 use super::single::{self, SingleScattering};
 use super::skyview::{Components, Shape, SkyView, Viewpoint};
 use super::table::Table4;
@@ -74,11 +74,10 @@ impl<'a> Row<'a> {
         shell: &Shell,
         media: &Media,
         groups: &[SceneGroup<'a>],
-        r: f64,
-        mu: f64,
-        steps: usize,
+        (r, mu): (f64, f64),
+        (steps, spacing): (usize, Spacing),
     ) -> Row<'a> {
-        let (ground, _, segs) = cut_ray(shell, media, r, mu, steps);
+        let (ground, _, segs) = cut_ray_spaced(shell, media, (r, mu), steps, spacing);
         let groups = groups
             .iter()
             .map(|sg| {
@@ -244,6 +243,23 @@ impl SceneTables<'_> {
     }
 }
 
+/// How a view's ray is cut: crowded toward its lowest point by day, where the air is densest;
+/// evenly once the sun is below the observer's horizon (μs < 0) in a sky without a
+/// forward-lobe grid, as the light then comes from the lit upper part of the ray. Against the
+/// same scene plan on 320 crowded segments (`earth`, `balanced`, 40 segments, suns 91°–100°
+/// from 2 m, 2 km and 30 km), even segments took sun 96° from 2.0 / 1.5 / 6.6 % RMS to 1.1 /
+/// 0.9 / 2.7 %, and the stored reference's sky at 96° from 5.4 / 7.3 / 2.3 % to 4.7 / 6.6 /
+/// 2.2 % (docs/accuracy.md, "Scene sizes by the error budget"). A haze keeps the crowding:
+/// its layer is where its light is.
+fn row_spacing(medium: &SceneTables, mu_s: f64) -> Spacing {
+    let lobe = medium.groups.iter().any(|g| g.lobe_density.is_some());
+    if mu_s < 0.0 && !lobe {
+        Spacing::Even
+    } else {
+        Spacing::TowardLowest
+    }
+}
+
 /// Fills the sky-view table of the observer at radius `r` with the sun at zenith cosine
 /// `mu_s`: `(half, azimuth)` texels, `steps` segments per ray, the ground half only with
 /// `ground_views`.
@@ -268,7 +284,15 @@ pub fn skyview(
     SkyView::fill_rows(
         at,
         shape,
-        |mu| Row::new(medium.shell, medium.media, medium.groups, r, mu, steps),
+        |mu| {
+            Row::new(
+                medium.shell,
+                medium.media,
+                medium.groups,
+                (r, mu),
+                (steps, row_spacing(medium, mu_s)),
+            )
+        },
         |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {
             medium.view(row, (r, mu_s), (v, sun), out)
         },
@@ -307,7 +331,14 @@ pub fn altitude_skyview(lut: &super::LutSet, r: f64, mu_s: f64, size: (usize, us
 pub fn components_at(lut: &super::LutSet, r: f64, view: DVec3, sun: DVec3, out: &mut [Components]) {
     with_medium(lut, |m| {
         let mu = view.y.clamp(-1.0, 1.0);
-        let row = Row::new(m.shell, m.media, m.groups, r, mu, altitude_steps(lut));
+        let spacing = row_spacing(m, sun.y);
+        let row = Row::new(
+            m.shell,
+            m.media,
+            m.groups,
+            (r, mu),
+            (altitude_steps(lut), spacing),
+        );
         m.view(&row, (r, sun.y.clamp(-1.0, 1.0)), (view, sun), out);
     })
 }

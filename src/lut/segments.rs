@@ -61,6 +61,28 @@ impl Segment {
 /// the sun's transmittance at a segment's middle stands for a layer whose light comes from
 /// its bottom, and a haze's single scattering comes out high.)
 pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<Segment>) {
+    segments_spaced(media, (r, mu, d), n, Spacing::TowardLowest, out);
+}
+
+/// How [`segments_spaced`] places a ray's segments.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Spacing {
+    /// Crowded quadratically toward the ray's lowest point ([`segments`]).
+    TowardLowest,
+    /// Of equal length on each side of the lowest point: for a twilight view, whose light
+    /// comes from the lit upper part of the ray, which the crowding leaves to a few long
+    /// segments.
+    Even,
+}
+
+/// [`segments`] with the segments placed by `spacing`.
+pub fn segments_spaced(
+    media: &Media,
+    (r, mu, d): (f64, f64, f64),
+    n: usize,
+    spacing: Spacing,
+    out: &mut Vec<Segment>,
+) {
     out.clear();
     let n = n.max(1);
     let rb = media.bottom_radius;
@@ -75,14 +97,19 @@ pub fn segments(media: &Media, r: f64, mu: f64, d: f64, n: usize, out: &mut Vec<
         (((s_p / d) * n as f64).round() as usize).clamp(1, n - 1)
     };
     let n_after = n - n_before;
-    // Boundary k of n: dense near s_p on both sides.
+    // Boundary k of n: dense near s_p on both sides, or even on each side.
+    let even = spacing == Spacing::Even;
     let boundary = |k: usize| -> f64 {
         if k <= n_before {
             let u = k as f64 / n_before.max(1) as f64;
-            s_p * (1.0 - (1.0 - u) * (1.0 - u))
+            if even {
+                s_p * u
+            } else {
+                s_p * (1.0 - (1.0 - u) * (1.0 - u))
+            }
         } else {
             let u = (k - n_before) as f64 / n_after.max(1) as f64;
-            s_p + (d - s_p) * u * u
+            s_p + (d - s_p) * if even { u } else { u * u }
         }
     };
     let mut s0 = 0.0;
@@ -111,10 +138,21 @@ pub fn cut_ray(
     mu: f64,
     steps: usize,
 ) -> (bool, f64, Vec<Segment>) {
+    cut_ray_spaced(shell, media, (r, mu), steps, Spacing::TowardLowest)
+}
+
+/// [`cut_ray`] with the segments placed by `spacing`.
+pub fn cut_ray_spaced(
+    shell: &Shell,
+    media: &Media,
+    (r, mu): (f64, f64),
+    steps: usize,
+    spacing: Spacing,
+) -> (bool, f64, Vec<Segment>) {
     let ground = ray_hits_sphere(r, mu, shell.bottom_radius);
     let d = integrated_length(shell, r, mu, ground);
     let mut segs = Vec::with_capacity(steps);
-    segments(media, r, mu, d, steps, &mut segs);
+    segments_spaced(media, (r, mu, d), steps, spacing, &mut segs);
     (ground, d, segs)
 }
 
@@ -142,5 +180,44 @@ pub fn total_transmittance(g: &GroupCoefficients, segs: &[Segment]) -> Vec4 {
     match segs.last() {
         Some(s) => transmittance_of(g.optical_depth(s.columns_before + s.columns)),
         None => Vec4::ONE,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atmosphere::{Atmosphere, preset};
+
+    /// Both spacings cover the ray exactly; even segments are of one length on each side of
+    /// a perigee, the crowded ones shortest at the lowest point.
+    #[test]
+    fn even_and_crowded_segments_cover_the_ray() {
+        let a = Atmosphere::new(&preset("earth").expect("preset")).expect("valid");
+        let media = Media::new(&a);
+        let r = a.bottom_radius + 2000.0;
+        for (mu, d) in [(0.3, 150_000.0), (-0.01, 400_000.0)] {
+            for spacing in [Spacing::Even, Spacing::TowardLowest] {
+                let mut segs = Vec::new();
+                segments_spaced(&media, (r, mu, d), 40, spacing, &mut segs);
+                let total: f64 = segs.iter().map(|s| s.ds).sum();
+                assert!((total / d - 1.0).abs() < 1e-12, "{spacing:?} {total}");
+                let s_p = (-r * mu).clamp(0.0, d);
+                let side = |s: &&Segment| s.d_mid < s_p;
+                for part in [
+                    segs.iter().filter(side).collect::<Vec<_>>(),
+                    segs.iter().filter(|s| !side(s)).collect(),
+                ] {
+                    let (lo, hi) = part.iter().fold((f64::MAX, 0.0f64), |(lo, hi), s| {
+                        (lo.min(s.ds), hi.max(s.ds))
+                    });
+                    if spacing == Spacing::Even && !part.is_empty() {
+                        assert!(hi / lo - 1.0 < 1e-9, "{mu}: {lo} {hi}");
+                    }
+                }
+            }
+        }
+        let mut crowded = Vec::new();
+        segments(&media, r, 0.3, 150_000.0, 40, &mut crowded);
+        assert!(crowded[0].ds * 10.0 < crowded[39].ds);
     }
 }
