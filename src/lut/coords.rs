@@ -177,7 +177,8 @@ pub struct SunRange {
     hi: f64,
     crowd: f64,
     centre: f64,
-    /// `asinh(lo / crowd)` and `asinh(hi / crowd) − asinh(lo / crowd)`.
+    /// `w(lo)` and `w(hi) − w(lo)`, `w(μs) = asinh((μs − centre) / crowd)`: kept, as every
+    /// lookup would otherwise take two more.
     warp_lo: f64,
     warp_span: f64,
 }

@@ -75,12 +75,10 @@ impl Quality {
     /// zenith cosine `mu_s` at the observer in a sky with a forward-lobe grid or without.
     ///
     /// With the sun above the horizon and no lobe grid, two thirds of the azimuth texels, 24
-    /// at least: the components are stored without their phase functions, so by day they
-    /// change slowly with the azimuth from the sun (`earth`, `balanced`, 24 against 36
-    /// texels: the same luminance within 0.001 % RMS of a 181-texel table on a 2° × 3° grid
-    /// of views from 2 m, 2 km and 30 km, suns 0°–90°; docs/accuracy.md, "Scene sizes by
-    /// the error budget"). Not in twilight, where the Earth's shadow seen from 30 km has azimuthal
-    /// structure (sun 94°: worst view 3.2 → 6.1 % with 24 texels), nor where the gathered
+    /// at least (the fewest measured): the components are stored without their phase
+    /// functions, so by day they change slowly with the azimuth from the sun
+    /// (docs/accuracy.md, "Scene sizes by the error budget"). Not in twilight, where the
+    /// Earth's shadow seen from high up has azimuthal structure, nor where the gathered
     /// forward lobe peaks toward the sun.
     pub fn skyview(self, mu_s: f64, lobe: bool) -> (usize, usize) {
         let (half, azimuth) = match self {
@@ -169,8 +167,8 @@ impl Quality {
                 irradiance_mu_s_range: EVERY_SUN,
                 transfer: Some(TransferSpec {
                     r: 24,
-                    // 6 by day: the same luminance as 8 within 0.003 % RMS (docs/accuracy.md,
-                    // "Scene sizes by the error budget"); twilight takes its own count.
+                    // 6 by day, as good as 8 (docs/accuracy.md, "Scene sizes by the error
+                    // budget"); twilight takes its own count.
                     mu_s: 6,
                     directions: (16, 12),
                     steps: 24,

@@ -245,14 +245,11 @@ impl SceneTables<'_> {
 
 /// How a view's ray is cut: crowded toward its lowest point by day, where the air is densest;
 /// evenly once the sun is below the observer's horizon (μs < 0) in a sky without a
-/// forward-lobe grid, as the light then comes from the lit upper part of the ray. Against the
-/// same scene plan on 320 crowded segments (`earth`, `balanced`, 40 segments, suns 91°–100°
-/// from 2 m, 2 km and 30 km), even segments took sun 96° from 2.0 / 1.5 / 6.6 % RMS to 1.1 /
-/// 0.9 / 2.7 %, and the stored reference's sky at 96° from 5.4 / 7.3 / 2.3 % to 4.7 / 6.6 /
-/// 2.2 % (docs/accuracy.md, "Scene sizes by the error budget"). A haze keeps the crowding:
-/// its layer is where its light is.
+/// forward-lobe grid, as the light then comes from the lit upper part of the ray (measured in
+/// docs/accuracy.md, "Scene sizes by the error budget"). A haze keeps the crowding: its layer
+/// is where its light is.
 fn row_spacing(medium: &SceneTables, mu_s: f64) -> Spacing {
-    let lobe = medium.groups.iter().any(|g| g.lobe_density.is_some());
+    let lobe = super::lobe::grid_of(medium.groups.iter().map(|g| g.lobe_density)).is_some();
     if mu_s < 0.0 && !lobe {
         Spacing::Even
     } else {
@@ -281,6 +278,7 @@ pub fn skyview(
         groups: medium.groups.len(),
         ground_views,
     };
+    let spacing = row_spacing(medium, mu_s);
     SkyView::fill_rows(
         at,
         shape,
@@ -290,7 +288,7 @@ pub fn skyview(
                 medium.media,
                 medium.groups,
                 (r, mu),
-                (steps, row_spacing(medium, mu_s)),
+                (steps, spacing),
             )
         },
         |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {

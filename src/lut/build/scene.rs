@@ -130,7 +130,7 @@ pub(super) fn scene(
         );
     }
     let t2 = Instant::now();
-    let lobe_grid = groups.iter().any(|g| g.lobe_density.is_some());
+    let lobe_grid = lobe::grid_of(groups.iter().map(|g| g.lobe_density.as_ref())).is_some();
     let skyview_size = options.quality.skyview(mu_s, lobe_grid);
     let scene_groups: Vec<scene::SceneGroup> = groups.iter().map(scene::SceneGroup::of).collect();
     let medium = scene::SceneTables {

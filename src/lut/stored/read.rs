@@ -53,8 +53,8 @@ impl<'a> In<'a> {
     fn f64(&mut self) -> Result<f64> {
         self.array().map(f64::from_le_bytes)
     }
-    /// A 1-D sun axis ([`SunRange`]): its ends, and its crowding, finite and not negative, or
-    /// the axis would not be monotone.
+    /// A 1-D sun axis ([`SunRange`]): its ends, its crowding (finite and not negative, or the
+    /// axis would not be monotone) and its finite centre.
     fn sun_axis(&mut self) -> Result<SunRange> {
         let range = (self.f64()?, self.f64()?);
         let c = self.f64()?;
@@ -62,7 +62,7 @@ impl<'a> In<'a> {
         if c.is_finite() && c >= 0.0 && centre.is_finite() {
             Ok(SunRange::new(range, c).centred(centre))
         } else {
-            Err(StoredError::Malformed("sun axis crowding"))
+            Err(StoredError::Malformed("sun axis"))
         }
     }
     fn bool(&mut self) -> Result<bool> {

@@ -154,16 +154,11 @@ impl Transfer {
 
 /// A transfer table's sun axis over `(lo, hi)`: even by day (lo ≥ 0.1); a scene's that
 /// reaches twilight crowds its texels toward the scene's own sun `sun_at_observer`
-/// ([`SunRange`]), where the light its views see changes fastest; an altitude set's (every
-/// sun, `None`) toward μs = 0 with a wider scale, as every sunset passes there (its answers
-/// against each sun's own scene plan, `tests/plan.rs`, 2.1 % RMS apart even, 0.43 % crowded
-/// with a scale of 0.1, 0.59 % with 0.2). Against the same scene plan on 64 even texels (`earth`,
-/// `balanced`, observers 2 m, 2 km, 30 km, suns 80°–100°, luminance on a 4° × 6° view
-/// grid): even texels (one per 0.035 of μs) were up to 5.1 % RMS off (sun 93° from the
-/// ground) and 1.9 % RMS over the scenes; crowded at μs = 0 they were worse deep in
-/// twilight (sun 100°: 1.1 → 7.6 %); crowded at the scene's sun with a scale of 0.1 / 0.05 /
-/// 0.03 / 0.02, 0.57 / 0.25 / 0.17 / 0.18 % over the scenes, and with 0.03 every scene
-/// within 0.35 % (docs/accuracy.md, "Scene sizes by the error budget").
+/// ([`SunRange`]), where the light its views see changes fastest (crowding at μs = 0 instead
+/// was worse than even texels deep in twilight); an altitude set's (every sun, `None`)
+/// toward μs = 0 with a wider scale, as every sunset passes there. The scales were chosen
+/// against the same plans with many even texels (docs/accuracy.md, "Scene sizes by the
+/// error budget").
 fn twilight_axis((lo, hi): (f64, f64), sun_at_observer: Option<f64>) -> SunRange {
     match sun_at_observer {
         Some(centre) if lo < 0.1 => SunRange::new((lo, hi), TWILIGHT_CROWD).centred(centre),
