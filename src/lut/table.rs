@@ -10,7 +10,7 @@ use glam::Vec4;
 
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
 #[inline]
-fn axis(x: f64, n: usize) -> (usize, usize, f32) {
+pub(super) fn axis(x: f64, n: usize) -> (usize, usize, f32) {
     if n <= 1 {
         return (0, 0, 0.0);
     }

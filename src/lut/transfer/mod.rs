@@ -107,14 +107,7 @@ impl Transfer {
     /// The interpolated texel at (r, μs), `L₀ / 4π` in place of its logarithm.
     fn texel(&self, r: f64, mu_s: f64) -> Texel {
         let s = &self.shell;
-        let axis = |x: f64, n: usize| -> (usize, usize, f32) {
-            if n <= 1 {
-                return (0, 0, 0.0);
-            }
-            let f = x.clamp(0.0, 1.0) * (n - 1) as f64;
-            let i = (f as usize).min(n - 2);
-            (i, i + 1, (f - i as f64) as f32)
-        };
+        let axis = super::table::axis;
         let (x0, x1, wx) = axis(self.sun_axis.unit(mu_s), self.n_mu_s);
         let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
         let (y0, y1, wy) = axis(y, self.n_r);
