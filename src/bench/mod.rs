@@ -12,6 +12,7 @@ pub mod energy;
 pub mod plot;
 pub mod stored;
 pub mod targets;
+pub mod twilight;
 
 use crate::atmosphere::spectrum::xyz_weights_for;
 use crate::atmosphere::{Atmosphere, AtmosphereSpec};
@@ -52,7 +53,7 @@ pub fn scenes(quick: bool) -> Vec<BenchScene> {
         (
             &["earth", "earth-hazy", "rayleigh-only"],
             &[0.0, 2_000.0, 30_000.0, 400_000.0],
-            &[0.0, 45.0, 80.0, 90.0, 96.0],
+            &[0.0, 45.0, 80.0, 85.0, 90.0, 93.0, 96.0, 99.0, 102.0],
         )
     };
     let mut v = Vec::new();
@@ -147,16 +148,27 @@ const SCORE_FLOOR: f64 = 1e-4;
 /// error column would measure the reference, not the LUT. `views_scored` says how many count.
 const NOISE_CEILING: f64 = 0.05;
 
-/// Twilight references take this many times the paths: light that reaches the eye after the
-/// sun has set comes down rare paths through the lit upper atmosphere.
-const TWILIGHT_PATHS: usize = 4;
+/// Twilight references take this many times the paths, each path estimating its next order
+/// in the lit part of its next ray ([`twilight_estimates`]): light that reaches the eye after
+/// the sun has set comes down rare paths through the lit upper atmosphere.
+const TWILIGHT_PATHS: usize = 2;
 
 /// Seed of every scene's reference.
 const REFERENCE_SEED: u64 = 2026;
 
+/// Whether a scene's reference takes the lit-part estimates
+/// ([`ReferenceOptions::line_estimates`]): from sun 90° on. By day a path's next collision is
+/// nearly always lit and the point estimate does as well for a third of the cost; in
+/// twilight from the ground it leaves most paths dark (sun 96°, views from 2 m: 4–15 times
+/// the variance per unit of time; sun 102°: no light at all from 1024 paths where the lit
+/// part finds it).
+pub fn twilight_estimates(scene: &BenchScene) -> bool {
+    scene.sun_zenith_deg >= 90.0
+}
+
 /// Paths per view of a scene's reference at `paths` by day.
 fn scene_paths(scene: &BenchScene, paths: usize) -> usize {
-    if scene.sun_zenith_deg >= 90.0 {
+    if twilight_estimates(scene) {
         paths * TWILIGHT_PATHS
     } else {
         paths
@@ -183,6 +195,7 @@ fn reference_for(
     let opts = ReferenceOptions {
         paths: scene_paths(scene, paths),
         seed: REFERENCE_SEED,
+        line_estimates: twilight_estimates(scene),
         ..Default::default()
     };
     let refs = radiance_many(atm, r, &vs, sun.to_array(), &opts);

@@ -36,6 +36,11 @@ pub struct StoredScene {
     pub sun_zenith_deg: f64,
     /// Monte Carlo paths per view (orders ≥ 2; order 1 is an adaptive quadrature).
     pub paths: usize,
+    /// Whether its paths estimated each next order in the lit part of the next ray
+    /// ([`crate::reference::ReferenceOptions::line_estimates`]); files made before that
+    /// estimator hold none.
+    #[serde(default)]
+    pub lit_estimates: bool,
     /// cd·m⁻², per view.
     pub luminance: Vec<f64>,
     pub luminance_std_error: Vec<f64>,
@@ -53,7 +58,8 @@ pub struct StoredReference {
     /// Seconds it took.
     pub seconds: f64,
     pub seed: u64,
-    /// Paths per view by day; twilight scenes (sun ≥ 90°) take `twilight_factor` times more.
+    /// Paths per view by day; twilight scenes (sun ≥ 90°) take `twilight_factor` times more,
+    /// with lit-part estimates (each scene records its own).
     pub paths: usize,
     pub twilight_factor: usize,
     /// The views, as unit vectors (y up, the sun at azimuth 90°).
@@ -120,10 +126,14 @@ pub fn score(lut: &LutSet, stored: &StoredReference, scene: &BenchScene) -> Opti
 }
 
 /// Computes the reference for every scene of the bench (`quick`: its quick subset) at
-/// `paths` per view, `progress(done, total, what)` after each scene.
+/// `paths` per view, `progress(done, total, what)` after each scene. With `keep`, a stored
+/// reference, each scene it holds made as this code would make it (the same paths and
+/// estimator) is taken from it as it is and only the others are computed (a new scene added
+/// to the bench costs its own reference, not the whole set's again).
 pub fn compute(
     quick: bool,
     paths: usize,
+    keep: Option<StoredReference>,
     command: String,
     made_by: String,
     mut progress: impl FnMut(usize, usize, &str),
@@ -134,6 +144,19 @@ pub fn compute(
     let mut out = Vec::with_capacity(all.len());
     let mut atmospheres: Vec<(&str, Atmosphere)> = Vec::new();
     for (i, scene) in all.iter().enumerate() {
+        let made_alike = |s: &&StoredScene| {
+            s.paths == super::scene_paths(scene, paths)
+                && s.lit_estimates == super::twilight_estimates(scene)
+        };
+        if let Some(kept) = keep
+            .as_ref()
+            .and_then(|k| k.scene(scene))
+            .filter(made_alike)
+        {
+            out.push(kept.clone());
+            progress(i + 1, all.len(), &scene.name());
+            continue;
+        }
         if !atmospheres.iter().any(|(f, _)| *f == scene.family) {
             let spec = AtmosphereSpec::Preset {
                 preset: scene.family.to_string(),
@@ -150,16 +173,27 @@ pub fn compute(
             altitude_m: scene.altitude_m,
             sun_zenith_deg: scene.sun_zenith_deg,
             paths: super::scene_paths(scene, paths),
+            lit_estimates: super::twilight_estimates(scene),
             luminance: r.luminance,
             luminance_std_error: r.noise,
         });
         progress(i + 1, all.len(), &scene.name());
     }
+    let seconds = t0.elapsed().as_secs_f64();
+    // What made a grown file: every command in turn, every version that ran one.
+    let (made_by, command, seconds) = match keep {
+        Some(k) => (
+            format!("{}; then {made_by}", k.made_by),
+            format!("{}; then {command}", k.command),
+            k.seconds + seconds,
+        ),
+        None => (made_by, command, seconds),
+    };
     Ok(StoredReference {
         reference_version: REFERENCE_VERSION,
         made_by,
         command,
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds,
         seed: super::REFERENCE_SEED,
         paths,
         twilight_factor: super::TWILIGHT_PATHS,
@@ -206,6 +240,63 @@ mod tests {
         let e = StoredReference::read(&path).expect_err("another view grid");
         assert!(e.contains("view grid"), "{e}");
         let _ = std::fs::remove_file(&path);
+    }
+
+    /// Adding to a stored reference keeps the scenes it holds that were made as this code
+    /// makes them, value for value, and computes the bench's others and those made otherwise.
+    #[test]
+    fn adding_keeps_the_stored_scenes_and_computes_the_others() {
+        let views = view_grid();
+        let quick = scenes(true);
+        let fake = |s: &BenchScene| StoredScene {
+            family: s.family.to_string(),
+            altitude_m: s.altitude_m,
+            sun_zenith_deg: s.sun_zenith_deg,
+            paths: super::super::scene_paths(s, 2),
+            lit_estimates: super::super::twilight_estimates(s),
+            luminance: vec![1.0; views.len()],
+            luminance_std_error: vec![0.5; views.len()],
+        };
+        let keep = StoredReference {
+            reference_version: REFERENCE_VERSION,
+            made_by: "before".into(),
+            command: "first".into(),
+            seconds: 1.0,
+            seed: 1,
+            paths: 2,
+            twilight_factor: super::super::TWILIGHT_PATHS,
+            views: views.iter().map(|v| v.to_array()).collect(),
+            // Every quick scene but the first, a day scene; the second made at other paths.
+            scenes: quick[1..]
+                .iter()
+                .enumerate()
+                .map(|(i, s)| StoredScene {
+                    paths: if i == 0 { 3 } else { fake(s).paths },
+                    ..fake(s)
+                })
+                .collect(),
+        };
+        let grown = compute(
+            true,
+            2,
+            Some(keep),
+            "second".into(),
+            "after".into(),
+            |_, _, _| {},
+        )
+        .expect("grown");
+        assert_eq!(grown.scenes.len(), quick.len());
+        assert_eq!(grown.command, "first; then second");
+        assert_eq!(grown.made_by, "before; then after");
+        for (i, scene) in quick.iter().enumerate() {
+            let st = grown.scene(scene).expect("every quick scene");
+            let kept = st.luminance.iter().all(|&l| l == 1.0);
+            assert_eq!(kept, i > 1, "{}", scene.name());
+        }
+        // The computed one is a reference: finite, non-negative, and light in the sky.
+        let new = grown.scene(&quick[0]).expect("first");
+        assert!(new.luminance.iter().all(|l| l.is_finite() && *l >= 0.0));
+        assert!(new.luminance.iter().any(|&l| l > 0.0));
     }
 
     /// The repository's stored reference is readable by this code, covers every scene of the

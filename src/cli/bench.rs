@@ -46,6 +46,11 @@ pub struct BenchArgs {
     /// truth (48 wavelengths), sun 0°–102°, from the ground and from 30 km.
     #[arg(long)]
     pub colour_only: bool,
+    /// Only sunset and twilight: every stored scene with the sun 80°–102° from the zenith,
+    /// full set and scene plan, against the stored reference (no Monte Carlo; a few minutes).
+    /// `--svg` and `--markdown` write its plot and tables, `--json` its rows.
+    #[arg(long)]
+    pub twilight_only: bool,
     /// Choose a spectral sampling of this many wavelengths for the Earth presets: fit the
     /// wavelengths and their XYZ weights to the dense spectra and print them.
     #[arg(long)]
@@ -92,6 +97,27 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         }
     };
     let bar = progress_bar()?;
+    if a.twilight_only {
+        let Some(stored) = &opts.stored else {
+            return Err("--twilight-only scores against a stored reference; none was read".into());
+        };
+        let qualities = if a.quality.is_empty() {
+            vec![Quality::Balanced]
+        } else {
+            a.quality.clone()
+        };
+        let rows = bench::twilight::run(stored, &qualities, |done, total, what| {
+            show(&bar, done, total, what)
+        })?;
+        bar.finish_and_clear();
+        let table = bench::twilight::markdown(&rows);
+        println!("{table}");
+        if let Some(note) = &stored_note {
+            println!("{note}");
+        }
+        write_outputs(&a, &rows, || bench::twilight::svg(&rows), &table)?;
+        return Ok(());
+    }
     if a.aerial_only {
         let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
         let paths = a.reference_paths.unwrap_or(paths);
@@ -168,17 +194,35 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             opts.reference_paths
         ),
     }
+    write_outputs(
+        &a,
+        &rows,
+        || bench::plot::error_vs_time_svg(&rows),
+        &format!("{summary}\n{table}\n{targets}"),
+    )
+}
+
+/// Writes the files `--json`, `--svg` and `--markdown` name.
+fn write_outputs<T: serde::Serialize>(
+    a: &BenchArgs,
+    rows: &T,
+    svg: impl FnOnce() -> String,
+    markdown: &str,
+) -> Result<(), String> {
+    let write = |p: &PathBuf, text: &str| {
+        std::fs::write(p, text).map_err(|e| format!("{}: {e}", p.display()))
+    };
     if let Some(p) = &a.json {
-        let text = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
-        std::fs::write(p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+        write(
+            p,
+            &serde_json::to_string_pretty(rows).map_err(|e| e.to_string())?,
+        )?;
     }
     if let Some(p) = &a.svg {
-        std::fs::write(p, bench::plot::error_vs_time_svg(&rows))
-            .map_err(|e| format!("{}: {e}", p.display()))?;
+        write(p, &svg())?;
     }
     if let Some(p) = &a.markdown {
-        std::fs::write(p, format!("{summary}\n{table}\n{targets}"))
-            .map_err(|e| format!("{}: {e}", p.display()))?;
+        write(p, markdown)?;
     }
     Ok(())
 }

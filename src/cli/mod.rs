@@ -207,6 +207,10 @@ pub struct ReferenceArgs {
     /// Monte Carlo paths per view by day (twilight scenes take four times as many).
     #[arg(long, default_value_t = 2048)]
     pub paths: usize,
+    /// Keep the scenes already stored in DIR and compute only the bench's others (at the
+    /// same `--paths` as the stored ones).
+    #[arg(long)]
+    pub add: bool,
 }
 
 /// `skyserve reference`: the bench's reference for every scene, computed once and written
@@ -214,22 +218,29 @@ pub struct ReferenceArgs {
 pub fn reference(a: ReferenceArgs, made_by: &str) -> Result<(), String> {
     use skyserve::bench::stored;
     let command = format!(
-        "skyserve reference --out {}{} --paths {}",
+        "skyserve reference --out {}{} --paths {}{}",
         a.out.display(),
         if a.quick { " --quick" } else { "" },
-        a.paths
+        a.paths,
+        if a.add { " --add" } else { "" }
     );
+    let path = a.out.join(stored::FILE_NAME);
+    let keep = if a.add {
+        Some(stored::StoredReference::read(&path)?)
+    } else {
+        None
+    };
     let bar = progress_bar()?;
     let s = stored::compute(
         a.quick,
         a.paths.max(2),
+        keep,
         command,
         made_by.to_string(),
         |done, total, what| show(&bar, done, total, what),
     )?;
     bar.finish_and_clear();
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let path = a.out.join(stored::FILE_NAME);
     let text = serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?;
     std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     println!(

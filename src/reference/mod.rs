@@ -67,6 +67,11 @@ pub struct ReferenceOptions {
     /// `Some(d)`: the light scattered into the first `d` metres of the view only (aerial
     /// perspective: a segment from the observer to a point), nothing from beyond it.
     pub segment_m: Option<f64>,
+    /// Estimate each path's next order at a point drawn in the lit part of its next ray
+    /// instead of at its next collision ([`montecarlo::view_path`]): the same expectation,
+    /// less noise where most of the air a path reaches is in the planet's shadow (twilight),
+    /// for one more ray through the medium per vertex.
+    pub line_estimates: bool,
 }
 
 impl Default for ReferenceOptions {
@@ -77,6 +82,7 @@ impl Default for ReferenceOptions {
             max_orders: None,
             quadrature_tolerance: 1e-5,
             segment_m: None,
+            line_estimates: false,
         }
     }
 }
@@ -195,7 +201,8 @@ pub fn radiance_monte_carlo(
                 dir: view,
                 limit: opts.segment_m.unwrap_or(f64::INFINITY),
             };
-            montecarlo::view_path(&m, ray, sun, first_order..=last, &mut rng, &mut out);
+            let light = (sun, opts.line_estimates);
+            montecarlo::view_path(&m, ray, light, first_order..=last, &mut rng, &mut out);
             out
         })
         .collect();

@@ -314,6 +314,196 @@ fn nee_ground(m: &Media, ev: &Event, sun: DVec3, rng: &mut Rng, out: &mut [f64])
     }
 }
 
+/// Radii of the shadows a lit-part estimate samples outside of, beyond the planet's own (its
+/// umbra less the penumbra): a point just outside the planet's shadow sees the sun through
+/// the densest air, so most of the light comes from above the shadow of a sphere a little
+/// larger than the planet.
+const LIT_LAYERS_M: [f64; 3] = [8_000.0, 18_000.0, 35_000.0];
+
+/// How often [`nee_lit`] draws in each cylinder's lit part (of those holding any mass): half
+/// the time the planet's own, whose lit part holds all the light (a sunset's light comes
+/// mostly from low air where the sun is still up), the rest above the larger shadows (a
+/// twilight's from high air: a point just outside the planet's shadow sees the sun through
+/// the densest air). docs/accuracy.md has the noise of each choice.
+const LIT_MIXTURE: [f64; 4] = [0.5, 1.0 / 6.0, 1.0 / 6.0, 1.0 / 6.0];
+
+/// The radii of the shadow cylinders of [`nee_lit`]'s mixture: the planet's less the
+/// penumbra (every point outside it sees part of the solar disc or none of the light is
+/// missed: the penumbra reaches `√(r_top² − R²) · tan α` inside the umbra's edge within the
+/// atmosphere), then those of [`LIT_LAYERS_M`].
+fn shadow_radii(m: &Media) -> [f64; 4] {
+    let reach = ((m.top - m.bottom) * (m.top + m.bottom)).max(0.0).sqrt();
+    let umbra = m.bottom - 1.01 * reach * m.sun_radius.tan() - 1.0;
+    [
+        umbra,
+        m.bottom + LIT_LAYERS_M[0],
+        m.bottom + LIT_LAYERS_M[1],
+        m.bottom + LIT_LAYERS_M[2],
+    ]
+}
+
+/// Whether the point y lies in the shadow cylinder of `radius` behind the planet.
+fn in_shadow(y: DVec3, sun: DVec3, radius: f64) -> bool {
+    y.dot(sun) < 0.0 && (y - sun * y.dot(sun)).length() < radius
+}
+
+/// The parts of the ray from `x` along `dir` within `[s0, s1]` outside the shadow cylinder
+/// of `radius` (axis through the centre along the sun).
+fn lit_intervals(
+    (x, dir): (DVec3, DVec3),
+    sun: DVec3,
+    radius: f64,
+    (s0, s1): (f64, f64),
+) -> Vec<(f64, f64)> {
+    // |x⊥ + s dir⊥|² = radius², ⊥ perpendicular to the sun.
+    let (xp, vp) = (x - sun * x.dot(sun), dir - sun * dir.dot(sun));
+    let mut cuts = vec![s0];
+    let a = vp.length_squared();
+    if a > 1e-24 {
+        let b = xp.dot(vp) / a;
+        let c = (xp.length_squared() - radius * radius) / a;
+        let disc = b * b - c;
+        if disc > 0.0 {
+            let q = disc.sqrt();
+            cuts.extend([-b - q, -b + q].into_iter().filter(|&t| t > s0 && t < s1));
+        }
+    }
+    cuts.push(s1);
+    cuts.windows(2)
+        .map(|w| (w[0], w[1]))
+        .filter(|&(a, b)| b > a && !in_shadow(x + dir * (0.5 * (a + b)), sun, radius))
+        .collect()
+}
+
+/// One lit part of a ray: its bounds, and per channel the optical depth at its start and its
+/// collision mass `T(a) − T(b)`.
+struct Span {
+    a: f64,
+    b: f64,
+    tau_a: Vec<f64>,
+    mass: Vec<f64>,
+}
+
+/// The expectation, over the next collision, of that collision's NEE, estimated with one point
+/// drawn in the lit part of the next ray only, for a path leaving `x` along `dir` with weight
+/// `w`: `out_c += w_c T_c(x→y) Σ_j μs_{j,c}(y) p_j E_c T_c(y→sun) / q(y)`. The density `q`
+/// is a mixture: a shadow cylinder of [`shadow_radii`] drawn uniformly among those whose lit
+/// part holds any collision mass, then within its lit part `μe_k T_k / M_k` for a channel k
+/// drawn ∝ w (one-sample MIS over channels and cylinders, as [`camera_flight`] over
+/// channels). Every point that sees the sun lies outside the first cylinder, so `q > 0`
+/// wherever the NEE is. Where the ray ends on the ground, the ground's NEE times
+/// `T(x→ground)` is added: the expectation of the ground collision's.
+fn nee_lit(
+    m: &Media,
+    (x, dir): (DVec3, DVec3),
+    w: &[f64],
+    sun: DVec3,
+    rng: &mut Rng,
+    out: &mut [f64],
+) {
+    let n = m.channels;
+    let line = Line::from_point(x, dir);
+    let Some(seg) = segment(&line, m.bottom, m.top) else {
+        return;
+    };
+    let track = Track::new(m, line, seg);
+    if seg.ground {
+        let total = track.total();
+        let u: Vec<f64> = (0..n)
+            .map(|c| w[c] * (-m.optical_depth(c, &total)).exp())
+            .collect();
+        let ground = Event {
+            kind: Kind::Ground,
+            x: on_ground(m, x + dir * seg.s1),
+            u,
+            d: [0.0; SLOTS],
+        };
+        nee_ground(m, &ground, sun, rng, out);
+    }
+    if !m.any_scattering() {
+        return;
+    }
+    let tau_at = |c: usize, s: f64| m.optical_depth(c, &track.columns_at(m, s));
+    let radii = shadow_radii(m);
+    // Per cylinder: its lit spans, and per channel their total mass.
+    let layers: Vec<(Vec<Span>, Vec<f64>)> = radii
+        .iter()
+        .map(|&radius| {
+            let spans: Vec<Span> = lit_intervals((x, dir), sun, radius, (seg.s0, seg.s1))
+                .into_iter()
+                .map(|(a, b)| {
+                    let tau_a: Vec<f64> = (0..n).map(|c| tau_at(c, a)).collect();
+                    let mass = (0..n)
+                        .map(|c| {
+                            let dtau = (tau_at(c, b) - tau_a[c]).max(0.0);
+                            (-tau_a[c]).exp() * -(-dtau).exp_m1()
+                        })
+                        .collect();
+                    Span { a, b, tau_a, mass }
+                })
+                .collect();
+            let total = (0..n)
+                .map(|c| spans.iter().map(|sp| sp.mass[c]).sum())
+                .collect();
+            (spans, total)
+        })
+        .collect();
+    // Channel k ∝ w among those with mass in the widest lit part (every other is inside it).
+    let q: Vec<f64> = (0..n)
+        .map(|c| {
+            if layers[0].1[c] > 0.0 {
+                w[c].max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let qsum: f64 = q.iter().sum();
+    if !positive(qsum) {
+        return;
+    }
+    let k = pick(&q, rng.uniform() * qsum);
+    let mix = LIT_MIXTURE;
+    let beta = |c: usize, i: usize| if layers[i].1[c] > 0.0 { mix[i] } else { 0.0 };
+    let live = |c: usize| (0..layers.len()).map(|i| beta(c, i)).sum::<f64>();
+    let which: Vec<f64> = (0..layers.len()).map(|i| beta(k, i)).collect();
+    let layer = &layers[pick(&which, rng.uniform() * live(k))];
+    let masses: Vec<f64> = layer.0.iter().map(|sp| sp.mass[k]).collect();
+    let span = &layer.0[pick(&masses, rng.uniform() * layer.1[k])];
+    // τ* = τ(a) − ln(1 − ξ (1 − e^{−Δτ})) inside the span, stable for thin ones.
+    let dtau_mass = span.mass[k] / (-span.tau_a[k]).exp();
+    let tau_star = span.tau_a[k] - (-(rng.uniform() * dtau_mass)).ln_1p();
+    let s = track
+        .invert(m, k, tau_star.min(m.optical_depth(k, &track.total())))
+        .clamp(span.a, span.b);
+    let mut t = vec![0.0; n];
+    m.transmittance(&track.columns_at(m, s), &mut t);
+    let d = m.densities(line.radius(s) - m.bottom);
+    let y = x + dir * s;
+    // The mixture's density at s: Σ_c π_c Σ_cylinders (1/live_c) 1[s lit] μe_c T_c / M_c.
+    let pdf = (0..n)
+        .filter(|&c| q[c] > 0.0)
+        .map(|c| {
+            let lit: f64 = (0..layers.len())
+                .filter(|&i| layers[i].1[c] > 0.0 && !in_shadow(y, sun, radii[i]))
+                .map(|i| beta(c, i) / layers[i].1[c])
+                .sum();
+            q[c] * m.extinction(c, &d) * t[c] * lit / live(c)
+        })
+        .sum::<f64>()
+        / qsum;
+    if !positive(pdf) {
+        return;
+    }
+    let ev = Event {
+        kind: Kind::Volume,
+        x: above_ground(m, y),
+        u: (0..n).map(|c| w[c] * t[c] / pdf).collect(),
+        d,
+    };
+    nee_volume(m, &ev, dir, sun, rng, out);
+}
+
 /// The sampling pdf of slot j's direction distribution.
 fn sampling_pdf(phase: Phase, cos: f64) -> f64 {
     match phase {
@@ -387,6 +577,13 @@ pub(crate) struct ViewRay {
 /// One camera path along `ray` (from its eye, at most its limit long): adds to `out` (zeroed first) the NEE estimates of
 /// the scattering `orders` `first ..= last` (vertex n gives order n: vertex 1 is the first
 /// scattering or ground reflection).
+///
+/// With `lit`, every vertex after choosing its new direction ω adds an estimate of the next
+/// vertex's NEE in expectation instead of leaving it to that vertex's point ([`nee_lit`]):
+/// the same expectation, and in twilight, where most of the air a path reaches lies in the
+/// planet's shadow and a point NEE there is 0, every path that turns toward lit air carries
+/// its light, not only the few whose next collision lands in it. Vertices after the first
+/// then make no point NEE.
 pub(crate) fn view_path(
     m: &Media,
     ViewRay {
@@ -394,7 +591,7 @@ pub(crate) fn view_path(
         dir: view,
         limit,
     }: ViewRay,
-    sun: DVec3,
+    (sun, lit): (DVec3, bool),
     orders: std::ops::RangeInclusive<u32>,
     rng: &mut Rng,
     out: &mut [f64],
@@ -411,11 +608,13 @@ pub(crate) fn view_path(
     let mut dir = view;
     let mut order = 1u32;
     let mut reference: Option<f64> = None;
+    // A vertex's point NEE, unless the vertex before it already counted its expectation.
+    let point_nee = |order: u32| order >= first && (!lit || order == 1);
     loop {
         let w = match ev.kind {
             Kind::Escape => break,
             Kind::Volume => {
-                if order >= first {
+                if point_nee(order) {
                     nee_volume(m, &ev, dir, sun, rng, out);
                 }
                 if order >= last || order >= MAX_VERTICES {
@@ -428,7 +627,7 @@ pub(crate) fn view_path(
                 w
             }
             Kind::Ground => {
-                if order >= first {
+                if point_nee(order) {
                     nee_ground(m, &ev, sun, rng, out);
                 }
                 if order >= last || order >= MAX_VERTICES {
@@ -438,6 +637,9 @@ pub(crate) fn view_path(
                 ev.u.iter().zip(&m.albedo).map(|(u, a)| u * a).collect()
             }
         };
+        if lit && order + 1 >= first {
+            nee_lit(m, (ev.x, dir), &w, sun, rng, out);
+        }
         // The roulette's scale is the throughput leaving the first vertex (a camera path's
         // weights carry the view ray's optical depth).
         let scale = *reference.get_or_insert_with(|| w.iter().fold(0.0f64, |a, &b| a.max(b)));

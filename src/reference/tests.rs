@@ -304,6 +304,71 @@ fn monte_carlo_of_all_orders_agrees_with_quadrature_plus_higher_orders() {
     }
 }
 
+/// The lit-part estimate of each next order (`line_estimates`) has the expectation of the
+/// collision estimate it replaces, by day, over a bright ground and at sunset; and in
+/// twilight, where most paths stay in the planet's shadow, it is the sharper of the two at
+/// the same paths.
+#[test]
+fn lit_estimates_agree_with_collision_estimates_and_are_sharper_in_twilight() {
+    let atm = Atmosphere::from_spec(&AtmosphereSpec::Preset {
+        preset: "earth-rgb".into(),
+    })
+    .expect("earth-rgb");
+    let lit = |paths, seed| ReferenceOptions {
+        line_estimates: true,
+        ..opts(paths, seed, None)
+    };
+    let cases = [
+        ("day, low view", R + 100.0, [0.0, 0.3, 0.954], sun_at(60.0)),
+        (
+            "ground from 5 km",
+            R + 5000.0,
+            [0.3, -0.954, 0.0],
+            sun_at(40.0),
+        ),
+        (
+            "sunset toward the sun",
+            R + 1000.0,
+            [0.995, 0.1, 0.0],
+            sun_at(92.0),
+        ),
+        ("sunset away", R + 1000.0, [-0.985, 0.17, 0.0], sun_at(92.0)),
+    ];
+    for (what, r, view, sun) in cases {
+        let point = radiance_monte_carlo(&atm, r, view, sun, 2, &opts(4096, 21, None), 0);
+        let line = radiance_monte_carlo(&atm, r, view, sun, 2, &lit(4096, 22), 0);
+        for c in 0..3 {
+            let sigma = (point.std_error[c].powi(2) + line.std_error[c].powi(2)).sqrt();
+            let d = (point.mean[c] - line.mean[c]).abs();
+            assert!(
+                d < 4.0 * sigma && sigma < 0.15 * point.mean[c],
+                "{what}, channel {c}: collision {} ± {}, lit {} ± {}",
+                point.mean[c],
+                point.std_error[c],
+                line.mean[c],
+                line.std_error[c]
+            );
+        }
+    }
+    // Sun 96°, the zenith from the ground, 2048 paths: the collision estimate's relative
+    // noise is several times the lit part's (its heavy tail makes its own standard error an
+    // underestimate, so the bound is loose).
+    let (view, sun) = ([0.0, 1.0, 0.0], sun_at(96.0));
+    let point = radiance_monte_carlo(&atm, R, view, sun, 2, &opts(2048, 23, None), 0);
+    let line = radiance_monte_carlo(&atm, R, view, sun, 2, &lit(2048, 23), 0);
+    for c in 0..3 {
+        let (p, l) = (
+            point.std_error[c] / point.mean[c],
+            line.std_error[c] / line.mean[c],
+        );
+        println!("channel {c}: relative noise lit {l:.3}, collision {p:.3}");
+        assert!(
+            l < 0.6 * p,
+            "channel {c}: relative noise lit {l}, collision {p}"
+        );
+    }
+}
+
 #[test]
 fn ground_bounce_order_two_matches_the_thin_limit() {
     // Thin Rayleigh layer on a near-flat planet, sun and view at the zenith, ground albedo a.

@@ -185,7 +185,7 @@ fn camera_bin_mean(atm: &Atmosphere, mu_s: f64, bin: &ViewBin, o: &ReferenceOpti
                 dir: view,
                 limit: f64::INFINITY,
             };
-            montecarlo::view_path(&m, ray, sun, 1..=u32::MAX, &mut rng, &mut out);
+            montecarlo::view_path(&m, ray, (sun, false), 1..=u32::MAX, &mut rng, &mut out);
             out.into_iter()
         })
         .collect();
