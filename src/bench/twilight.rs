@@ -155,6 +155,11 @@ pub fn markdown(rows: &[TwilightRow]) -> String {
                 s += &format!("| {} km, {domain} |", h / 1000.0);
                 for c in line {
                     s += &match c {
+                        // No sky view scored (from space every view of the bench sees
+                        // the planet or black space): the ground's figure alone.
+                        Some(r) if r.views_scored > 0 && r.sky_max == 0.0 => {
+                            format!(" — ({:.1}) |", 100.0 * r.ground_rms)
+                        }
                         Some(r) if r.views_scored > 0 => {
                             let ground = if r.ground_rms > 0.0 {
                                 format!(" ({:.1})", 100.0 * r.ground_rms)
@@ -187,10 +192,10 @@ pub fn markdown(rows: &[TwilightRow]) -> String {
     s
 }
 
-const W: f64 = 640.0;
+const W: f64 = 700.0;
 const H: f64 = 420.0;
 const LEFT: f64 = 70.0;
-const RIGHT: f64 = 190.0;
+const RIGHT: f64 = 240.0;
 const TOP: f64 = 30.0;
 const BOTTOM: f64 = 50.0;
 
@@ -219,6 +224,7 @@ pub fn svg(rows: &[TwilightRow]) -> String {
                                 && &r.quality == quality
                                 && r.sun_zenith_deg == z
                                 && r.views_scored > 0
+                                && r.sky_max > 0.0
                         })
                         .map(|r| 100.0 * r.sky_rms)
                         .fold(0.0, f64::max);

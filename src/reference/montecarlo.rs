@@ -328,9 +328,11 @@ const LIT_LAYERS_M: [f64; 3] = [8_000.0, 18_000.0, 35_000.0];
 const LIT_MIXTURE: [f64; 4] = [0.5, 1.0 / 6.0, 1.0 / 6.0, 1.0 / 6.0];
 
 /// The radii of the shadow cylinders of [`nee_lit`]'s mixture: the planet's less the
-/// penumbra (every point outside it sees part of the solar disc or none of the light is
-/// missed: the penumbra reaches `√(r_top² − R²) · tan α` inside the umbra's edge within the
-/// atmosphere), then those of [`LIT_LAYERS_M`].
+/// penumbra, then those of [`LIT_LAYERS_M`]. A point `d` behind the terminator's plane sees
+/// part of the disc down to `R − d tan α` from the axis, and the atmosphere's points reach
+/// `d = √(r_top² − R²)` (a few percent more at the very top of the night side, where the
+/// sliver of disc such a point could see is seen along a ray grazing the ground, so what
+/// the cylinder leaves out there is dark).
 fn shadow_radii(m: &Media) -> [f64; 4] {
     let reach = ((m.top - m.bottom) * (m.top + m.bottom)).max(0.0).sqrt();
     let umbra = m.bottom - 1.01 * reach * m.sun_radius.tan() - 1.0;
