@@ -425,7 +425,13 @@ fn nee_lit(
     if !m.any_scattering() {
         return;
     }
-    let tau_at = |c: usize, s: f64| m.optical_depth(c, &track.columns_at(m, s));
+    // Optical depths of every channel from x to s: one column quadrature per boundary.
+    let tau_at = |s: f64| {
+        let col = track.columns_at(m, s);
+        (0..n)
+            .map(|c| m.optical_depth(c, &col))
+            .collect::<Vec<f64>>()
+    };
     let radii = shadow_radii(m);
     // Per cylinder: its lit spans, and per channel their total mass.
     let layers: Vec<(Vec<Span>, Vec<f64>)> = radii
@@ -434,10 +440,10 @@ fn nee_lit(
             let spans: Vec<Span> = lit_intervals((x, dir), sun, radius, (seg.s0, seg.s1))
                 .into_iter()
                 .map(|(a, b)| {
-                    let tau_a: Vec<f64> = (0..n).map(|c| tau_at(c, a)).collect();
+                    let (tau_a, tau_b) = (tau_at(a), tau_at(b));
                     let mass = (0..n)
                         .map(|c| {
-                            let dtau = (tau_at(c, b) - tau_a[c]).max(0.0);
+                            let dtau = (tau_b[c] - tau_a[c]).max(0.0);
                             (-tau_a[c]).exp() * -(-dtau).exp_m1()
                         })
                         .collect();
