@@ -34,6 +34,7 @@
 //! "Measurements behind the design"). `radiance_many` runs views and paths in parallel.
 
 mod light;
+mod lit;
 mod medium;
 mod montecarlo;
 mod quadrature;
