@@ -16,7 +16,9 @@ use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
 use skyserve::bench::energy::hemisphere_flux;
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality};
-use skyserve::reference::{ReferenceOptions, radiance_many, single_scattering};
+use skyserve::reference::{
+    PlaneParallelOptions, ReferenceOptions, plane_parallel_orders, radiance_many, single_scattering,
+};
 use skyserve::render::{RadianceParts, radiance};
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -190,15 +192,24 @@ fn bound(quality: Quality) -> f64 {
     }
 }
 
+/// One case of the grid: its balance printed, and the line returned when it is out of
+/// [`bound`]. `full`: the sky's full set, built once for every sun and observer (the full
+/// set does not depend on either); `None` asks for the scene plan.
 fn check(
     name: &str,
     p: &AtmosphereParams,
     q: Quality,
-    plan: Plan,
+    full: Option<&LutSet>,
     sun: f64,
     observer: f64,
 ) -> Option<String> {
-    let b = balance(p, q, plan, sun, observer);
+    let (b, plan) = match full {
+        Some(full) => (
+            balance_of(p, sun_at(sun), (full, full), observer),
+            Plan::Full,
+        ),
+        None => (balance(p, q, Plan::Scene, sun, observer), Plan::Scene),
+    };
     let worst = b.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let line = format!(
         "{name:>16} albedo {} {:>8} {plan:?} sun {sun:>2}° from {:>3} km: {:+.4} {:+.4} {:+.4}",
@@ -273,6 +284,57 @@ fn thick_rayleigh_skies_seen_from_above_conserve_energy() {
         if b.iter().any(|e| e.abs() > bound(q)) {
             failed.push(line);
         }
+    }
+    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
+
+/// The light a thick sky over a black ground sends up, order by order, against the
+/// plane-parallel discrete-ordinates solution (`reference::plane_parallel_orders`: no noise,
+/// energy conserved to rounding), full set at `draft`. Each line: orders 1, ≤ 2 and all, the
+/// relative error per channel. Bounded where they stand: order 1 within 0.5 %, ≤ 2 within
+/// 1.5 %, all within 2 % (the target at `draft`); measured in docs/accuracy.md ("Energy by
+/// order against the plane-parallel solution"): Rayleigh ×30 at sun 30° all orders −0.6 /
+/// −1.1 / −2.0 %, −1.2 / −2.4 / −4.7 % before a very thick sky's order loop took 4× the
+/// rows and `balanced`'s view texels and segments.
+#[test]
+fn the_light_sent_up_matches_the_plane_parallel_solution_order_by_order() {
+    let opts = PlaneParallelOptions {
+        layers: 1500,
+        ..Default::default()
+    };
+    let mut failed = Vec::new();
+    for (k, sun_zenith) in [(1.0, 30.0), (10.0, 60.0), (30.0, 30.0), (30.0, 80.0)] {
+        let p = rayleigh(k, 0.0);
+        let atm = atmosphere(&p);
+        let sun = sun_at(sun_zenith);
+        let truth = plane_parallel_orders(&atm, sun.y, &opts);
+        let mut line = format!("rayleigh ×{k} sun {sun_zenith}°:");
+        for (orders, bound) in [(Some(1), 0.005), (Some(2), 0.015), (None, 0.02)] {
+            let lut = LutSet::build(
+                atm.clone(),
+                LutOptions {
+                    quality: Quality::Draft,
+                    max_orders: orders,
+                    ..Default::default()
+                },
+            );
+            let up = hemisphere_flux(|v| radiance(&lut, TOP, v, sun, NO_SUN), -1.0);
+            let want = truth.escaped_top_to(orders.map_or(usize::MAX, |n| n as usize));
+            let err: Vec<f64> = (0..3)
+                .map(|c| up[c] / (p.solar_irradiance[c] * sun.y) / want[c] - 1.0)
+                .collect();
+            line += &format!(
+                "  ≤{}: {:+.4} {:+.4} {:+.4}",
+                orders.map_or("all".to_string(), |n| n.to_string()),
+                err[0],
+                err[1],
+                err[2]
+            );
+            if err.iter().any(|e| e.abs() > bound) {
+                failed.push(format!("{line} (bound {bound})"));
+            }
+        }
+        println!("{line}");
     }
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
 }
@@ -528,10 +590,11 @@ fn every_sky_of_the_grid_conserves_energy() {
                 } else {
                     haze(-k, albedo)
                 };
+                let full = LutSet::build(atmosphere(&p), options(q));
                 for sun in [0.0, 30.0, 60.0, 80.0] {
-                    failed.extend(check(name, &p, q, Plan::Scene, sun, TOP));
+                    failed.extend(check(name, &p, q, None, sun, TOP));
                     for observer in [TOP, SPACE] {
-                        failed.extend(check(name, &p, q, Plan::Full, sun, observer));
+                        failed.extend(check(name, &p, q, Some(&full), sun, observer));
                     }
                 }
             }

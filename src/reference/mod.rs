@@ -37,6 +37,7 @@ mod light;
 mod lit;
 mod medium;
 mod montecarlo;
+mod plane_parallel;
 mod quadrature;
 mod ray;
 mod rng;
@@ -50,6 +51,7 @@ use crate::atmosphere::Atmosphere;
 use glam::DVec3;
 pub use light::{ViewBin, energy_balance, upwelling_radiance};
 use medium::Media;
+pub use plane_parallel::{PlaneParallelOptions, PlaneParallelOrders, plane_parallel_orders};
 use rayon::prelude::*;
 use rng::Rng;
 

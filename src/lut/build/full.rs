@@ -1,6 +1,6 @@
 //! The full domain (every altitude, every sun), and the transmittance table alone.
 
-use super::multiple::{multiple_grid, record_lobe};
+use super::multiple::{lobe_strength, multiple_grid, record_lobe};
 use super::{Assembly, Made, THICK_ROWS, domain_shell, is_thick, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::geometry::param::SunAxis;
@@ -11,6 +11,7 @@ use crate::lut::single::{self, SingleScattering};
 use crate::lut::table::Grid4;
 use crate::lut::transmittance::SunTransmittance;
 use crate::lut::{Domain, GroupLut, LutOptions, LutSet, OrderReport, StageTimings};
+use crate::lut::{Quality, lobe};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -96,6 +97,45 @@ fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)
     }
 }
 
+/// Vertical optical depth above which a sky without a forward-lobe grid is very thick: its
+/// series needs tens of orders, and what the order loop's grid loses in each compounds over
+/// them.
+const VERY_THICK_TAU: f64 = 4.0;
+
+/// The order loop of a very thick sky without a forward-lobe grid ([`VERY_THICK_TAU`]): twice
+/// the thick sky's altitude rows again, and at least the view texels and segments per ray of
+/// the next quality up (`draft` takes `balanced`'s, the others `high`'s). Against the plane-parallel discrete-ordinates solution
+/// ([`crate::reference::plane_parallel_orders`]), Rayleigh ×30 (vertical optical depth 1.4 /
+/// 3.9 / 7.9) over a black ground at sun 30° sent up −1.2 / −2.4 / −4.7 % of its light at
+/// `draft` and −0.4 / −0.8 / −1.5 % at `balanced` on the thick sky's grid; each order ≥ 2
+/// lost 1–2 % of its own light at `draft`, and of every size of the build only the rows
+/// (4×: −2.6 % in the blue, 8×: −2.5 %), then the view texels and the segments moved it
+/// (docs/accuracy.md, "Energy by order against the plane-parallel solution").
+pub(super) fn very_thick(
+    a: &mut Assembly,
+    suns: &[(GroupCoefficients, SunTransmittance)],
+) -> Option<String> {
+    let tau =
+        SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
+    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
+    if tau <= VERY_THICK_TAU || strength > lobe::LOBE_MIN {
+        return None;
+    }
+    let up = match a.options.quality {
+        Quality::Draft => Quality::Balanced,
+        _ => Quality::High,
+    }
+    .spec();
+    a.spec.multiple.r *= 2;
+    a.spec.multiple.mu = a.spec.multiple.mu.max(up.multiple.mu);
+    a.spec.multiple_steps = a.spec.multiple_steps.max(up.multiple_steps);
+    Some(format!(
+        "very thick (vertical optical depth {tau:.2} > {VERY_THICK_TAU}): {} altitude rows, {} \
+         view texels, {} segments per ray",
+        a.spec.multiple.r, a.spec.multiple.mu, a.spec.multiple_steps
+    ))
+}
+
 /// Every altitude and sun: 4-D single scattering at full resolution, the order loop on the
 /// coarse grid.
 pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
@@ -107,7 +147,10 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
     };
     let suns = a.group_suns();
     if is_thick(&suns) {
-        let why = a.thick_rows();
+        let mut why = a.thick_rows();
+        if let Some(more) = very_thick(&mut a, &suns) {
+            why = format!("{why}; {more}");
+        }
         a.plan.built("thick-sky grid", why);
     }
     let (spec, shell) = (a.spec, a.shell);
