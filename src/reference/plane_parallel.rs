@@ -36,7 +36,9 @@ pub struct PlaneParallelOptions {
     /// Gauss nodes per hemisphere.
     pub nodes: usize,
     /// Orders at most; the series stops earlier once an order carries less than 1e-9 of
-    /// the incident flux.
+    /// the incident flux. A conservative sky over a white ground runs at a ratio of orders
+    /// close to 1 (Rayleigh ×30's blue, vertical optical depth 7.9: 400 orders left 0.55 % of
+    /// the light unsent).
     pub max_orders: usize,
 }
 
@@ -45,7 +47,7 @@ impl Default for PlaneParallelOptions {
         PlaneParallelOptions {
             layers: 3000,
             nodes: 16,
-            max_orders: 400,
+            max_orders: 4000,
         }
     }
 }
@@ -61,6 +63,10 @@ pub struct PlaneParallelOrders {
     pub direct_ground: Vec<f64>,
     /// `[channel]`: the flux the layers absorbed, all orders.
     pub absorbed: Vec<f64>,
+    /// `[channel]`: the light still in the series when it stopped (scattered by the last
+    /// order's light or reflected by the ground, not yet sent anywhere): below 1e-9 unless
+    /// [`PlaneParallelOptions::max_orders`] cut it short.
+    pub unfinished: Vec<f64>,
 }
 
 impl PlaneParallelOrders {
@@ -179,6 +185,7 @@ pub fn plane_parallel_orders(
         reached_ground: vec![Vec::new(); nch],
         direct_ground: vec![0.0; nch],
         absorbed: vec![0.0; nch],
+        unfinished: vec![0.0; nch],
     };
     for c in 0..nch {
         // Layer k from the top: optical depth, single-scattering albedo, each slot's share of
@@ -275,7 +282,8 @@ pub fn plane_parallel_orders(
                     source[k * nd + i] = albedo * 2.0 * PI * s;
                 }
             }
-            if carried + ground_up * PI < 1e-9 {
+            out.unfinished[c] = carried + ground_up * PI;
+            if out.unfinished[c] < 1e-9 {
                 break;
             }
         }
@@ -324,6 +332,7 @@ mod tests {
         let o = plane_parallel_orders(&atm, 0.8, &PlaneParallelOptions::default());
         for (c, up) in o.escaped_top_to(usize::MAX).iter().enumerate() {
             assert!((up - 1.0).abs() < 1e-4, "channel {c}: {up}");
+            assert!(o.unfinished[c] < 1e-9, "channel {c}: {}", o.unfinished[c]);
         }
     }
 }
