@@ -337,6 +337,18 @@ fn the_light_sent_up_matches_the_plane_parallel_solution_order_by_order() {
         println!("{line}");
     }
     assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+    // A scene of the very thick sky is answered from those full tables, and says so.
+    let scene = scene_set(
+        &atmosphere(&rayleigh(30.0, 0.0)),
+        Quality::Draft,
+        TOP,
+        sun_at(30.0),
+    );
+    let plan = format!("{:?}", scene.plan);
+    assert!(
+        plan.contains("very thick") && !scene.plan.has_built("sky view"),
+        "{plan}"
+    );
 }
 
 /// Nothing scatters above the top, so the upward flux seen from space, taken back to the
@@ -527,10 +539,11 @@ fn thick_skies_conserve_energy_in_the_scene_plan() {
 }
 
 /// A haze without a forward-lobe grid (g = 0, τ = 5, white ground, `draft`), whose altitude
-/// rows are placed by optical depth: held to the bounds it meets today, 5 % (full set) and
-/// 4 % (scene plan); the target is the grid's 2 %. Measured −4.4 / −2.4 / +0.2 % (full,
-/// sun 30 / 60 / 80°, the worst channel) and +3.3 / +1.8 % (scene, 30 / 80°); on Bruneton's
-/// rows, −12.4 / −7.9 / −3.5 % and −8.0 / −5.9 %.
+/// rows are placed by optical depth and which is very thick (vertical optical depth 5.3 > 4):
+/// its full set's order loop on the very thick sky's grid, its scene plan the full set. Held
+/// to the grid's 2 %. Measured −1.03 / +0.06 / +0.90 % (sun 30 / 60 / 80°, the worst channel;
+/// the scene plan the same); on the thick sky's grid −4.4 / −2.4 / +0.2 % (full) and +3.3 /
+/// +1.8 % (scene, 30 / 80°), on Bruneton's rows −12.4 / −7.9 / −3.5 % and −8.0 / −5.9 %.
 #[test]
 fn a_haze_without_a_lobe_grid_keeps_its_light() {
     let mut p = haze(5.0, 1.0);
@@ -538,11 +551,11 @@ fn a_haze_without_a_lobe_grid_keeps_its_light() {
         m.g = 0.0;
     }
     let cases = [
-        (Plan::Full, 30.0, 0.05),
-        (Plan::Full, 60.0, 0.05),
-        (Plan::Full, 80.0, 0.05),
-        (Plan::Scene, 30.0, 0.04),
-        (Plan::Scene, 80.0, 0.04),
+        (Plan::Full, 30.0, 0.02),
+        (Plan::Full, 60.0, 0.02),
+        (Plan::Full, 80.0, 0.02),
+        (Plan::Scene, 30.0, 0.02),
+        (Plan::Scene, 80.0, 0.02),
     ];
     let mut failed = Vec::new();
     for (plan, sun, bound) in cases {

@@ -83,18 +83,20 @@ pub fn strength_of(a: &crate::atmosphere::Atmosphere) -> f64 {
     if media.mie.is_none() {
         return 0.0;
     }
-    let n = 256;
-    let dh = (a.top_radius - a.bottom_radius) / n as f64;
-    let mut below = media.profiles_at(0.0);
-    let mut column = 0.0;
-    for i in 1..=n {
-        let above = media.profiles_at(dh * i as f64);
-        column += media.columns_between(&below, &above, dh).y as f64;
-        below = above;
-    }
+    let column = media.vertical_columns(a).y;
     GroupCoefficients::groups(a)
         .iter()
         .map(|g| of_column(&media, g, column as f32))
+        .fold(0.0, f64::max)
+}
+
+/// The largest vertical optical depth over the channels of `a`, from the atmosphere alone
+/// ([`Media::vertical_columns`]).
+pub fn vertical_optical_depth_of(a: &crate::atmosphere::Atmosphere) -> f64 {
+    let column = Media::new(a).vertical_columns(a).as_vec4();
+    GroupCoefficients::groups(a)
+        .iter()
+        .map(|g| g.optical_depth(column).max_element() as f64)
         .fold(0.0, f64::max)
 }
 

@@ -29,6 +29,22 @@ impl Media {
         }
     }
 
+    /// Column densities straight up from the ground to the top of `a`, in 256 segments
+    /// (exact for an exponential layer, each end evaluated once): what a plan reads of a sky
+    /// before any table is built. Summed in double precision.
+    pub fn vertical_columns(&self, a: &Atmosphere) -> glam::DVec4 {
+        let n = 256;
+        let dh = (a.top_radius - a.bottom_radius) / n as f64;
+        let mut below = self.profiles_at(0.0);
+        let mut column = glam::DVec4::ZERO;
+        for i in 1..=n {
+            let above = self.profiles_at(dh * i as f64);
+            column += self.columns_between(&below, &above, dh).as_dvec4();
+            below = above;
+        }
+        column
+    }
+
     /// Relative densities (Rayleigh, Mie, ozone, 0) at altitude h.
     #[inline]
     pub fn densities(&self, h: f64) -> Vec4 {

@@ -100,7 +100,7 @@ fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)
 /// Vertical optical depth above which a sky without a forward-lobe grid is very thick: its
 /// series needs tens of orders, and what the order loop's grid loses in each compounds over
 /// them.
-const VERY_THICK_TAU: f64 = 4.0;
+pub(super) const VERY_THICK_TAU: f64 = 4.0;
 
 /// The order loop of a very thick sky without a forward-lobe grid ([`VERY_THICK_TAU`]): twice
 /// the thick sky's altitude rows again, and at least the view texels and segments per ray of

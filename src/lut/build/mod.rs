@@ -63,13 +63,20 @@ pub enum Fallback {
     /// scene's coarse order loop gains light at every order, which a series of ratio near 1
     /// multiplies.
     SceneThickLobe,
+    /// A scene of a very thick sky without a forward-lobe grid ([`full::VERY_THICK_TAU`]): the
+    /// scene's order loop sends too much light down to its ground (Rayleigh ×30 over a black
+    /// ground, `draft`: +2.7 % in the energy balance), where the full set's, on the very
+    /// thick sky's grid ([`full::very_thick`]), is within the target.
+    SceneVeryThick,
 }
 
 impl Fallback {
     /// The plan item the fallback leaves out.
     pub fn what(self) -> &'static str {
         match self {
-            Fallback::SceneFromSpace | Fallback::SceneThickLobe => "scene plan",
+            Fallback::SceneFromSpace | Fallback::SceneThickLobe | Fallback::SceneVeryThick => {
+                "scene plan"
+            }
             Fallback::AltitudeFromSpace | Fallback::AltitudeNeedsOrderLoop => "altitude set",
         }
     }
@@ -93,6 +100,11 @@ impl fmt::Display for Fallback {
                 "the forward lobe is optically thick: the scene's coarse order loop gains light \
                  at every order, which the slow series multiplies, so the full tables are built"
             }
+            Fallback::SceneVeryThick => {
+                "the sky is very thick (vertical optical depth above 4) and keeps no forward \
+                 lobe: the scene's order loop sends too much light to the ground, so the full \
+                 tables, on the very thick sky's grid, are built"
+            }
         })
     }
 }
@@ -112,6 +124,16 @@ pub fn plan(atmosphere: &Atmosphere, domain: Domain) -> Strategy {
             observer_radius, ..
         } if inside(observer_radius) && lobe::strength_of(atmosphere) > lobe::LOBE_THICK => {
             Strategy::FullInstead(Fallback::SceneThickLobe)
+        }
+        // A very thick sky without a lobe grid: the scene's loop sends too much light to its
+        // ground (docs/accuracy.md, "Energy by order against the plane-parallel solution").
+        Domain::Scene {
+            observer_radius, ..
+        } if inside(observer_radius)
+            && lobe::strength_of(atmosphere) <= lobe::LOBE_MIN
+            && lobe::vertical_optical_depth_of(atmosphere) > full::VERY_THICK_TAU =>
+        {
+            Strategy::FullInstead(Fallback::SceneVeryThick)
         }
         Domain::Scene {
             observer_radius,
