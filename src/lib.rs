@@ -9,6 +9,7 @@ pub mod bake;
 pub mod bench;
 pub mod geometry;
 pub mod lut;
+pub mod numeric;
 pub mod reference;
 pub mod render;
 pub mod server;

@@ -5,8 +5,8 @@
 //! grid).
 
 use crate::atmosphere::{Atmosphere, AtmosphereParams, MieParams, preset};
-use crate::bake::sh::gauss_legendre;
 use crate::lut::{Domain, LutOptions, LutSet, Quality};
+use crate::numeric::gauss_legendre;
 use crate::reference::{ReferenceOptions, radiance_many};
 use crate::render::{RadianceParts, radiance};
 use glam::DVec3;

@@ -1,6 +1,7 @@
 //! The reference: an independent brute-force f64 integrator of atmospheric scattering, the
 //! ground truth of the tests and of the accuracy report. It shares nothing with `lut` or
-//! `geometry`; it reads only [`crate::atmosphere`].
+//! `geometry`; it reads only [`crate::atmosphere`] (and [`crate::numeric`]'s Gauss–Legendre
+//! rule, which holds no physics).
 //!
 //! The radiance of a view ray splits into orders (docs/design.md §1): order 1 is sunlight scattered
 //! once in the atmosphere into the eye, plus, for a view that hits the ground, the direct sun

@@ -26,6 +26,7 @@
 
 use super::medium::{Media, SLOTS};
 use crate::atmosphere::Atmosphere;
+use crate::numeric::gauss_legendre;
 use std::f64::consts::PI;
 
 /// Sizes of the solution.
@@ -79,32 +80,6 @@ impl PlaneParallelOrders {
     }
 }
 
-/// Gauss–Legendre nodes and weights on [0, 1] (Newton on the Legendre polynomial).
-fn gauss_legendre_unit(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|i| {
-            let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for k in 2..=n {
-                    let k = k as f64;
-                    (p0, p1) = (p1, ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k);
-                }
-                // P_n'(x) = n (x P_n − P_{n−1}) / (x² − 1).
-                dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
-                let dx = p1 / dp;
-                x -= dx;
-                if dx.abs() < 1e-15 {
-                    break;
-                }
-            }
-            let w = 2.0 / ((1.0 - x * x) * dp * dp);
-            (0.5 * (1.0 + x), 0.5 * w)
-        })
-        .collect()
-}
-
 /// `P₀(μ, μ')` of slot `m` by the trapezoid rule in φ (spectrally accurate: periodic).
 fn phase_m0(media: &Media, m: usize, mu: f64, mu_p: f64) -> f64 {
     const N_PHI: usize = 720;
@@ -143,7 +118,7 @@ pub fn plane_parallel_orders(
     let dz = height / nl as f64;
     let mu_sun = mu_sun.clamp(1e-3, 1.0);
     // Nodes: index i < m up (μ = +μ_i), i ≥ m down (μ = −μ_{i−m}).
-    let gl = gauss_legendre_unit(opts.nodes.max(2));
+    let gl = gauss_legendre(opts.nodes.max(2), 0.0, 1.0);
     let m = gl.len();
     let mus: Vec<f64> = gl
         .iter()
