@@ -212,29 +212,38 @@ pub fn plane_parallel_orders(
         // The ground's reflected radiance in the order to come: (a/π) times the irradiance of
         // the order before (order 0: the direct sun, μs E · direct).
         let mut ground_up = albedo_ground / PI * direct;
+        // Per layer and node: e^{−x}, 1 − e^{−x} and the layer means, the same every order.
+        let passes: Vec<(f64, f64, f64, f64)> = layers
+            .iter()
+            .flat_map(|&(dtau, _, _)| {
+                gl.iter().map(move |&(mu, _)| {
+                    let x = dtau / mu;
+                    let (b, a) = layer_means(x);
+                    ((-x).exp(), -(-x).exp_m1(), a, b)
+                })
+            })
+            .collect();
         let mut mean = vec![0.0; nl * nd];
         for _order in 0..opts.max_orders {
             // Downward streams, top to bottom.
             let mut i_down = vec![0.0; m];
-            for (k, &(dtau, _, _)) in layers.iter().enumerate() {
+            for k in 0..nl {
                 for (q, id) in i_down.iter_mut().enumerate() {
                     let i = m + q;
-                    let x = dtau / mus[q];
-                    let (b, a) = layer_means(x);
+                    let (t, opacity, a, b) = passes[k * m + q];
                     let s = source[k * nd + i];
                     mean[k * nd + i] = *id * a + s * b;
-                    *id = *id * (-x).exp() + s * (-(-x).exp_m1());
+                    *id = *id * t + s * opacity;
                 }
             }
             // Upward streams from the ground's reflection, bottom to top.
             let mut i_up = vec![ground_up; m];
-            for (k, &(dtau, _, _)) in layers.iter().enumerate().rev() {
+            for k in (0..nl).rev() {
                 for (q, iu) in i_up.iter_mut().enumerate() {
-                    let x = dtau / mus[q];
-                    let (b, a) = layer_means(x);
+                    let (t, opacity, a, b) = passes[k * m + q];
                     let s = source[k * nd + q];
                     mean[k * nd + q] = *iu * a + s * b;
-                    *iu = *iu * (-x).exp() + s * (-(-x).exp_m1());
+                    *iu = *iu * t + s * opacity;
                 }
             }
             // Fluxes: 2π Σ w μ I.

@@ -1,6 +1,6 @@
 //! The full domain (every altitude, every sun), and the transmittance table alone.
 
-use super::multiple::{lobe_strength, multiple_grid, record_lobe};
+use super::multiple::{multiple_grid, record_lobe};
 use super::{Assembly, Made, THICK_ROWS, domain_shell, is_thick, order_loop_groups};
 use crate::atmosphere::Atmosphere;
 use crate::geometry::param::SunAxis;
@@ -102,6 +102,14 @@ fn single_grid(spec: &QualitySpec, suns: &[(GroupCoefficients, SunTransmittance)
 /// them.
 pub(super) const VERY_THICK_TAU: f64 = 4.0;
 
+/// The vertical optical depth of a very thick sky without a forward-lobe grid
+/// ([`VERY_THICK_TAU`], [`lobe::LOBE_MIN`]), from the atmosphere alone, so that the plan of a
+/// scene ([`super::plan`]) and the full set's grid decide alike; `None` for any other sky.
+pub(super) fn very_thick_depth(atmosphere: &Atmosphere) -> Option<f64> {
+    let tau = lobe::vertical_optical_depth_of(atmosphere);
+    (tau > VERY_THICK_TAU && lobe::strength_of(atmosphere) <= lobe::LOBE_MIN).then_some(tau)
+}
+
 /// The order loop of a very thick sky without a forward-lobe grid ([`VERY_THICK_TAU`]): twice
 /// the thick sky's altitude rows again, and at least the view texels and segments per ray of
 /// the next quality up (`draft` takes `balanced`'s, the others `high`'s). Against the plane-parallel discrete-ordinates solution
@@ -111,16 +119,8 @@ pub(super) const VERY_THICK_TAU: f64 = 4.0;
 /// lost 1–2 % of its own light at `draft`, and of every size of the build only the rows
 /// (4×: −2.6 % in the blue, 8×: −2.5 %), then the view texels and the segments moved it
 /// (docs/accuracy.md, "Energy by order against the plane-parallel solution").
-pub(super) fn very_thick(
-    a: &mut Assembly,
-    suns: &[(GroupCoefficients, SunTransmittance)],
-) -> Option<String> {
-    let tau =
-        SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
-    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
-    if tau <= VERY_THICK_TAU || strength > lobe::LOBE_MIN {
-        return None;
-    }
+pub(super) fn very_thick(a: &mut Assembly) -> Option<String> {
+    let tau = very_thick_depth(&a.atmosphere)?;
     let up = match a.options.quality {
         Quality::Draft => Quality::Balanced,
         _ => Quality::High,
@@ -148,7 +148,7 @@ pub(super) fn full(atmosphere: Arc<Atmosphere>, options: LutOptions) -> LutSet {
     let suns = a.group_suns();
     if is_thick(&suns) {
         let mut why = a.thick_rows();
-        if let Some(more) = very_thick(&mut a, &suns) {
+        if let Some(more) = very_thick(&mut a) {
             why = format!("{why}; {more}");
         }
         a.plan.built("thick-sky grid", why);

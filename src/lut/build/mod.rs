@@ -129,10 +129,7 @@ pub fn plan(atmosphere: &Atmosphere, domain: Domain) -> Strategy {
         // ground (docs/accuracy.md, "Energy by order against the plane-parallel solution").
         Domain::Scene {
             observer_radius, ..
-        } if inside(observer_radius)
-            && lobe::strength_of(atmosphere) <= lobe::LOBE_MIN
-            && lobe::vertical_optical_depth_of(atmosphere) > full::VERY_THICK_TAU =>
-        {
+        } if inside(observer_radius) && full::very_thick_depth(atmosphere).is_some() => {
             Strategy::FullInstead(Fallback::SceneVeryThick)
         }
         Domain::Scene {
