@@ -351,6 +351,68 @@ fn the_light_sent_up_matches_the_plane_parallel_solution_order_by_order() {
     );
 }
 
+/// The diffuse light a thick sky's scene plan sends down onto its own observer on the ground,
+/// against the plane-parallel solution and against the full set (Rayleigh ×10, vertical
+/// optical depth 0.46 / 1.3 / 2.6, black ground, sun 30°, `draft`). The scene's order loop had
+/// read its order-1 field on Bruneton's view axis while the full set's thick single
+/// scattering is on the one mixed with a linear axis: its order 2 alone was +9.2 % in the
+/// blue, all orders +3.5 % against the full set's −2.2 % (docs/accuracy.md, "The scene's
+/// order 1 on the full set's view axis"). Now orders ≤ 2 are within 1.5 % of the solution and
+/// of the full set, all orders within 2.5 % of the solution and 1 % of the full set.
+#[test]
+fn a_thick_skys_scene_lights_its_ground_observer_as_the_full_set_does() {
+    let p = rayleigh(10.0, 0.0);
+    let atm = atmosphere(&p);
+    let sun = sun_at(30.0);
+    let truth = plane_parallel_orders(
+        &atm,
+        sun.y,
+        &PlaneParallelOptions {
+            layers: 1500,
+            ..Default::default()
+        },
+    );
+    let down = |lut: &LutSet| {
+        let e = hemisphere_flux(|v| radiance(lut, BOTTOM, v, sun, NO_SUN), 1.0);
+        (0..3)
+            .map(|c| e[c] / (p.solar_irradiance[c] * sun.y))
+            .collect::<Vec<_>>()
+    };
+    let mut failed = Vec::new();
+    for (orders, bound, bound_apart) in [(Some(2), 0.015, 0.015), (None, 0.025, 0.01)] {
+        let opts = LutOptions {
+            quality: Quality::Draft,
+            max_orders: orders,
+            ..Default::default()
+        };
+        let scene = LutSet::build_domain(
+            atm.clone(),
+            opts,
+            Domain::Scene {
+                observer_radius: BOTTOM,
+                mu_s: sun.y,
+                ground_views: true,
+            },
+        );
+        let full = LutSet::build(atm.clone(), opts);
+        let (s, f) = (down(&scene), down(&full));
+        let n = orders.map_or(usize::MAX, |n| n as usize);
+        for c in 0..3 {
+            let want: f64 = truth.reached_ground[c].iter().take(n).sum();
+            let (err, apart) = (s[c] / want - 1.0, s[c] / f[c] - 1.0);
+            let line = format!(
+                "orders ≤ {orders:?} channel {c}: scene {err:+.4} against the solution, \
+                 {apart:+.4} against the full set"
+            );
+            println!("{line}");
+            if err.abs() > bound || apart.abs() > bound_apart {
+                failed.push(line);
+            }
+        }
+    }
+    assert!(failed.is_empty(), "out of bounds:\n{}", failed.join("\n"));
+}
+
 /// Nothing scatters above the top, so the upward flux seen from space, taken back to the
 /// top's sphere by the dilution, is the flux seen at the top. Under a high sun the space
 /// observer's footprint (2.6° of the planet each way) is lit alike, and the two agree within
@@ -481,7 +543,8 @@ fn single_scattering_of_a_thick_sky_leaves_the_top_as_the_quadrature_says() {
 #[test]
 fn thick_skies_conserve_energy_in_the_scene_plan() {
     let cases = [
-        // −0.1 / +0.2 / +1.9 %: the closest of the grid's Rayleigh cases to its bound.
+        // −0.2 / −0.6 / −1.9 % (+0.1 / +0.2 / +1.9 % before its order 1 took the full set's
+        // view axis): the closest of the grid's Rayleigh cases to its bound.
         (
             "rayleigh ×10, black ground",
             rayleigh(10.0, 0.0),
@@ -489,8 +552,8 @@ fn thick_skies_conserve_energy_in_the_scene_plan() {
             0.0,
             0.02,
         ),
-        // −0.1 / +0.1 / +0.7 % on the rows placed by optical depth (−0.2 / −0.3 / −0.2 % on
-        // Bruneton's); +0.3 / +1.9 / +6.4 % before the thick sky's order 1 was fixed.
+        // −0.2 / −0.3 / −0.6 % (−0.1 / +0.1 / +0.7 % on Bruneton's view axis for order 1);
+        // +0.3 / +1.9 / +6.4 % before the thick sky's order 1 took the full set's texels.
         (
             "rayleigh ×10",
             rayleigh(10.0, 1.0),
@@ -498,8 +561,8 @@ fn thick_skies_conserve_energy_in_the_scene_plan() {
             30.0,
             0.01,
         ),
-        // −0.1 / +0.6 / +1.7 % (−0.4 / −0.4 / −0.7 % on Bruneton's rows); +0.8 / +5.5 /
-        // +18 % before.
+        // −0.4 / −0.7 / −1.5 % (−0.1 / +0.6 / +1.7 % on Bruneton's view axis for order 1);
+        // +0.8 / +5.5 / +18 % before its texels.
         (
             "rayleigh ×10",
             rayleigh(10.0, 1.0),
@@ -507,8 +570,8 @@ fn thick_skies_conserve_energy_in_the_scene_plan() {
             60.0,
             0.02,
         ),
-        // −0.3 / −0.5 / −0.6 % (−0.4 / −0.7 / −1.2 % on Bruneton's rows); +6.7 % in the
-        // blue before (optical depth 0.8: thick).
+        // −0.3 / −0.6 / −1.3 % (−0.3 / −0.5 / −0.6 % on Bruneton's view axis for order 1);
+        // +6.7 % in the blue before its texels (optical depth 0.8: thick).
         (
             "rayleigh ×3",
             rayleigh(3.0, 1.0),
@@ -681,8 +744,8 @@ fn upwelling_within(name: &str, p: &AtmosphereParams, paths: usize, bound: f64) 
 }
 
 /// Rayleigh ×30 over a white ground from 59 km (vertical optical depth 8 in the blue), full set
-/// at `balanced`: measured 0.9 / 1.3 / 1.35 % RMS with 8192 reference paths (their noise
-/// 1.4 / 1.2 / 1.3 %). The reference's camera paths had read 14 % low in the blue here, a
+/// at `balanced`: measured 0.86 / 1.16 / 1.15 % RMS with 8192 reference paths on the very
+/// thick sky's grid (0.9 / 1.3 / 1.35 % before it; the paths' noise 1.4 / 1.2 / 1.3 %). The reference's camera paths had read 14 % low in the blue here, a
 /// variance of their own (docs/accuracy.md, "Energy").
 #[test]
 fn upwelling_light_of_a_thick_sky_over_a_white_ground_matches_the_reference() {

@@ -5,6 +5,7 @@ use super::multiple::{
 };
 use super::{Assembly, Fallback, Made, domain_shell, full_instead, is_thick, order_loop_groups};
 use crate::atmosphere::Atmosphere;
+use crate::geometry::param::SunAxis;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::single::SingleScattering;
 use crate::lut::table::Grid4;
@@ -203,7 +204,13 @@ const THICK_TAU: f64 = 1.5;
 /// a few kilometres is interpolated from texels far apart in length: Rayleigh ×10 over a white
 /// ground, `draft`, sun 60°, sent up +0.1 / +2.4 / +5.3 % more light than it received with the
 /// loop's 32 texels, −0.4 / −0.4 / −0.7 % with the single table's 64 (the loop's order 2 alone
-/// had been +1.6 % in the blue; docs/accuracy.md, "Energy").
+/// had been +1.6 % in the blue; docs/accuracy.md, "Energy"). Its view axis is the full set's
+/// thick single scattering's too, Bruneton's mixed with a linear one: on Bruneton's alone,
+/// crowded at the horizon and sparse overhead, the same sky's ground observer received +9.2 %
+/// too much order-2 light in the blue (docs/accuracy.md, "The scene's order 1 on the full
+/// set's view axis"). A sky with a forward-lobe grid keeps Bruneton's, as its loop does
+/// ([`crate::lut::QualitySpec::multiple_grid`]): the τ = 0.5 haze's scene at sun 80° lost
+/// −3.3 % of its light on the mixed axis against −2.6 % on Bruneton's.
 fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
     let tau =
         SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
@@ -229,6 +236,10 @@ fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance
             "order 1 on {} view texels, as the full set's single scattering",
             full.single.mu
         ));
+    }
+    if thick && strength <= lobe::LOBE_MIN {
+        order1.sun_axis = SunAxis::EvenWithView;
+        why.push("order 1 on the view axis of the full set's thick single scattering".into());
     }
     // The loop of a sky with a lobe grid runs on lobe_r_factor times the altitude rows; its
     // order 1 takes them too. A haze's single scattering falls by e^−τ across a layer that
