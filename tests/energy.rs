@@ -210,6 +210,31 @@ fn check(
         ),
         None => (balance(p, q, Plan::Scene, sun, observer), Plan::Scene),
     };
+    check_line(name, p, q, (plan, sun, observer), b)
+}
+
+/// Whether the scene plan of `p` at `observer` answers from the full set (a fallback decided
+/// from the atmosphere alone, bit for bit the full set's answers: `tests/plan.rs`).
+fn scene_is_full(p: &AtmosphereParams, observer: f64, sun: f64) -> bool {
+    let domain = Domain::Scene {
+        observer_radius: observer,
+        mu_s: sun_at(sun).y,
+        ground_views: true,
+    };
+    matches!(
+        skyserve::lut::build::plan(&atmosphere(p), domain),
+        skyserve::lut::Strategy::FullInstead(_)
+    )
+}
+
+/// [`check`]'s line for the balance `b`, and the line again where it is out of bounds.
+fn check_line(
+    name: &str,
+    p: &AtmosphereParams,
+    q: Quality,
+    (plan, sun, observer): (Plan, f64, f64),
+    b: [f64; 3],
+) -> Option<String> {
     let worst = b.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let line = format!(
         "{name:>16} albedo {} {:>8} {plan:?} sun {sun:>2}° from {:>3} km: {:+.4} {:+.4} {:+.4}",
@@ -668,7 +693,14 @@ fn every_sky_of_the_grid_conserves_energy() {
                 };
                 let full = LutSet::build(atmosphere(&p), options(q));
                 for sun in [0.0, 30.0, 60.0, 80.0] {
-                    failed.extend(check(name, &p, q, None, sun, TOP));
+                    // A scene that falls back to the full set (at the top and at the ground
+                    // alike) is that set: its balance is read from it, not built again.
+                    if scene_is_full(&p, TOP, sun) && scene_is_full(&p, BOTTOM, sun) {
+                        let b = balance_of(&p, sun_at(sun), (&full, &full), TOP);
+                        failed.extend(check_line(name, &p, q, (Plan::Scene, sun, TOP), b));
+                    } else {
+                        failed.extend(check(name, &p, q, None, sun, TOP));
+                    }
                     for observer in [TOP, SPACE] {
                         failed.extend(check(name, &p, q, Some(&full), sun, observer));
                     }
