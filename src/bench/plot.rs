@@ -3,12 +3,89 @@
 
 use super::BenchRow;
 
-const W: f64 = 640.0;
-const H: f64 = 420.0;
-const LEFT: f64 = 70.0;
-const RIGHT: f64 = 160.0;
-const TOP: f64 = 30.0;
-const BOTTOM: f64 = 50.0;
+/// The frame of a figure: its size and the margins around its plot area, px. Both figures
+/// of the report (this one and [`super::twilight::svg`]) draw their page, grid lines and axis
+/// titles through it.
+#[derive(Clone, Copy)]
+pub struct Frame {
+    pub w: f64,
+    pub h: f64,
+    pub left: f64,
+    pub right: f64,
+    pub top: f64,
+    pub bottom: f64,
+}
+
+impl Frame {
+    /// The plot area's horizontal pixel at `u` ∈ [0, 1] of its width.
+    pub fn x(&self, u: f64) -> f64 {
+        self.left + u * (self.w - self.left - self.right)
+    }
+
+    /// The plot area's vertical pixel at `v` ∈ [0, 1] of its height, 0 at the bottom.
+    pub fn y(&self, v: f64) -> f64 {
+        self.h - self.bottom - v * (self.h - self.top - self.bottom)
+    }
+
+    /// The SVG's opening tag and its white page.
+    pub fn page(&self) -> String {
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" \
+             font-family=\"sans-serif\" font-size=\"12\">\n\
+             <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
+            self.w, self.h
+        )
+    }
+
+    /// A vertical grid line at pixel `xv`, labelled below the plot area.
+    pub fn x_grid(&self, xv: f64, label: &str) -> String {
+        format!(
+            "<line x1=\"{xv:.1}\" y1=\"{}\" x2=\"{xv:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\n\
+             <text x=\"{xv:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{label}</text>\n",
+            self.top,
+            self.h - self.bottom,
+            self.h - self.bottom + 16.0
+        )
+    }
+
+    /// A horizontal grid line at pixel `yv`, labelled left of the plot area.
+    pub fn y_grid(&self, yv: f64, label: &str) -> String {
+        format!(
+            "<line x1=\"{}\" y1=\"{yv:.1}\" x2=\"{:.1}\" y2=\"{yv:.1}\" stroke=\"#ddd\"/>\n\
+             <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{label}</text>\n",
+            self.left,
+            self.w - self.right,
+            self.left - 6.0,
+            yv + 4.0
+        )
+    }
+
+    /// The axes' titles: below the plot area, and turned up along its left.
+    pub fn titles(&self, x_title: &str, y_title: &str) -> String {
+        let mid_y = (self.top + self.h - self.bottom) / 2.0;
+        format!(
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{x_title}</text>\n\
+             <text x=\"16\" y=\"{mid_y:.1}\" transform=\"rotate(-90 16 {mid_y:.1})\" \
+             text-anchor=\"middle\">{y_title}</text>\n",
+            (self.left + self.w - self.right) / 2.0,
+            self.h - 12.0
+        )
+    }
+
+    /// The top of the legend's line `i`, right of the plot area.
+    pub fn legend_y(&self, i: usize) -> f64 {
+        self.top + 16.0 * i as f64
+    }
+}
+
+const FRAME: Frame = Frame {
+    w: 640.0,
+    h: 420.0,
+    left: 70.0,
+    right: 160.0,
+    top: 30.0,
+    bottom: 50.0,
+};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -51,8 +128,9 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
         (emin.log10()).floor(),
         (emax.log10()).ceil().max(emin.log10().floor() + 1.0),
     );
-    let x = |t: f64| LEFT + (t.log10() - t0) / (t1 - t0) * (W - LEFT - RIGHT);
-    let y = |e: f64| H - BOTTOM - (e.log10() - e0) / (e1 - e0) * (H - TOP - BOTTOM);
+    let f = FRAME;
+    let x = |t: f64| f.x((t.log10() - t0) / (t1 - t0));
+    let y = |e: f64| f.y((e.log10() - e0) / (e1 - e0));
     let colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
     let mut families: Vec<String> = points
         .iter()
@@ -60,38 +138,17 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
         .collect();
     families.sort();
     families.dedup();
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-    );
+    let mut s = f.page();
     // Axes and decades.
     for d in (t0 as i32)..=(t1 as i32) {
-        let xv = x(10f64.powi(d));
-        s += &format!(
-            "<line x1=\"{xv:.1}\" y1=\"{TOP}\" x2=\"{xv:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\n<text x=\"{xv:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
-            H - BOTTOM,
-            H - BOTTOM + 16.0,
-            fmt_decade(d)
-        );
+        s += &f.x_grid(x(10f64.powi(d)), &fmt_decade(d));
     }
     for d in (e0 as i32)..=(e1 as i32) {
-        let yv = y(10f64.powi(d));
-        s += &format!(
-            "<line x1=\"{LEFT}\" y1=\"{yv:.1}\" x2=\"{:.1}\" y2=\"{yv:.1}\" stroke=\"#ddd\"/>\n<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
-            W - RIGHT,
-            LEFT - 6.0,
-            yv + 4.0,
-            fmt_decade(d)
-        );
+        s += &f.y_grid(y(10f64.powi(d)), &fmt_decade(d));
     }
-    s += &format!(
-        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">cold precompute, ms (2 cores)</text>\n",
-        (LEFT + W - RIGHT) / 2.0,
-        H - 12.0
-    );
-    s += &format!(
-        "<text x=\"16\" y=\"{:.1}\" transform=\"rotate(-90 16 {:.1})\" text-anchor=\"middle\">sky luminance RMS error, % (median scene)</text>\n",
-        (TOP + H - BOTTOM) / 2.0,
-        (TOP + H - BOTTOM) / 2.0
+    s += &f.titles(
+        "cold precompute, ms (2 cores)",
+        "sky luminance RMS error, % (median scene)",
     );
     for (i, fam) in families.iter().enumerate() {
         let c = colours[i % colours.len()];
@@ -123,12 +180,12 @@ pub fn error_vs_time_svg(rows: &[BenchRow]) -> String {
                 p.2
             );
         }
-        let ly = TOP + 16.0 * i as f64;
+        let ly = f.legend_y(i);
         s += &format!(
             "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"10\" height=\"10\" fill=\"{c}\"/><text x=\"{:.1}\" y=\"{:.1}\">{fam}</text>\n",
-            W - RIGHT + 12.0,
+            f.w - f.right + 12.0,
             ly,
-            W - RIGHT + 26.0,
+            f.w - f.right + 26.0,
             ly + 9.0
         );
     }
@@ -142,5 +199,55 @@ fn fmt_decade(d: i32) -> String {
         format!("{v:.0}")
     } else {
         format!("{v}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(family: &str, domain: &str, quality: &str, ms: f64, err: f64) -> BenchRow {
+        BenchRow {
+            quality: quality.into(),
+            scene: "s".into(),
+            family: family.into(),
+            domain: domain.into(),
+            precompute_ms: ms,
+            query_us_per_view: 0.0,
+            bake_ms: 0.0,
+            lut_bytes: 0,
+            orders: 3,
+            converged: true,
+            rms_rel_err: err,
+            max_rel_err: err,
+            sky_rms_rel_err: err,
+            sky_max_rel_err: err,
+            ground_rms_rel_err: err,
+            ground_max_rel_err: err,
+            reference_noise_rel: 0.0,
+            views_scored: 3,
+            colour_max_dxy: 0.0,
+            colour_max_dy: 0.0,
+        }
+    }
+
+    /// The frame maps the unit square onto its plot area, and each point of the figure sits
+    /// at its time and error on the log axes, between the decades around them.
+    #[test]
+    fn each_point_sits_at_its_time_and_error() {
+        assert_eq!((FRAME.x(0.0), FRAME.x(1.0)), (70.0, 480.0));
+        assert_eq!((FRAME.y(0.0), FRAME.y(1.0)), (370.0, 30.0));
+        let rows = vec![
+            row("earth", "full", "draft", 100.0, 0.01),
+            row("earth", "full", "balanced", 1000.0, 0.001),
+        ];
+        let svg = error_vs_time_svg(&rows);
+        // Time decades 100–1000 ms, error decades 0.1–1 %: the two points at opposite corners.
+        assert!(
+            svg.contains("<circle cx=\"70.0\" cy=\"30.0\" r=\"4\" fill=\"#1f77b4\"><title>earth full draft: 100 ms, 1.00 %"),
+            "{svg}"
+        );
+        assert!(svg.contains("cx=\"480.0\" cy=\"370.0\""), "{svg}");
+        assert!(!svg.contains("NaN"), "{svg}");
     }
 }

@@ -3,6 +3,7 @@
 //! is the stored one), as a table and a plot of sky error against the sun's zenith angle.
 //! `skyserve bench --twilight-only` runs it in a few minutes on 2 cores.
 
+use super::plot::Frame;
 use super::stored::{self, StoredReference};
 use super::{BenchScene, scenes, sun_direction};
 use crate::atmosphere::{Atmosphere, AtmosphereSpec};
@@ -192,12 +193,14 @@ pub fn markdown(rows: &[TwilightRow]) -> String {
     s
 }
 
-const W: f64 = 700.0;
-const H: f64 = 420.0;
-const LEFT: f64 = 70.0;
-const RIGHT: f64 = 240.0;
-const TOP: f64 = 30.0;
-const BOTTOM: f64 = 50.0;
+const FRAME: Frame = Frame {
+    w: 700.0,
+    h: 420.0,
+    left: 70.0,
+    right: 240.0,
+    top: 30.0,
+    bottom: 50.0,
+};
 
 /// SVG text: x = sun zenith angle (°), y = sky RMS of the worst observer at that sun (%, log
 /// scale), one line per family and plan; the targets drawn dashed.
@@ -250,32 +253,15 @@ pub fn svg(rows: &[TwilightRow]) -> String {
     }
     let (e0, e1) = (emin.log10().floor(), emax.log10().ceil());
     let e1 = e1.max(e0 + 1.0);
-    let x = |z: f64| LEFT + (z - z0) / (z1 - z0) * (W - LEFT - RIGHT);
-    let y = |e: f64| H - BOTTOM - (e.log10() - e0) / (e1 - e0) * (H - TOP - BOTTOM);
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" \
-         font-family=\"sans-serif\" font-size=\"12\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-    );
+    let f = FRAME;
+    let x = |z: f64| f.x((z - z0) / (z1 - z0));
+    let y = |e: f64| f.y((e.log10() - e0) / (e1 - e0));
+    let mut s = f.page();
     for &z in &suns {
-        let xv = x(z);
-        s += &format!(
-            "<line x1=\"{xv:.1}\" y1=\"{TOP}\" x2=\"{xv:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\n\
-             <text x=\"{xv:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{z}</text>\n",
-            H - BOTTOM,
-            H - BOTTOM + 16.0
-        );
+        s += &f.x_grid(x(z), &z.to_string());
     }
     for d in (e0 as i32)..=(e1 as i32) {
-        let yv = y(10f64.powi(d));
-        s += &format!(
-            "<line x1=\"{LEFT}\" y1=\"{yv:.1}\" x2=\"{:.1}\" y2=\"{yv:.1}\" stroke=\"#ddd\"/>\n\
-             <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
-            W - RIGHT,
-            LEFT - 6.0,
-            yv + 4.0,
-            10f64.powi(d)
-        );
+        s += &f.y_grid(y(10f64.powi(d)), &10f64.powi(d).to_string());
     }
     // The targets: 1 % up to 80°, 3 % from 85° on.
     let dash = "stroke=\"#555\" stroke-dasharray=\"5,4\"";
@@ -291,14 +277,9 @@ pub fn svg(rows: &[TwilightRow]) -> String {
         x(z1),
         y(TWILIGHT_TARGET_PCT)
     );
-    s += &format!(
-        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">sun zenith angle, degrees</text>\n\
-         <text x=\"16\" y=\"{:.1}\" transform=\"rotate(-90 16 {:.1})\" text-anchor=\"middle\">\
-         sky luminance RMS error, % (worst observer)</text>\n",
-        (LEFT + W - RIGHT) / 2.0,
-        H - 12.0,
-        (TOP + H - BOTTOM) / 2.0,
-        (TOP + H - BOTTOM) / 2.0
+    s += &f.titles(
+        "sun zenith angle, degrees",
+        "sky luminance RMS error, % (worst observer)",
     );
     let colours = [
         "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
@@ -327,15 +308,15 @@ pub fn svg(rows: &[TwilightRow]) -> String {
                 y(e)
             );
         }
-        let ly = TOP + 16.0 * i as f64;
+        let ly = f.legend_y(i);
         s += &format!(
             "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{c}\" \
              stroke-width=\"2\"{style}/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"11\">{label}</text>\n",
-            W - RIGHT + 10.0,
+            f.w - f.right + 10.0,
             ly + 5.0,
-            W - RIGHT + 26.0,
+            f.w - f.right + 26.0,
             ly + 5.0,
-            W - RIGHT + 30.0,
+            f.w - f.right + 30.0,
             ly + 9.0
         );
     }
