@@ -19,6 +19,8 @@
 //! `δ_n · |q_n − q_{n−1}| / (1 − q_n)² < tolerance / 4` (the tail's error if the next ratio
 //! moves as much as the last one did) the remaining orders are already accounted for. A clear
 //! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
+//! With a forward-lobe grid the ratio can pass through a maximum, where one step of it is
+//! next to nothing, so there the larger of its last two steps stands for the next.
 //!
 //! A series whose ratio has passed [`remainder::SLOW_RATIO`] and that would not reach the tolerance
 //! within the cap is handed over: the orders still to come are the solution of a linear
@@ -200,6 +202,8 @@ struct GroupLoop<'a> {
     total_norm: f64,
     prev_norm: f64,
     prev_ratio: f64,
+    /// `|q_{n−1} − q_{n−2}|`, the ratio's previous step.
+    prev_step: f64,
     /// The per-channel sums of orders 2 … n−1 ([`tail::lane_sums`]).
     lane_history: Vec<[f64; 4]>,
     done: bool,
@@ -302,6 +306,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             total_norm,
             prev_norm: 0.0,
             prev_ratio: 0.0,
+            prev_step: f64::INFINITY,
             lane_history: Vec::new(),
             done: false,
             handed_over: None,
@@ -443,12 +448,22 @@ impl GroupLoop<'_> {
         };
         self.prev_norm = norm;
         let q = report.ratio;
+        let step = (q - self.prev_ratio).abs();
+        // With a forward-lobe grid the ratio is not monotonic (the lobe's light feeds the
+        // smooth grid order by order: 0.776, 0.778, 0.778, 0.777 … 0.770), and at its top
+        // one step is next to nothing; the larger of the last two steps stands for it.
+        let step_ahead = if rules.forward_lobe {
+            step.max(self.prev_step)
+        } else {
+            step
+        };
         let tail_error = if rules.extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
-            report.last_order_rel * (q - self.prev_ratio).abs() / ((1.0 - q) * (1.0 - q))
+            report.last_order_rel * step_ahead / ((1.0 - q) * (1.0 - q))
         } else {
             f64::INFINITY
         };
         self.prev_ratio = q;
+        self.prev_step = if n >= 4 { step } else { f64::INFINITY };
         // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
         let order_field = per_opacity(&self.opacity, ctx.rays, &order);
         OrderStep {
