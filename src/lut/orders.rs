@@ -14,13 +14,8 @@
 //! against twenty orders; docs/accuracy.md, colour). Skies with a forward-lobe grid keep the
 //! lane's tail (see the loop).
 //!
-//! With the tail added the loop may also stop before `δ_n` itself is below the tolerance:
-//! what the tail gets wrong is the change of the ratio, so when
-//! `δ_n · |q_n − q_{n−1}| / (1 − q_n)² < tolerance / 4` (the tail's error if the next ratio
-//! moves as much as the last one did) the remaining orders are already accounted for. A clear
-//! sky stops after 5 orders instead of 7, changing no radiance by more than the tolerance.
-//! With a forward-lobe grid the ratio can pass through a maximum, where one step of it is
-//! next to nothing, so there the larger of its last two steps stands for the next.
+//! With the tail added the loop may also stop before `δ_n` itself is below the tolerance,
+//! once the tail's own error is a quarter of it ([`tail::tail_error`]).
 //!
 //! A series whose ratio has passed [`remainder::SLOW_RATIO`] and that would not reach the tolerance
 //! within the cap is handed over: the orders still to come are the solution of a linear
@@ -449,16 +444,13 @@ impl GroupLoop<'_> {
         self.prev_norm = norm;
         let q = report.ratio;
         let step = (q - self.prev_ratio).abs();
-        // With a forward-lobe grid the ratio is not monotonic (the lobe's light feeds the
-        // smooth grid order by order: 0.776, 0.778, 0.778, 0.777 … 0.770), and at its top
-        // one step is next to nothing; the larger of the last two steps stands for it.
-        let step_ahead = if rules.forward_lobe {
-            step.max(self.prev_step)
-        } else {
-            step
-        };
-        let tail_error = if rules.extrapolate && n >= 4 && q > 0.0 && q < 0.9 {
-            report.last_order_rel * step_ahead / ((1.0 - q) * (1.0 - q))
+        let tail_error = if rules.extrapolate && n >= 4 {
+            tail::tail_error(
+                report.last_order_rel,
+                q,
+                (step, self.prev_step),
+                rules.forward_lobe,
+            )
         } else {
             f64::INFINITY
         };

@@ -10,6 +10,33 @@ use glam::Vec4;
 /// Largest per-texel ratio the tail trusts: `q / (1 − q)` = 9 at most.
 const TEXEL_Q_MAX: f32 = 0.9;
 
+/// What the tail after order n may get wrong, relative to the orders summed, from the order's
+/// relative size `last_order_rel` (δ_n), its ratio `q` to the order before and the ratio's
+/// last two steps `(step, prev_step)`: the tail is wrong by as much as the ratio still moves,
+/// `δ_n · |q_n − q_{n−1}| / (1 − q_n)²` if the next ratio moves as the last one did. The loop
+/// stops once this is a quarter of the tolerance: a clear sky after 5 orders instead of 7,
+/// no radiance changed by more than the tolerance. With a forward-lobe grid the ratio is not
+/// monotonic (the lobe's light feeds the smooth grid order by order, and the ratio rises to
+/// a top and falls; docs/accuracy.md, "Thick hazes at `balanced`") and at its top one step is
+/// next to nothing, so there the larger of the last two steps stands for the next. Infinite
+/// (no stop) outside `0 < q < 0.9`.
+pub(super) fn tail_error(
+    last_order_rel: f64,
+    q: f64,
+    (step, prev_step): (f64, f64),
+    forward_lobe: bool,
+) -> f64 {
+    if !(q > 0.0 && q < 0.9) {
+        return f64::INFINITY;
+    }
+    let step_ahead = if forward_lobe {
+        step.max(prev_step)
+    } else {
+        step
+    };
+    last_order_rel * step_ahead / ((1.0 - q) * (1.0 - q))
+}
+
 /// The geometric tail `q / (1 − q)` of one texel from its last two orders, per lane, never
 /// from less than the lane's ratio `lane_q` (alone where the previous order is next to nothing).
 fn texel_tail(cur: Vec4, prev: Vec4, lane_q: Vec4) -> Vec4 {
@@ -151,7 +178,21 @@ pub(super) fn rising_tail(sums: &[f64]) -> Option<f64> {
 
 #[cfg(test)]
 mod tests {
-    use super::rising_tail;
+    use super::{rising_tail, tail_error};
+
+    /// At the top of a ratio that rises and falls (0.776, 0.778, 0.778), the last step alone
+    /// says the tail is settled; with a forward-lobe grid the step before it still counts.
+    #[test]
+    fn a_ratio_at_its_top_does_not_settle_a_lobe_skys_tail() {
+        let (rel, q, steps) = (0.02, 0.778, (0.0, 0.002));
+        assert_eq!(tail_error(rel, q, steps, false), 0.0);
+        let lobe = tail_error(rel, q, steps, true);
+        assert!(
+            (lobe - 0.02 * 0.002 / (0.222 * 0.222)).abs() < 1e-12,
+            "{lobe}"
+        );
+        assert_eq!(tail_error(rel, 0.95, steps, true), f64::INFINITY);
+    }
 
     /// Sums of a series whose ratio grows as `q∞ − c ρ^k`, and its exact tail after `n` terms.
     fn series(q_inf: f64, c: f64, rho: f64, n: usize) -> (Vec<f64>, f64) {
