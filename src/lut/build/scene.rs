@@ -206,11 +206,10 @@ const THICK_TAU: f64 = 1.5;
 /// loop's 32 texels, −0.4 / −0.4 / −0.7 % with the single table's 64 (the loop's order 2 alone
 /// had been +1.6 % in the blue; docs/accuracy.md, "Energy"). Its view axis is the full set's
 /// thick single scattering's too, Bruneton's mixed with a linear one: on Bruneton's alone,
-/// crowded at the horizon and sparse overhead, the same sky's ground observer received +9.2 %
-/// too much order-2 light in the blue (docs/accuracy.md, "The scene's order 1 on the full
-/// set's view axis"). A sky with a forward-lobe grid keeps Bruneton's, as its loop does
-/// ([`crate::lut::QualitySpec::multiple_grid`]): the τ = 0.5 haze's scene at sun 80° lost
-/// −3.3 % of its light on the mixed axis against −2.6 % on Bruneton's.
+/// crowded at the horizon and sparse overhead, the scene's ground observer received too much
+/// order-2 light (docs/accuracy.md, "The scene's order 1 on the full set's view axis"). A sky
+/// with a forward-lobe grid keeps Bruneton's, as its loop does
+/// ([`crate::lut::QualitySpec::multiple_grid`]): a haze lost more light on the mixed axis.
 fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
     let tau =
         SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
