@@ -177,6 +177,12 @@ impl LutSet {
             coords::clamp_nu(nu, mu_y, mu_s_y),
         );
         let near = coords::Lookup::new(shell, r, mu, ground, mu_s, coords::clamp_nu(nu, mu, mu_s));
+        // Every group's order table is on one grid: the corners of both ends serve them all.
+        let ends = self
+            .groups
+            .iter()
+            .find_map(|g| g.multiple.as_ref())
+            .map(|t| (near.corners(&t.grid), far.corners(&t.grid)));
         for (g, o) in self.groups.iter().zip(out.iter_mut()) {
             let c = &g.coefficients;
             segment_weights(c, segs, weights);
@@ -196,8 +202,12 @@ impl LutSet {
             if let Some(lobe) = &g.lobe_density {
                 l += lobe::gather_at(lobe, c.mie_scattering, lobe_at, segs, weights);
             }
-            if let Some(ms) = &g.multiple {
-                l += (near.sample(ms) - t * far.sample(ms)).max(Vec4::ZERO);
+            if let (Some(ms), Some((at_near, at_far))) = (&g.multiple, &ends) {
+                debug_assert_eq!(
+                    Some(ms.grid),
+                    self.groups[0].multiple.as_ref().map(|t| t.grid)
+                );
+                l += (near.sample_at(ms, at_near) - t * far.sample_at(ms, at_far)).max(Vec4::ZERO);
             }
             *o = SegmentLight {
                 transmittance: t,

@@ -197,9 +197,7 @@ pub fn exp4(x: Vec4) -> Vec4 {
         p = p * r + Vec4::splat(c);
     }
     let e_r = p * r * r + r + Vec4::ONE;
-    let bits: glam::IVec4 = (k.as_ivec4() + glam::IVec4::splat(127)) << 23i32;
-    let two_k = Vec4::from_array(bits.to_array().map(|b| f32::from_bits(b as u32)));
-    let v = e_r * two_k;
+    let v = e_r * lanes::pow2(k);
     // NaN stays NaN (the clamp would have hidden it); below the range, 0.
     let v = Vec4::select(x.cmplt(Vec4::splat(-87.0)), Vec4::ZERO, v);
     Vec4::select(x.cmpne(x), x, v)
@@ -211,11 +209,8 @@ pub fn exp4(x: Vec4) -> Vec4 {
 /// negative, subnormal or non-finite lanes: callers clamp first.
 #[inline]
 pub fn ln4(x: Vec4) -> Vec4 {
-    let bits = glam::UVec4::from_array(x.to_array().map(f32::to_bits));
-    let e = (bits >> 23u32) & glam::UVec4::splat(0xff);
-    let m_bits = (bits & glam::UVec4::splat(0x007f_ffff)) | glam::UVec4::splat(0x3f80_0000);
-    let m = Vec4::from_array(m_bits.to_array().map(f32::from_bits));
-    let e = e.as_vec4() - Vec4::splat(127.0);
+    let (m, e) = lanes::split(x);
+    let e = e - Vec4::splat(127.0);
     // m in [1, 2): halve the upper part so that m is in [√½, √2).
     let high = m.cmpgt(Vec4::splat(std::f32::consts::SQRT_2));
     let m = Vec4::select(high, m * 0.5, m);
@@ -227,6 +222,39 @@ pub fn ln4(x: Vec4) -> Vec4 {
         p = p * z + Vec4::splat(c);
     }
     e * std::f32::consts::LN_2 + 2.0 * s * p
+}
+
+/// The bit-level steps of [`exp4`] and [`ln4`], with no conversion between floats and
+/// integers: Rust's float-to-int `as` saturates lane by lane, and those conversions were a
+/// third of a geometric table lookup. A float in [2^23, 2^24) holds its integer part in its
+/// mantissa bits, so an integer n < 2^23 is `bits(2^23 + n) − bits(2^23)` and back.
+mod lanes {
+    use glam::Vec4;
+
+    /// `2^23`: floats from here to `2^24` are the integers, one apart.
+    const TWO_23: f32 = 8_388_608.0;
+
+    /// `2^k` per lane for integral k in [−126, 127]: the biased exponent `k + 127` read from
+    /// the mantissa of `2^23 + k + 127` and shifted into place (the shift drops `2^23`'s own
+    /// exponent bits).
+    #[inline(always)]
+    pub fn pow2(k: Vec4) -> Vec4 {
+        let biased = (k + Vec4::splat(TWO_23 + 127.0)).to_array();
+        Vec4::from_array(biased.map(|b| f32::from_bits(b.to_bits() << 23)))
+    }
+
+    /// The mantissa with exponent 0 (in [1, 2)) and the biased exponent of each lane, for
+    /// positive normal lanes.
+    #[inline(always)]
+    pub fn split(x: Vec4) -> (Vec4, Vec4) {
+        let bits = x.to_array().map(f32::to_bits);
+        let m = bits.map(|b| f32::from_bits((b & 0x007f_ffff) | 0x3f80_0000));
+        let e = bits.map(|b| f32::from_bits(((b >> 23) & 0xff) | TWO_23.to_bits()));
+        (
+            Vec4::from_array(m),
+            Vec4::from_array(e) - Vec4::splat(TWO_23),
+        )
+    }
 }
 
 /// `(1 − e^{−τ}) / τ` lane by lane, from τ and its transmittance `t = e^{−τ}`: the weight of a

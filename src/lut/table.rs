@@ -15,7 +15,9 @@ pub(super) fn axis(x: f64, n: usize) -> (usize, usize, f32) {
         return (0, 0, 0.0);
     }
     let f = (x.clamp(0.0, 1.0) * (n - 1) as f64).min((n - 1) as f64);
-    let i = (f as usize).min(n - 2);
+    // Through i32: f is in [0, n − 1] (NaN reads 0), and the conversion to usize costs more.
+    let i = (f as i32).max(0) as usize;
+    let i = i.min(n - 2);
     (i, i + 1, (f - i as f64) as f32)
 }
 
@@ -125,14 +127,18 @@ pub struct Grid4 {
     pub sun_axis: SunAxis,
 }
 
-/// Where a point falls on a [`Grid4`]: the two texels around it on each axis and the weight
-/// of the second, the same for every table of that grid (channel groups, Rayleigh and Mie).
+/// Where a point falls on a [`Grid4`]: the sixteen texels around it and the weight of the
+/// second texel on each axis, the same for every table of that grid (channel groups, Rayleigh
+/// and Mie), so the index arithmetic is done once per point and not once per table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Corners {
-    r: (usize, usize, f32),
-    mu: (usize, usize, f32),
-    mu_s: (usize, usize, f32),
-    nu: (usize, usize, f32),
+    /// Index of the first-ν texel of each (r, μ, μs) corner, `[μs][r][μ]`; the second-ν
+    /// texel is `dn` further on.
+    taps: [usize; 8],
+    /// 1, or 0 on a ν axis of one texel.
+    dn: usize,
+    /// Weights of the second texel along r, μ, μs and ν.
+    w: [f32; 4],
 }
 
 impl Grid4 {
@@ -142,11 +148,24 @@ impl Grid4 {
         let half = self.half_mu();
         let (m0, m1, wm) = axis(x_mu, half);
         let offset = if ground { 0 } else { half };
+        let (m0, m1) = (m0 + offset, m1 + offset);
+        let (r0, r1, wr) = axis(x_r, self.r);
+        let (s0, s1, ws) = axis(x_mu_s, self.mu_s);
+        let (n0, n1, wn) = axis(x_nu, self.nu);
+        let at = |ir: usize, im: usize, is: usize| self.index(ir, im, is, n0);
         Corners {
-            r: axis(x_r, self.r),
-            mu: (m0 + offset, m1 + offset, wm),
-            mu_s: axis(x_mu_s, self.mu_s),
-            nu: axis(x_nu, self.nu),
+            taps: [
+                at(r0, m0, s0),
+                at(r0, m1, s0),
+                at(r1, m0, s0),
+                at(r1, m1, s0),
+                at(r0, m0, s1),
+                at(r0, m1, s1),
+                at(r1, m0, s1),
+                at(r1, m1, s1),
+            ],
+            dn: n1 - n0,
+            w: [wr, wm, ws, wn],
         }
     }
 
@@ -280,22 +299,20 @@ impl Table4 {
         if self.log { exp4(v) * self.live } else { v }
     }
 
-    /// Quadrilinear interpolation of the texels.
+    /// Corner `k` of `c` interpolated along ν.
+    #[inline(always)]
+    fn pair(&self, c: &Corners, k: usize) -> Vec4 {
+        let t = c.taps[k];
+        self.data[t].lerp(self.data[t + c.dn], c.w[3])
+    }
+
+    /// Quadrilinear interpolation of the texels: along ν, μs, μ, then r.
     #[inline(always)]
     fn interpolate(&self, c: &Corners) -> Vec4 {
-        let g = self.grid;
-        debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
-        let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
-        let ((s0, s1, ws), (n0, n1, wn)) = (c.mu_s, c.nu);
-        let d = &self.data;
-        let plane = |ir: usize, im: usize| {
-            let base = (ir * g.mu + im) * g.mu_s;
-            let a = d[(base + s0) * g.nu + n0].lerp(d[(base + s0) * g.nu + n1], wn);
-            let b = d[(base + s1) * g.nu + n0].lerp(d[(base + s1) * g.nu + n1], wn);
-            a.lerp(b, ws)
-        };
-        let lo = plane(r0, m0).lerp(plane(r0, m1), wm);
-        let hi = plane(r1, m0).lerp(plane(r1, m1), wm);
+        let [wr, wm, ws, _] = c.w;
+        let plane = |k: usize| self.pair(c, k).lerp(self.pair(c, k + 4), ws);
+        let lo = plane(0).lerp(plane(1), wm);
+        let hi = plane(2).lerp(plane(3), wm);
         lo.lerp(hi, wr)
     }
 
@@ -304,21 +321,13 @@ impl Table4 {
     /// cost of each).
     #[inline(always)]
     fn interpolate_geometric_mu_s(&self, c: &Corners) -> Vec4 {
-        let g = self.grid;
-        debug_assert!(c.r.1 < g.r && c.mu.1 < g.mu && c.mu_s.1 < g.mu_s && c.nu.1 < g.nu);
-        let ((r0, r1, wr), (m0, m1, wm)) = (c.r, c.mu);
-        let ((s0, s1, ws), (n0, n1, wn)) = (c.mu_s, c.nu);
-        let d = &self.data;
+        let [wr, wm, ws, _] = c.w;
         let at = |s: usize| {
-            let row = |ir: usize, im: usize| {
-                let k = (((ir * g.mu + im) * g.mu_s) + s) * g.nu;
-                d[k + n0].lerp(d[k + n1], wn)
-            };
-            let lo = row(r0, m0).lerp(row(r0, m1), wm);
-            let hi = row(r1, m0).lerp(row(r1, m1), wm);
+            let lo = self.pair(c, s).lerp(self.pair(c, s + 1), wm);
+            let hi = self.pair(c, s + 2).lerp(self.pair(c, s + 3), wm);
             lo.lerp(hi, wr)
         };
-        geometric_lerp(at(s0), at(s1), ws)
+        geometric_lerp(at(0), at(4), ws)
     }
 
     pub fn bytes(&self) -> usize {
