@@ -789,6 +789,15 @@ fn upwelling_light_of_a_thick_sky_over_a_white_ground_matches_the_reference() {
     );
 }
 
+/// The τ = 5 haze over a black ground from 59 km (vertical optical depth 5.3 with the air, a
+/// forward lobe itself optically thick), full set at `balanced`: measured 1.15 / 0.95 / 0.74 %
+/// RMS with 32 768 reference paths; 2.06 / 1.79 / 1.33 % before the order loop's tail was
+/// taken at the ratio's top (docs/accuracy.md, "Energy"). About 90 s on 2 cores.
+#[test]
+fn upwelling_light_of_a_thick_haze_matches_the_reference() {
+    upwelling_within("haze τ 5, black ground", &haze(5.0, 0.0), 32_768, 0.02);
+}
+
 #[test]
 #[ignore = "about half an hour on 2 cores (the thick hazes build the full balanced set); prints only: docs/accuracy.md has the figures"]
 fn upwelling_light_of_hazy_and_white_skies_against_the_reference() {
