@@ -36,8 +36,9 @@ impl Quality {
     /// Sizes for one scene (one observer, one sun; [`super::options::Domain::Scene`]): a sky-view table
     /// integrated directly replaces the 4-D single scattering, and the multiple-scattering
     /// grid covers only the sun angles the scene's visible points can have.
-    /// `mu_s_range` is the scene's range of sun zenith cosines (see [`super::scene`]).
-    pub fn scene_spec(self, mu_s_range: (f64, f64)) -> QualitySpec {
+    /// `mu_s_range` is the scene's range of sun zenith cosines (see [`super::scene`]), `sun`
+    /// the zenith cosine of its own sun (`None` for a set that serves every sun).
+    pub fn scene_spec(self, mu_s_range: (f64, f64), sun: Option<f64>) -> QualitySpec {
         let full = self.spec();
         let (t_mu, t_r) = full.transmittance;
         let m = full.multiple;
@@ -58,7 +59,7 @@ impl Quality {
             irradiance: (1, 16),
             irradiance_mu_s_range: mu_s_range,
             transfer: full.transfer.map(|t| TransferSpec {
-                mu_s: transfer_mu_s(t.mu_s, mu_s_range),
+                mu_s: transfer_mu_s(t.mu_s, mu_s_range, sun),
                 ..t
             }),
             ..full
@@ -68,7 +69,7 @@ impl Quality {
     /// Sizes for one altitude and every sun ([`super::options::Domain::Altitude`]): the scene's, with
     /// the transfer table's sun axis over every sun angle.
     pub fn altitude_spec(self, mu_s_min: f64) -> QualitySpec {
-        self.scene_spec((mu_s_min, 1.0))
+        self.scene_spec((mu_s_min, 1.0), None)
     }
 
     /// A scene's sky-view table: (texels per zenith half, azimuth texels), for a sun at
@@ -212,13 +213,20 @@ impl Quality {
 /// Sun texels of a transfer table over `(lo, hi)`: the quality's count by day; where the range
 /// reaches twilight (lo < 0.1), one texel per 0.035 of μs at least, as light there falls by
 /// orders of magnitude across the axis (docs/accuracy.md, design; at sunset this spacing is
-/// what holds the scene plan back: "Scene sizes by the error budget").
-fn transfer_mu_s(by_day: usize, (lo, hi): (f64, f64)) -> usize {
+/// what holds the scene plan back: "Scene sizes by the error budget"). A scene whose own
+/// `sun` is still up (μs ≥ 0.1, 84° from the zenith) takes one per 0.07: its axis is crowded
+/// at that sun ([`super::coords::SunRange`]), and the twilight end of its range holds only
+/// the shadowed far parts of its rays (docs/accuracy.md, "Speed against an analytic fit").
+fn transfer_mu_s(by_day: usize, (lo, hi): (f64, f64), sun: Option<f64>) -> usize {
     if lo >= 0.1 {
-        by_day
-    } else {
-        by_day.max(((hi - lo) / 0.035).ceil() as usize + 1)
+        return by_day;
     }
+    let spacing = if sun.is_some_and(|mu_s| mu_s >= 0.1) {
+        0.07
+    } else {
+        0.035
+    };
+    by_day.max(((hi - lo) / spacing).ceil() as usize + 1)
 }
 
 /// Every size and count a LUT build uses.

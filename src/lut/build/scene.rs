@@ -73,7 +73,7 @@ pub(super) fn scene(
     let t0 = Instant::now();
     let base = domain_shell(&atmosphere);
     let (lo, hi) = scene::mu_s_range(&base, observer_radius, mu_s);
-    let spec = options.quality.scene_spec((lo, hi));
+    let spec = options.quality.scene_spec((lo, hi), Some(mu_s));
     let shell = base.with_linear_mu_s(lo, hi);
     let sun_radius = atmosphere.sun_angular_radius;
     let mut a = Assembly::new(atmosphere, options, spec, shell, " (scene size)");
