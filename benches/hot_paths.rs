@@ -1,14 +1,16 @@
 //! Criterion benchmarks of the hot paths: `cargo bench`.
 //!
 //! Transmittance table, one scattering order (density + integral), a radiance lookup, a
-//! 1024×512 bake from a warm LUT set, EXR and HDR encoding. Small (`draft`) tables keep each
-//! benchmark short; `skyserve bench` measures whole builds at every quality level.
+//! cold map's scene build, aerial-perspective segments, a 1024×512 bake from a warm LUT set,
+//! EXR and HDR encoding. Small (`draft`) tables keep each benchmark short where they can;
+//! `skyserve bench` measures whole builds at every quality level.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, preset};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{ExrCompression, ExrOptions, encode_exr, encode_exr_with, encode_hdr};
+use skyserve::lut::aerial::{SegmentLight, SegmentScratch};
 use skyserve::lut::coords::Rays;
 use skyserve::lut::medium::{GroupCoefficients, Media};
 use skyserve::lut::multiple::{
@@ -110,6 +112,46 @@ fn bench(c: &mut Criterion) {
     };
     c.bench_function("bake 1024×512 (warm full set)", |b| {
         b.iter(|| bake_equirect(&draft, &scene, 1024))
+    });
+    // A cold map's first stage: the scene set of one observer and sun at `balanced` (transfer
+    // series and sky-view table), at a day sun and at the low sun whose rays reach twilight.
+    for zenith_deg in [45.0f64, 80.0] {
+        let z = zenith_deg.to_radians();
+        let domain = Domain::Scene {
+            observer_radius: atm.bottom_radius + 2.0,
+            mu_s: z.cos(),
+            ground_views: true,
+        };
+        c.bench_function(
+            &format!("scene build (balanced, sun {zenith_deg}°)"),
+            |b| b.iter(|| LutSet::build_domain(atm.clone(), LutOptions::default(), domain)),
+        );
+    }
+    // Aerial perspective: 1000 segments of every direction and of 100 m to 200 km through the
+    // warm full set (what `POST /v1/segments` computes per segment).
+    let segment_list: Vec<(DVec3, f64)> = (0..1000)
+        .map(|i| {
+            let u = (i as f64 * 0.618_033_988_75).fract();
+            let v = (i as f64 * 0.754_877_666_25).fract();
+            let w = (i as f64 * 0.569_840_290_99).fract();
+            let (theta, phi) = (std::f64::consts::PI * u, std::f64::consts::TAU * v);
+            let view = DVec3::new(
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                -theta.sin() * phi.cos(),
+            );
+            (view, 100.0 * 2000f64.powf(w))
+        })
+        .collect();
+    c.bench_function("1000 segments (warm full set, draft)", |b| {
+        let mut scratch = SegmentScratch::default();
+        let mut out = vec![SegmentLight::default(); draft.groups.len()];
+        b.iter(|| {
+            for &(view, distance) in &segment_list {
+                let r = atm.bottom_radius + 2.0;
+                black_box(draft.segment(r, (view, sun), distance, &mut scratch, &mut out));
+            }
+        })
     });
     // A scene set at `balanced`, as a cold map builds it: the bake reads its sky-view table.
     let scene_set = LutSet::build_domain(
