@@ -92,6 +92,7 @@ pub(super) fn scene(
         groups = transfer_groups(suns, found.1);
     } else {
         let order1 = thick_sky_grid(&mut a, &suns);
+        lobe_sky_directions(&mut a, &suns);
         let spec = a.spec;
         let inputs: Vec<_> = suns
             .into_iter()
@@ -183,6 +184,27 @@ pub(super) fn scene(
         timing_ms: timing,
         direct_sun,
     })
+}
+
+/// A sky with a forward-lobe grid keeps the full set's azimuths in its scene's density
+/// integral, where a scene takes two thirds of them. The incident light of a haze peaks toward
+/// the sun, narrowly in azimuth when the sun is low, and the fewer azimuths under-sampled the
+/// peak: a haze's scene under a low sun sent up less light than it received (docs/accuracy.md,
+/// "Energy": the azimuths of the density integral). Says so in the plan.
+fn lobe_sky_directions(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) {
+    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
+    let full = a.options.quality.spec().directions;
+    if strength > lobe::LOBE_MIN && a.spec.directions.1 < full.1 {
+        a.spec.directions = (a.spec.directions.0.max(full.0), full.1);
+        a.plan.built(
+            "forward-lobe directions",
+            format!(
+                "the density integral on {}×{} directions (θ × φ), as the full set's: the \
+                 incident light peaks toward the sun",
+                a.spec.directions.0, a.spec.directions.1
+            ),
+        );
+    }
 }
 
 /// Vertical optical depth (any channel, ground to top) above which the scene's order loop
