@@ -225,9 +225,10 @@ pub fn ln4(x: Vec4) -> Vec4 {
 }
 
 /// The bit-level steps of [`exp4`] and [`ln4`], with no conversion between floats and
-/// integers: Rust's float-to-int `as` saturates lane by lane, and those conversions were a
-/// third of a geometric table lookup. A float in [2^23, 2^24) holds its integer part in its
-/// mantissa bits, so an integer n < 2^23 is `bits(2^23 + n) − bits(2^23)` and back.
+/// integers: Rust's float-to-int `as` saturates lane by lane, which made those conversions a
+/// large part of a geometric table lookup (docs/accuracy.md, "Aerial perspective"). A float
+/// in [2^23, 2^24) holds its integer part in its mantissa bits, so an integer n < 2^23 is
+/// `bits(2^23 + n) − bits(2^23)` and back.
 mod lanes {
     use glam::Vec4;
 
