@@ -10,6 +10,8 @@ use glam::DVec3;
 use skyserve::atmosphere::{Atmosphere, preset};
 use skyserve::bake::bake_equirect;
 use skyserve::bake::encode::{ExrCompression, ExrOptions, encode_exr, encode_exr_with, encode_hdr};
+use skyserve::bench::aerial::segment_sequence;
+use skyserve::geometry::direction_from_angles;
 use skyserve::lut::aerial::{SegmentLight, SegmentScratch};
 use skyserve::lut::coords::Rays;
 use skyserve::lut::medium::{GroupCoefficients, Media};
@@ -129,18 +131,10 @@ fn bench(c: &mut Criterion) {
     }
     // Aerial perspective: 1000 segments of every direction and of 100 m to 200 km through the
     // warm full set (what `POST /v1/segments` computes per segment).
-    let segment_list: Vec<(DVec3, f64)> = (0..1000)
-        .map(|i| {
-            let u = (i as f64 * 0.618_033_988_75).fract();
-            let v = (i as f64 * 0.754_877_666_25).fract();
-            let w = (i as f64 * 0.569_840_290_99).fract();
-            let (theta, phi) = (std::f64::consts::PI * u, std::f64::consts::TAU * v);
-            let view = DVec3::new(
-                theta.sin() * phi.sin(),
-                theta.cos(),
-                -theta.sin() * phi.cos(),
-            );
-            (view, 100.0 * 2000f64.powf(w))
+    let segment_list: Vec<(DVec3, f64)> = segment_sequence(1000)
+        .map(|(zenith_deg, azimuth_deg, distance_m)| {
+            let view = direction_from_angles(zenith_deg.to_radians(), azimuth_deg.to_radians());
+            (DVec3::from_array(view), distance_m)
         })
         .collect();
     c.bench_function("1000 segments (warm full set, draft)", |b| {

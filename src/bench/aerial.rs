@@ -57,16 +57,23 @@ fn dir(zenith_deg: f64, azimuth_deg: f64) -> DVec3 {
     ))
 }
 
-/// Ten thousand segments spread over the sphere and over lengths from 100 m to 200 km (a
-/// fixed low-discrepancy sequence, so every run measures the same work).
+/// `n` segments spread over the sphere and over lengths from 100 m to 200 km, as (zenith°,
+/// azimuth°, length m): a fixed low-discrepancy sequence, so every run measures the same work
+/// (the bench's and criterion's, `benches/hot_paths.rs`).
+pub fn segment_sequence(n: usize) -> impl Iterator<Item = (f64, f64, f64)> {
+    (0..n).map(|i| {
+        let u = (i as f64 * 0.618_033_988_75).fract();
+        let v = (i as f64 * 0.754_877_666_25).fract();
+        let w = (i as f64 * 0.569_840_290_99).fract();
+        (180.0 * u, 360.0 * v, 100.0 * 2000f64.powf(w))
+    })
+}
+
+/// Ten thousand segments of [`segment_sequence`], as a request lists them.
 fn segment_list() -> Vec<serde_json::Value> {
-    (0..10_000)
-        .map(|i| {
-            let u = (i as f64 * 0.618_033_988_75).fract();
-            let v = (i as f64 * 0.754_877_666_25).fract();
-            let w = (i as f64 * 0.569_840_290_99).fract();
-            json!({"zenith_deg": 180.0 * u, "azimuth_deg": 360.0 * v,
-                   "distance_m": 100.0 * 2000f64.powf(w)})
+    segment_sequence(10_000)
+        .map(|(zenith_deg, azimuth_deg, distance_m)| {
+            json!({"zenith_deg": zenith_deg, "azimuth_deg": azimuth_deg, "distance_m": distance_m})
         })
         .collect()
 }

@@ -182,7 +182,7 @@ impl LutSet {
             .groups
             .iter()
             .find_map(|g| g.multiple.as_ref())
-            .map(|t| (near.corners(&t.grid), far.corners(&t.grid)));
+            .map(|t| (t.grid, near.corners(&t.grid), far.corners(&t.grid)));
         for (g, o) in self.groups.iter().zip(out.iter_mut()) {
             let c = &g.coefficients;
             segment_weights(c, segs, weights);
@@ -202,11 +202,8 @@ impl LutSet {
             if let Some(lobe) = &g.lobe_density {
                 l += lobe::gather_at(lobe, c.mie_scattering, lobe_at, segs, weights);
             }
-            if let (Some(ms), Some((at_near, at_far))) = (&g.multiple, &ends) {
-                debug_assert_eq!(
-                    Some(ms.grid),
-                    self.groups[0].multiple.as_ref().map(|t| t.grid)
-                );
+            if let (Some(ms), Some((grid, at_near, at_far))) = (&g.multiple, &ends) {
+                debug_assert_eq!(ms.grid, *grid);
                 l += (near.sample_at(ms, at_near) - t * far.sample_at(ms, at_far)).max(Vec4::ZERO);
             }
             *o = SegmentLight {

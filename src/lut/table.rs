@@ -15,7 +15,8 @@ pub(super) fn axis(x: f64, n: usize) -> (usize, usize, f32) {
         return (0, 0, 0.0);
     }
     let f = (x.clamp(0.0, 1.0) * (n - 1) as f64).min((n - 1) as f64);
-    // Through i32: f is in [0, n − 1] (NaN reads 0), and the conversion to usize costs more.
+    // Through i32: f is in [0, n − 1] (`min` takes a NaN x to n − 1), and the conversion to
+    // usize costs more.
     let i = (f as i32).max(0) as usize;
     let i = i.min(n - 2);
     (i, i + 1, (f - i as f64) as f32)

@@ -91,8 +91,9 @@ pub(super) fn scene(
         orders = found.0;
         groups = transfer_groups(suns, found.1);
     } else {
-        let order1 = thick_sky_grid(&mut a, &suns);
-        lobe_sky_directions(&mut a, &suns);
+        let strength = lobe_strength(&a, suns.iter().map(|(c, _)| *c));
+        let order1 = thick_sky_grid(&mut a, &suns, strength);
+        lobe_sky_directions(&mut a, strength);
         let spec = a.spec;
         let inputs: Vec<_> = suns
             .into_iter()
@@ -191,8 +192,7 @@ pub(super) fn scene(
 /// the sun, narrowly in azimuth when the sun is low, and the fewer azimuths under-sampled the
 /// peak: a haze's scene under a low sun sent up less light than it received (docs/accuracy.md,
 /// "Energy": the azimuths of the density integral). Says so in the plan.
-fn lobe_sky_directions(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) {
-    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
+fn lobe_sky_directions(a: &mut Assembly, strength: f64) {
     let full = a.options.quality.spec().directions;
     if strength > lobe::LOBE_MIN && a.spec.directions.1 < full.1 {
         a.spec.directions = (a.spec.directions.0.max(full.0), full.1);
@@ -217,7 +217,7 @@ const THICK_TAU: f64 = 1.5;
 /// sizes: the view axis when the vertical optical depth passes [`THICK_TAU`], the altitude
 /// rows where the sky is thick. Earth-like skies are below both and keep the scene's sizes (an
 /// optically thick forward lobe gets the full set instead: [`Fallback::SceneThickLobe`]).
-/// Says so in the plan.
+/// Says so in the plan. `strength` is the sky's forward lobe ([`lobe_strength`]).
 ///
 /// Returns the grid of the loop's order-1 field: the loop's own, or in an optically thick sky
 /// without a forward-lobe grid ([`SunTransmittance::is_log`]) one with the full set's
@@ -232,10 +232,13 @@ const THICK_TAU: f64 = 1.5;
 /// order-2 light (docs/accuracy.md, "The scene's order 1 on the full set's view axis"). A sky
 /// with a forward-lobe grid keeps Bruneton's, as its loop does
 /// ([`crate::lut::QualitySpec::multiple_grid`]): a haze lost more light on the mixed axis.
-fn thick_sky_grid(a: &mut Assembly, suns: &[(GroupCoefficients, SunTransmittance)]) -> Grid4 {
+fn thick_sky_grid(
+    a: &mut Assembly,
+    suns: &[(GroupCoefficients, SunTransmittance)],
+    strength: f64,
+) -> Grid4 {
     let tau =
         SunTransmittance::vertical_optical_depth(&a.columns, suns.iter().map(|(c, _)| c)) as f64;
-    let strength = lobe_strength(a, suns.iter().map(|(c, _)| *c));
     let full = a.options.quality.spec();
     let mut why = Vec::new();
     if tau > THICK_TAU && a.spec.multiple.mu < full.multiple.mu {
