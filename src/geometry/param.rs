@@ -5,7 +5,7 @@
 //! the view axis into rays that hit the ground and rays that do not, so no interpolation ever
 //! mixes the two. Every map comes with its inverse; tests check that they round-trip.
 
-use super::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
+use super::{acos_poly, distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use std::f64::consts::PI;
 
 /// The spherical shell of an atmosphere and the derived constants the maps need.
@@ -363,7 +363,7 @@ pub fn unit_from_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
     if s < 1e-12 {
         return 0.0;
     }
-    ((nu - mu * mu_s) / s).clamp(-1.0, 1.0).acos() / PI
+    acos_poly((nu - mu * mu_s) / s) / PI
 }
 
 /// Inverse of [`unit_from_nu`]: `ν = μ μs + sqrt((1 − μ²)(1 − μs²)) cos(π x)`.

@@ -1,6 +1,6 @@
 //! Texel centres of the 4-D scattering grids in physical coordinates, and back.
 
-use super::table::{Corners, Grid4, Table4};
+use super::table::{Corners, Grid4, RayPart, Table4};
 use crate::geometry::param::{Shell, SunAxis, nu_from_unit, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
@@ -146,6 +146,27 @@ impl Lookup {
             SunAxis::EvenWithView => (self.x_mu_even, self.x_mu_s.1),
         };
         grid.corners(self.x_r, x_mu, self.ground, x_mu_s, self.x_nu)
+    }
+
+    /// The (r, μ) part of [`Lookup::corners`] on `grid` ([`Grid4::ray_part`]).
+    #[inline]
+    pub fn ray_part(&self, grid: &Grid4) -> RayPart {
+        let x_mu = match grid.sun_axis {
+            SunAxis::EvenWithView => self.x_mu_even,
+            SunAxis::Twilight | SunAxis::Even => self.x_mu,
+        };
+        grid.ray_part(self.x_r, x_mu, self.ground)
+    }
+
+    /// [`Lookup::corners`] on `grid` from this point's [`Lookup::ray_part`] and the sun's
+    /// coordinates `x_mu_s` (both axes' values, as [`Lookup::x_mu_s`]) and `x_nu`.
+    #[inline]
+    pub fn corners_on(grid: &Grid4, ray: &RayPart, x_mu_s: (f64, f64), x_nu: f64) -> Corners {
+        let x = match grid.sun_axis {
+            SunAxis::Twilight => x_mu_s.0,
+            SunAxis::Even | SunAxis::EvenWithView => x_mu_s.1,
+        };
+        grid.corners_on(ray, x, x_nu)
     }
 
     /// [`Lookup::sample`] at this point's corners on `t`'s grid ([`Lookup::corners`]).

@@ -17,7 +17,7 @@ use super::medium::{
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
-use super::table::{Corners, Grid4, Table2, Table4};
+use super::table::{Corners, Grid4, RayPart, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::{Shell, unit_from_nu};
@@ -146,6 +146,27 @@ impl Probe {
             nu,
             at: Lookup::new(shell, r, mu, ground, mu_s, nu),
             opacity_columns: opacity.map(|o| o.columns_of(r, mu, ground)),
+            corners: std::cell::Cell::new(None),
+        }
+    }
+
+    /// The probe at a point already mapped (`at`, `opacity_columns` as [`Probe::new`] makes
+    /// them), for loops that share the ray's part of the mapping between suns.
+    #[inline]
+    pub fn from_lookup(
+        (r, mu, ground): (f64, f64, bool),
+        (mu_s, nu): (f64, f64),
+        at: Lookup,
+        opacity_columns: Option<Columns>,
+    ) -> Probe {
+        Probe {
+            r,
+            mu,
+            ground,
+            mu_s,
+            nu,
+            at,
+            opacity_columns,
             corners: std::cell::Cell::new(None),
         }
     }
@@ -355,7 +376,7 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             (
                 Vec::<Segment>::new(),
                 vec![Vec::<Vec4>::new(); ng],
-                Vec::<(Lookup, f64, f64, f64)>::new(),
+                Vec::<(Lookup, RayPart, f64, f64, f64)>::new(),
             )
         },
         |(segs, weights, points), (row, out)| {
@@ -381,7 +402,8 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             let at = |dk: f64| {
                 let rk = radius_at(r, mu, dk);
                 let muk = mu_at(r, mu, dk, rk);
-                (Lookup::new(shell, rk, muk, ground, 1.0, 0.0), dk, rk, muk)
+                let p = Lookup::new(shell, rk, muk, ground, 1.0, 0.0);
+                (p, p.ray_part(&grid), dk, rk, muk)
             };
             if ctx.linear_source {
                 points.push(at(0.0));
@@ -393,18 +415,19 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
                     let cell = imu_s * grid.nu + inu;
-                    for (si, (p, dk, rk, muk)) in points.iter().enumerate() {
+                    for (si, (p, ray, dk, rk, muk)) in points.iter().enumerate() {
                         let mu_s_y = mu_s_at(r, mu_s, nu, *dk, *rk);
-                        let at = Lookup {
-                            x_mu_s: shell.units_from_mu_s(mu_s_y),
-                            x_nu: unit_from_nu(nu, *muk, mu_s_y),
-                            ..*p
-                        };
-                        // Every group's density is on the order grid: one set of corners.
-                        let corners = at.corners(&grid);
+                        // Every group's density is on the order grid: one set of corners,
+                        // of which the ray's part is the point's.
+                        let corners = Lookup::corners_on(
+                            &grid,
+                            ray,
+                            shell.units_from_mu_s(mu_s_y),
+                            unit_from_nu(nu, *muk, mu_s_y),
+                        );
                         for (k, (_, density)) in parts.iter().enumerate() {
                             out[k * row_len + cell] +=
-                                weights[k][si] * at.sample_at(density, &corners);
+                                weights[k][si] * p.sample_at(density, &corners);
                         }
                     }
                 }

@@ -52,6 +52,19 @@ fn geometric_lerp(a: Vec4, b: Vec4, w: f32) -> Vec4 {
     Vec4::select(both, g, a.lerp(b, w))
 }
 
+/// The four texels around a point of a [`Table2`] and its weights ([`Table2::taps`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Taps2 {
+    /// Index of the (x0, y0) texel; the others are `dx`, `dy` and both further on.
+    first: usize,
+    dx: usize,
+    dy: usize,
+    /// Weights of the second texel along x and y.
+    w: [f32; 2],
+    /// The table's row length, to check that the taps are read on a table of their size.
+    nx: usize,
+}
+
 /// A 2-D table over unit coordinates (x, y), x fastest.
 #[derive(Clone, Debug)]
 pub struct Table2 {
@@ -95,12 +108,38 @@ impl Table2 {
     /// Bilinear interpolation at unit coordinates.
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> Vec4 {
+        self.sample_taps(&self.taps(self.row(y), x))
+    }
+
+    /// The y axis's part of [`Table2::taps`], for points that share a row coordinate.
+    #[inline]
+    pub fn row(&self, y: f64) -> (usize, usize, f32) {
+        axis(y, self.ny)
+    }
+
+    /// Where the point (x, y) falls on this table, the row `(y0, y1, wy)` from
+    /// [`Table2::row`]: the same for every table of this size (the channel groups').
+    #[inline]
+    pub fn taps(&self, (y0, y1, wy): (usize, usize, f32), x: f64) -> Taps2 {
         let (x0, x1, wx) = axis(x, self.nx);
-        let (y0, y1, wy) = axis(y, self.ny);
-        let at = |i: usize, j: usize| self.data[j * self.nx + i];
-        let a = at(x0, y0).lerp(at(x1, y0), wx);
-        let b = at(x0, y1).lerp(at(x1, y1), wx);
-        let v = a.lerp(b, wy);
+        Taps2 {
+            first: y0 * self.nx + x0,
+            dx: x1 - x0,
+            dy: (y1 - y0) * self.nx,
+            w: [wx, wy],
+            nx: self.nx,
+        }
+    }
+
+    /// [`Table2::sample`] at taps made on a table of this size.
+    #[inline]
+    pub fn sample_taps(&self, t: &Taps2) -> Vec4 {
+        debug_assert_eq!(t.nx, self.nx, "taps made on a table of another size");
+        let at = |i: usize| self.data[i];
+        let (i, dx, dy) = (t.first, t.dx, t.dy);
+        let a = at(i).lerp(at(i + dx), t.w[0]);
+        let b = at(i + dy).lerp(at(i + dy + dx), t.w[0]);
+        let v = a.lerp(b, t.w[1]);
         if self.log { exp4(v) * self.live } else { v }
     }
 
@@ -142,6 +181,15 @@ pub struct Corners {
     w: [f32; 4],
 }
 
+/// The (r, μ) half of a point's [`Corners`] ([`Grid4::ray_part`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayPart {
+    /// Index of the (μs, ν) = (0, 0) texel of each (r, μ) corner, `[r][μ]`.
+    base: [usize; 4],
+    /// Weights of the second texel along r and μ.
+    w: [f32; 2],
+}
+
 impl Grid4 {
     /// The corners of the point at unit coordinates (x_μ within the half `ground` picks).
     #[inline]
@@ -167,6 +215,46 @@ impl Grid4 {
             ],
             dn: n1 - n0,
             w: [wr, wm, ws, wn],
+        }
+    }
+
+    /// The (r, μ) part of [`Grid4::corners`], for the points of a ray that are read at many
+    /// (μs, ν): the first texel's index of each (r, μ) corner and the two weights.
+    #[inline]
+    pub fn ray_part(&self, x_r: f64, x_mu: f64, ground: bool) -> RayPart {
+        let half = self.half_mu();
+        let (m0, m1, wm) = axis(x_mu, half);
+        let offset = if ground { 0 } else { half };
+        let (m0, m1) = (m0 + offset, m1 + offset);
+        let (r0, r1, wr) = axis(x_r, self.r);
+        let at = |ir: usize, im: usize| self.index(ir, im, 0, 0);
+        RayPart {
+            base: [at(r0, m0), at(r0, m1), at(r1, m0), at(r1, m1)],
+            w: [wr, wm],
+        }
+    }
+
+    /// [`Grid4::corners`] of a point whose (r, μ) part is `ray`: the same corners, with only
+    /// the sun's two axes mapped.
+    #[inline]
+    pub fn corners_on(&self, ray: &RayPart, x_mu_s: f64, x_nu: f64) -> Corners {
+        let (s0, s1, ws) = axis(x_mu_s, self.mu_s);
+        let (n0, n1, wn) = axis(x_nu, self.nu);
+        let (a, b) = (s0 * self.nu + n0, s1 * self.nu + n0);
+        let [c0, c1, c2, c3] = ray.base;
+        Corners {
+            taps: [
+                c0 + a,
+                c1 + a,
+                c2 + a,
+                c3 + a,
+                c0 + b,
+                c1 + b,
+                c2 + b,
+                c3 + b,
+            ],
+            dn: n1 - n0,
+            w: [ray.w[0], ray.w[1], ws, wn],
         }
     }
 

@@ -7,7 +7,7 @@
 //! ground and the mirrored form for rays that do (Bruneton 2017, "Transmittance").
 
 use super::medium::{Columns, Media};
-use super::table::{Table2, ln_each};
+use super::table::{Table2, Taps2, ln_each};
 use crate::geometry::param::Shell;
 use crate::geometry::{
     distance_to_inner_sphere, distance_to_outer_sphere, horizon_cosine, mu_at, radius_at,
@@ -316,7 +316,7 @@ impl SunTransmittance {
             sun: self,
             r,
             rho,
-            x_r: self.shell.unit_from_r_rho(r, rho),
+            row: self.table.row(self.shell.unit_from_r_rho(r, rho)),
             cos_h: if r <= self.shell.bottom_radius {
                 0.0
             } else {
@@ -355,7 +355,8 @@ pub struct SunAtRadius<'a> {
     sun: &'a SunTransmittance,
     r: f64,
     rho: f64,
-    x_r: f64,
+    /// The table's row at this radius ([`Table2::row`]).
+    row: (usize, usize, f32),
     cos_h: f64,
     half_width: f64,
 }
@@ -379,8 +380,7 @@ impl SunAtRadius<'_> {
         }
         let x_mu = self.sun.shell.unit_from_mu_sky_rho(self.r, self.rho, mu_s);
         Some(SunProbe {
-            x_mu,
-            x_r: self.x_r,
+            taps: self.sun.table.taps(self.row, x_mu),
             visible: f as f32,
         })
     }
@@ -396,8 +396,8 @@ impl SunAtRadius<'_> {
 /// every channel group's [`SunTransmittance`] of one set, which share the shell.
 #[derive(Clone, Copy, Debug)]
 pub struct SunProbe {
-    x_mu: f64,
-    x_r: f64,
+    /// Where the point falls on the table (every group's table has the same size).
+    taps: Taps2,
     visible: f32,
 }
 
@@ -423,6 +423,6 @@ impl SunTransmittance {
     /// [`SunAtRadius`] of the same set.
     #[inline]
     pub fn at_probe(&self, p: SunProbe) -> Vec4 {
-        self.table.sample(p.x_mu, p.x_r) * p.visible
+        self.table.sample_taps(&p.taps) * p.visible
     }
 }

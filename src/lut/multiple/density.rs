@@ -2,14 +2,17 @@
 //! the ground's reflection of `E^(n−2)` included in `L^(n−1)` for the directions that hit it
 //! (docs/design.md §6).
 
-use super::{Field, GroundIrradiance, OrderContext, Probe, local_view};
+use super::{Field, GroundIrradiance, Opacity, OrderContext, Probe, local_view};
+use crate::geometry::param::unit_from_nu;
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
+use crate::lut::coords::Lookup;
 use crate::lut::coords::{cell_mu_s, cell_nu, cell_r};
 use crate::lut::lobe;
+use crate::lut::medium::Columns;
 use crate::lut::medium::{GroupCoefficients, transmittance_of};
 use crate::lut::sunframe;
 use crate::lut::table::Table4;
-use glam::Vec4;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -48,6 +51,20 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
     // The columns a field per unit opacity needs are the same for every group.
     let opacity = parts.iter().find_map(|p| p.field.opacity());
     let n_dirs = ctx.directions.dirs.len();
+    let quad = Quadrature::new(&ctx.directions.dirs);
+    // The sub-directions' rays at each altitude, shared by every sun.
+    let incoming: Vec<Vec<Incoming>> = (0..grid.r)
+        .into_par_iter()
+        .map(|ir| {
+            let r = cell_r(shell, &grid, ir);
+            ctx.directions
+                .subs
+                .iter()
+                .flatten()
+                .map(|&(ws, _)| Incoming::new(ctx, r, ws, opacity))
+                .collect()
+        })
+        .collect();
     // One task per (r, μs): the incident field there is shared by every (μ, ν) cell (and
     // every (γ, ψ) cell of the lobe, whose grid has the same r and μs texels).
     let blocks: Vec<Vec<(Vec<Vec4>, Vec<Vec4>)>> = (0..grid.r * grid.mu_s)
@@ -61,20 +78,33 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
             // Per group and cell: the light near the sun and the rest, apart by the lobe's
             // weight (its split, [`lobe::weight`]; without a lobe only their sum is used).
             let mut incident = vec![(Vec4::ZERO, Vec4::ZERO); ng * n_dirs];
+            let x_mu_s = shell.units_from_mu_s(mu_s);
+            let mut rays = incoming[ir].iter();
             for (i, subs) in ctx.directions.subs.iter().enumerate() {
-                for &(ws, k) in subs {
+                for (&(ws, k), ray) in subs.iter().zip(rays.by_ref()) {
                     // Incident radiance L^(n−1)(x, ω') along the sub-direction ws.
                     let mu_p = ws.z as f64;
                     let nu_p = sin_s * ws.x as f64 + mu_s * mu_p;
-                    let ground = ray_hits_sphere(r, mu_p, rb);
-                    let probe = Probe::new(shell, (r, mu_p, ground), (mu_s, nu_p), opacity);
-                    let ground_hit = ground.then(|| {
-                        let d = distance_to_inner_sphere(r, mu_p, rb);
-                        (
-                            ctx.columns.to_ground(r, mu_p),
-                            mu_s_at(r, mu_s, nu_p, d, rb),
-                        )
-                    });
+                    // x_ν as `unit_from_nu` has it: 0 where the azimuth is undefined.
+                    let x_nu = if ray.sin_theta * sin_s < 1e-12 {
+                        0.0
+                    } else {
+                        ray.x_nu
+                    };
+                    let at = Lookup {
+                        x_mu_s,
+                        x_nu,
+                        ..ray.at
+                    };
+                    let probe = Probe::from_lookup(
+                        (r, mu_p, ray.at.ground),
+                        (mu_s, nu_p),
+                        at,
+                        ray.opacity_columns,
+                    );
+                    let ground_hit = ray
+                        .to_ground
+                        .map(|(cols, d)| (cols, mu_s_at(r, mu_s, nu_p, d, rb)));
                     let w = lobe::weight(nu_p);
                     for (part, slot) in parts.iter().zip(incident.chunks_mut(n_dirs)) {
                         let mut l = part.field.radiance_at(shell, &probe);
@@ -102,45 +132,37 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                 })
                 .collect();
             let mie_gf = mie_g as f32;
+            // Per group: the Rayleigh moments of the incident light and the light each
+            // direction sends into the Mie sums.
+            let sources: Vec<Sources> = incident
+                .chunks(n_dirs)
+                .map(|slot| Sources::new(&quad, slot, lobe.is_some()))
+                .collect();
             let mut out: Vec<Vec<Vec4>> = vec![vec![Vec4::ZERO; grid.mu * grid.nu]; ng];
-            // The phase functions' weights of every direction, for one cell at a time.
-            let mut phase = vec![(0.0f32, 0.0f32); n_dirs];
+            // The Mie phase function's weights of every direction, for one cell at a time.
+            let mut phase = vec![0.0f32; quad.len()];
             for imu in 0..grid.mu {
                 let (_, mu, _) = ctx.rays.at(ir, imu);
                 for inu in 0..grid.nu {
                     let nu = cell_nu(&grid, inu, mu, mu_s);
                     let view = local_view(mu, mu_s, nu);
-                    let (mut norm_r, mut norm_m) = (0.0f32, 0.0f32);
-                    for (p, &(w, dw)) in phase.iter_mut().zip(&ctx.directions.dirs) {
-                        let c = view.dot(w);
-                        let pr = (1.0 + c * c) * dw;
-                        norm_r += pr;
-                        let pm = if has_mie {
-                            phase_mie_f32(c, mie_gf) * dw
-                        } else {
-                            0.0
-                        };
-                        norm_m += pm;
-                        *p = (pr, pm);
-                    }
-                    for ((slot, o), &(beta_r, beta_m, per_beta)) in
-                        incident.chunks(n_dirs).zip(out.iter_mut()).zip(&betas)
+                    let e = rayleigh_terms(view);
+                    let norm_r = quad.rayleigh.apply_f32(&e);
+                    let norm_m = if has_mie {
+                        quad.mie_weights(view, mie_gf, &mut phase)
+                    } else {
+                        0.0
+                    };
+                    for ((src, o), &(beta_r, beta_m, per_beta)) in
+                        sources.iter().zip(out.iter_mut()).zip(&betas)
                     {
-                        let (mut sum_r, mut sum_m) = (Vec4::ZERO, Vec4::ZERO);
-                        for (&(near, rest), &(pr, pm)) in slot.iter().zip(&phase) {
-                            let l = near + rest;
-                            sum_r += l * pr;
-                            if has_mie {
-                                // With a lobe grid the Mie light from near the sun goes there.
-                                sum_m += if lobe.is_some() { rest } else { l } * pm;
-                            }
-                        }
                         // Normalising the discrete phase weights keeps ∮ p dω = 1 exactly, so
                         // a conservative atmosphere conserves energy and a sharp Mie peak that
                         // falls between quadrature directions is not lost.
+                        let sum_r = src.rayleigh.apply(&e);
                         let mut j = beta_r * (sum_r / norm_r.max(1e-30));
                         if has_mie && norm_m > 0.0 {
-                            j += beta_m * (sum_m / norm_m);
+                            j += beta_m * (weighted_sum(&src.mie, &phase) / norm_m);
                         }
                         o[imu * grid.nu + inu] = j * per_beta;
                     }
@@ -159,18 +181,10 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                         let psi = sunframe::psi_of(ipsi, lg.nu);
                         let (mu, nu) = sunframe::view_from(gamma, psi, mu_s);
                         let view = local_view(mu, mu_s, nu);
-                        let mut norm = 0.0f32;
-                        for (p, &(w, dw)) in phase.iter_mut().zip(&ctx.directions.dirs) {
-                            let pm = phase_mie_f32(view.dot(w), mie_gf) * dw;
-                            norm += pm;
-                            p.1 = pm;
-                        }
-                        for (slot, o) in incident.chunks(n_dirs).zip(lobe_out.iter_mut()) {
-                            let mut sum = Vec4::ZERO;
-                            for (&(near, _), &(_, pm)) in slot.iter().zip(&phase) {
-                                sum += near * pm;
-                            }
-                            o[ig * lg.nu + ipsi] = sum / norm.max(1e-30);
+                        let norm = quad.mie_weights(view, mie_gf, &mut phase);
+                        for (src, o) in sources.iter().zip(lobe_out.iter_mut()) {
+                            o[ig * lg.nu + ipsi] =
+                                weighted_sum(&src.near, &phase) / norm.max(1e-30);
                         }
                     }
                 }
@@ -212,9 +226,196 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
         .collect()
 }
 
-/// Cornette–Shanks without its constant factor (the weights are normalised afterwards).
+/// The part of a sub-direction's lookup at one altitude that no sun changes: its ray's
+/// coordinates and columns, where it meets the ground, and its azimuth from the sun's plane.
+struct Incoming {
+    /// The lookup with the sun's coordinates left to fill in.
+    at: Lookup,
+    opacity_columns: Option<Columns>,
+    /// The columns to the ground and the distance there, for a ray that meets it.
+    to_ground: Option<(Columns, f64)>,
+    /// `sin θ'` of the direction, and its x_ν: for ω' = (x, y, z) in the frame with the sun
+    /// in the xz half-plane, `(ν − μ μs) / sqrt((1 − μ²)(1 − μs²)) = x / sin θ'` whatever
+    /// the sun, so [`unit_from_nu`] is `acos(x / sin θ') / π`.
+    sin_theta: f64,
+    x_nu: f64,
+}
+
+impl Incoming {
+    fn new(ctx: &OrderContext, r: f64, ws: Vec3, opacity: Option<&Opacity>) -> Incoming {
+        let shell = ctx.shell;
+        let rb = shell.bottom_radius;
+        let mu_p = ws.z as f64;
+        let ground = ray_hits_sphere(r, mu_p, rb);
+        let sin_theta = safe_sqrt(1.0 - mu_p * mu_p);
+        Incoming {
+            at: Lookup::new(shell, r, mu_p, ground, 1.0, 0.0),
+            opacity_columns: opacity.map(|o| o.columns_of(r, mu_p, ground)),
+            to_ground: ground.then(|| {
+                let d = distance_to_inner_sphere(r, mu_p, rb);
+                (ctx.columns.to_ground(r, mu_p), d)
+            }),
+            sin_theta,
+            x_nu: unit_from_nu(ws.x as f64, mu_p, 0.0),
+        }
+    }
+}
+
+/// The density integral's directions as lanes of four (padded with directions of no
+/// weight), with the Rayleigh moments of the quadrature itself.
+struct Quadrature {
+    x: Vec<Vec4>,
+    y: Vec<Vec4>,
+    z: Vec<Vec4>,
+    dw: Vec<Vec4>,
+    /// Per direction: `dω` times the terms of [`rayleigh_terms`] (1, x², y², z², xy, xz, yz).
+    terms: Vec<[f32; 7]>,
+    /// `Σ dω (1 + (v·ω)²)` as the moments of the quadrature: the Rayleigh weights' sum.
+    rayleigh: Moments<f32>,
+}
+
+/// The seven moments `Σ dω t_k(ω) L(ω)` of a field over the quadrature, with the terms t of
+/// [`rayleigh_terms`]: the Rayleigh phase function is quadratic in `v·ω`, so
+/// `Σ dω (1 + (v·ω)²) L = Σ_k e_k(v) m_k` holds exactly and each cell costs seven products
+/// instead of one per direction.
+struct Moments<T>([T; 7]);
+
+impl Moments<f32> {
+    #[inline]
+    fn apply_f32(&self, e: &[f32; 7]) -> f32 {
+        self.0.iter().zip(e).map(|(m, e)| m * e).sum()
+    }
+}
+
+impl Moments<Vec4> {
+    #[inline]
+    fn apply(&self, e: &[f32; 7]) -> Vec4 {
+        self.0
+            .iter()
+            .zip(e)
+            .fold(Vec4::ZERO, |acc, (m, &e)| acc + *m * e)
+    }
+}
+
+/// The coefficients of the moments for the view v: `1 + (v·ω)² = Σ_k e_k t_k(ω)` with
+/// t = (1, x², y², z², xy, xz, yz) and e = (1, v_x², v_y², v_z², 2v_xv_y, 2v_xv_z, 2v_yv_z).
 #[inline]
-fn phase_mie_f32(c: f32, g: f32) -> f32 {
-    let t = (1.0 + g * g - 2.0 * g * c).max(1e-12);
-    (1.0 + c * c) / (t * t.sqrt())
+fn rayleigh_terms(v: Vec3) -> [f32; 7] {
+    [
+        1.0,
+        v.x * v.x,
+        v.y * v.y,
+        v.z * v.z,
+        2.0 * v.x * v.y,
+        2.0 * v.x * v.z,
+        2.0 * v.y * v.z,
+    ]
+}
+
+impl Quadrature {
+    fn new(dirs: &[(Vec3, f32)]) -> Quadrature {
+        let n4 = dirs.len().div_ceil(4);
+        let lane = |k: usize, f: &dyn Fn(Vec3, f32) -> f32| {
+            Vec4::from_array(std::array::from_fn(|l| {
+                dirs.get(4 * k + l).map_or(0.0, |&(w, dw)| f(w, dw))
+            }))
+        };
+        let terms: Vec<[f32; 7]> = dirs
+            .iter()
+            .map(|&(w, dw)| {
+                [
+                    dw,
+                    dw * w.x * w.x,
+                    dw * w.y * w.y,
+                    dw * w.z * w.z,
+                    dw * w.x * w.y,
+                    dw * w.x * w.z,
+                    dw * w.y * w.z,
+                ]
+            })
+            .collect();
+        let rayleigh = Moments(std::array::from_fn(|k| terms.iter().map(|t| t[k]).sum()));
+        Quadrature {
+            x: (0..n4).map(|k| lane(k, &|w, _| w.x)).collect(),
+            y: (0..n4).map(|k| lane(k, &|w, _| w.y)).collect(),
+            z: (0..n4).map(|k| lane(k, &|w, _| w.z)).collect(),
+            dw: (0..n4).map(|k| lane(k, &|_, dw| dw)).collect(),
+            terms,
+            rayleigh,
+        }
+    }
+
+    /// Directions including the padding.
+    fn len(&self) -> usize {
+        4 * self.x.len()
+    }
+
+    /// Cornette–Shanks without its constant factor (the weights are normalised afterwards),
+    /// times dω, for every direction and the view `v`, into `out`; returns their sum.
+    #[inline]
+    fn mie_weights(&self, v: Vec3, g: f32, out: &mut [f32]) -> f32 {
+        let (vx, vy, vz) = (Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z));
+        let (a, b) = (Vec4::splat(1.0 + g * g), Vec4::splat(2.0 * g));
+        let mut norm = Vec4::ZERO;
+        for (k, o) in out.chunks_exact_mut(4).enumerate() {
+            let c = vx * self.x[k] + vy * self.y[k] + vz * self.z[k];
+            let t = (a - b * c).max(Vec4::splat(1e-12));
+            let p = (Vec4::ONE + c * c) / (t * Vec4::from_array(t.to_array().map(f32::sqrt)))
+                * self.dw[k];
+            norm += p;
+            p.write_to_slice(o);
+        }
+        norm.element_sum()
+    }
+}
+
+/// One group's incident light at one (r, μs), as the cells of that block read it.
+struct Sources {
+    rayleigh: Moments<Vec4>,
+    /// Per direction (padded): the light the smooth Mie sum takes (all of it, or without the
+    /// part near the sun when a lobe grid holds that).
+    mie: Vec<Vec4>,
+    /// Per direction (padded): the light near the sun, the lobe's (empty without a lobe).
+    near: Vec<Vec4>,
+}
+
+impl Sources {
+    fn new(quad: &Quadrature, slot: &[(Vec4, Vec4)], lobe: bool) -> Sources {
+        let mut m = [Vec4::ZERO; 7];
+        let mut mie = vec![Vec4::ZERO; quad.len()];
+        let mut near = if lobe {
+            vec![Vec4::ZERO; quad.len()]
+        } else {
+            Vec::new()
+        };
+        for (d, (&(n, rest), t)) in slot.iter().zip(&quad.terms).enumerate() {
+            let l = n + rest;
+            for (m, &t) in m.iter_mut().zip(t) {
+                *m += l * t;
+            }
+            if lobe {
+                mie[d] = rest;
+                near[d] = n;
+            } else {
+                mie[d] = l;
+            }
+        }
+        Sources {
+            rayleigh: Moments(m),
+            mie,
+            near,
+        }
+    }
+}
+
+/// `Σ_d L_d w_d` over the directions, four partial sums at a time.
+#[inline]
+fn weighted_sum(l: &[Vec4], w: &[f32]) -> Vec4 {
+    let mut acc = [Vec4::ZERO; 4];
+    for (l, w) in l.chunks_exact(4).zip(w.chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += l[k] * w[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
