@@ -41,7 +41,7 @@ mod krylov;
 mod remainder;
 mod report;
 mod tail;
-pub use report::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
+pub use report::{LightOrders, ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
 use tail::lane_sums;
 
 /// What the order loop hands back for one channel group.
@@ -228,6 +228,29 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
     }
 }
 
+/// The first order that a thin sky without a forward-lobe grid integrates on the smaller
+/// sizes of [`light_sizes`]. By then each order holds a few per cent of the multiple
+/// scattering (a thin sky's ratio of successive orders is about a third) and its density is
+/// smooth over the sphere, and such an order costs about half as much. From the fifth order
+/// on the bench's errors against the stored reference stay within their reporting digits;
+/// from the fourth, deep twilight moves (docs/accuracy.md, "Speed against an analytic fit").
+/// Optically thick skies and hazes with a lobe grid, whose late orders carry most of their
+/// light, keep the full sizes.
+pub const LIGHT_FROM: u32 = 5;
+
+/// The density integral's directions and the segments per ray of a late order
+/// ([`LIGHT_FROM`]): two thirds of the quality's directions each way, half its segments.
+pub fn light_sizes(spec: &QualitySpec) -> LightOrders {
+    LightOrders {
+        from: LIGHT_FROM,
+        directions: (
+            (spec.directions.0 * 2 / 3).max(6),
+            (spec.directions.1 * 2 / 3).max(8),
+        ),
+        steps: (spec.multiple_steps / 2).max(10),
+    }
+}
+
 /// The order loop of groups that share one grid (`forward_lobe` decides which).
 fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool) -> Vec<Orders> {
     let OrderInputs {
@@ -263,6 +286,15 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         lobe_steps: spec.lobe_table_steps(),
         geometric_mu_s: forward_lobe && spec.geometric_mu_s,
     };
+    // The late orders of a thin sky on fewer directions and segments ([`LIGHT_FROM`]).
+    let light_sizes = light_sizes(spec);
+    let light_dirs = Directions::new(light_sizes.directions.0, light_sizes.directions.1);
+    let light_ctx = OrderContext {
+        directions: &light_dirs,
+        steps: light_sizes.steps,
+        ..ctx
+    };
+    let light = (!ctx.linear_source && ctx.lobe.is_none()).then_some(light_sizes);
     // Order 1, the input of the order-2 density and of E^(1).
     let fields1: Vec<Field> = groups.iter().map(|g| field1(g.order1, media)).collect();
     let norms1 = field_norms(shell, &grid, &rays, groups.len(), |ray, sun, out| {
@@ -308,6 +340,12 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         })
         .collect();
     for n in 2..=rules.cap {
+        let light_order = light.filter(|_| n >= LIGHT_FROM);
+        let ctx = if light_order.is_some() {
+            &light_ctx
+        } else {
+            &ctx
+        };
         let active: Vec<usize> = (0..state.len()).filter(|&k| !state[k].done).collect();
         if active.is_empty() {
             break;
@@ -334,22 +372,22 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
                 }
             })
             .collect();
-        let densities = density(&ctx, &parts);
+        let densities = density(ctx, &parts);
         drop(parts);
         let orders = scattering(
-            &ctx,
+            ctx,
             &active
                 .iter()
                 .zip(&densities)
                 .map(|(&k, j)| (state[k].input.coefficients, &j.smooth))
                 .collect::<Vec<_>>(),
         );
-        let mut lobes = order_lobes(&ctx, &state, &active, &densities).into_iter();
+        let mut lobes = order_lobes(ctx, &state, &active, &densities).into_iter();
         let steps: Vec<OrderStep> = active
             .iter()
             .zip(densities)
             .zip(orders)
-            .map(|((&k, j), order)| state[k].account(&ctx, n, rules, j, order, lobes.next()))
+            .map(|((&k, j), order)| state[k].account(ctx, n, rules, j, order, lobes.next()))
             .collect();
         // E^(n) of every active group, from L^(n) as the next order reads it.
         let fields: Vec<Field> = active
@@ -361,9 +399,10 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
                 opacity: state[k].opacity,
             })
             .collect();
-        let e_n = irradiance(&ctx, &fields.iter().collect::<Vec<_>>(), &zeros);
+        let e_n = irradiance(ctx, &fields.iter().collect::<Vec<_>>(), &zeros);
         drop(fields);
         for ((&k, st), e_n) in active.iter().zip(steps).zip(e_n) {
+            state[k].report.light_orders = state[k].report.light_orders.or(light_order);
             state[k].finish_order(n, rules, st, e_n);
         }
     }

@@ -83,13 +83,19 @@ impl Plan {
             self.built(
                 "multiple scattering",
                 format!(
-                    "orders 2–{} on {}×{}×{}×{}, {} directions; {}",
+                    "orders 2–{} on {}×{}×{}×{}, {} directions{}; {}",
                     o.orders_computed,
                     g.r,
                     g.mu,
                     g.mu_s,
                     g.nu,
                     spec.directions.0 * spec.directions.1,
+                    o.light_orders.map_or(String::new(), |l| format!(
+                        " (orders {} and up {}, {} segments per ray)",
+                        l.from,
+                        l.directions.0 * l.directions.1,
+                        l.steps
+                    )),
                     if o.converged {
                         format!("converged (last order {:.2e} relative)", o.last_order_rel)
                     } else {

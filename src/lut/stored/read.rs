@@ -4,7 +4,7 @@
 use super::super::coords::SunRange;
 use super::super::medium::{GroupCoefficients, Media};
 use super::super::multiple::IrradianceTable;
-use super::super::orders::{ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
+use super::super::orders::{LightOrders, ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
 use super::super::single::SingleScattering;
 use super::super::skyview::{Components, SkyView};
 use super::super::table::{Grid4, Table2, Table4};
@@ -315,6 +315,13 @@ impl<'a> In<'a> {
         let (n, bytes) = self.items(8)?;
         let mut sub = In(bytes);
         let order_norms = (0..n).map(|_| sub.f64()).collect::<Result<Vec<_>>>()?;
+        let light_orders = self.opt(|i| {
+            Ok(LightOrders {
+                from: i.u32()?,
+                directions: (i.usize()?, i.usize()?),
+                steps: i.usize()?,
+            })
+        })?;
         Ok(OrderReport {
             orders_computed,
             method,
@@ -324,6 +331,7 @@ impl<'a> In<'a> {
             tail_rel,
             estimated_remaining_rel,
             order_norms,
+            light_orders,
         })
     }
     pub(super) fn payload(

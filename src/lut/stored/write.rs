@@ -207,6 +207,12 @@ impl Out {
         for x in &r.order_norms {
             self.f64(*x);
         }
+        self.opt(r.light_orders.as_ref(), |o, l| {
+            o.u32(l.from);
+            o.usize(l.directions.0);
+            o.usize(l.directions.1);
+            o.usize(l.steps);
+        });
     }
     pub(super) fn payload(&mut self, set: &LutSet) {
         self.domain(&set.domain);
