@@ -37,7 +37,7 @@ use super::sunframe;
 use super::table::{Corners, Grid4, Table4};
 use super::transmittance::ColumnTable;
 use crate::geometry::param::Shell;
-use crate::geometry::{Ray, mu_s_at};
+use crate::geometry::{Ray, acos_poly, mu_s_at};
 use glam::Vec4;
 use rayon::prelude::*;
 
@@ -48,7 +48,7 @@ pub const CONE_DEG: f64 = 120.0;
 /// the lobe: `smoothstep(1 − γ'/CONE_DEG)`.
 #[inline]
 pub fn weight(nu: f64) -> f32 {
-    let t = (1.0 - nu.clamp(-1.0, 1.0).acos() / CONE_DEG.to_radians()).clamp(0.0, 1.0);
+    let t = (1.0 - acos_poly(nu.clamp(-1.0, 1.0)) / CONE_DEG.to_radians()).clamp(0.0, 1.0);
     (t * t * (3.0 - 2.0 * t)) as f32
 }
 

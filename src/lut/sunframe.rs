@@ -27,7 +27,7 @@
 use super::coords::Lookup;
 use super::table::{Grid4, Table4};
 use crate::geometry::param::Shell;
-use crate::geometry::{horizon_cosine, safe_sqrt};
+use crate::geometry::{acos_poly, horizon_cosine, safe_sqrt};
 use std::f64::consts::PI;
 
 /// Scattering angle of texel `i` of a γ half of `n` texels: `γ = π x²`.
@@ -102,7 +102,7 @@ impl AngleToSun {
     #[inline]
     pub fn new(nu: f64) -> AngleToSun {
         let nu = nu.clamp(-1.0, 1.0);
-        let gamma = nu.acos();
+        let gamma = acos_poly(nu);
         AngleToSun {
             nu,
             sin_g: safe_sqrt(1.0 - nu * nu),
@@ -127,7 +127,7 @@ impl AngleToSun {
             x_mu_even: self.x_mu,
             ground,
             x_mu_s: shell.units_from_mu_s(mu_s),
-            x_nu: cos_psi.acos() / PI,
+            x_nu: acos_poly(cos_psi) / PI,
             length: 1.0,
         }
     }
