@@ -138,16 +138,12 @@ impl Probe {
         (mu_s, nu): (f64, f64),
         opacity: Option<&Opacity>,
     ) -> Probe {
-        Probe {
-            r,
-            mu,
-            ground,
-            mu_s,
-            nu,
-            at: Lookup::new(shell, r, mu, ground, mu_s, nu),
-            opacity_columns: opacity.map(|o| o.columns_of(r, mu, ground)),
-            corners: std::cell::Cell::new(None),
-        }
+        Probe::from_lookup(
+            (r, mu, ground),
+            (mu_s, nu),
+            Lookup::new(shell, r, mu, ground, mu_s, nu),
+            opacity.map(|o| o.columns_of(r, mu, ground)),
+        )
     }
 
     /// The probe at a point already mapped (`at`, `opacity_columns` as [`Probe::new`] makes
