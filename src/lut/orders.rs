@@ -228,25 +228,22 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
     }
 }
 
-/// The first order that a thin sky without a forward-lobe grid integrates on the smaller
-/// sizes of [`light_sizes`]. By then each order holds a few per cent of the multiple
-/// scattering (a thin sky's ratio of successive orders is about a third) and its density is
-/// smooth over the sphere, and such an order costs about half as much. From the fifth order
-/// on the bench's errors against the stored reference stay within their reporting digits;
-/// from the fourth, deep twilight moves (docs/accuracy.md, "Speed against an analytic fit").
-/// Optically thick skies and hazes with a lobe grid, whose late orders carry most of their
+/// The first order that a thin sky without a forward-lobe grid integrates with half the
+/// segments per ray ([`light_sizes`]). By then each order holds a few per cent of the
+/// multiple scattering (a thin sky's ratio of successive orders is about a third) and its
+/// density is smooth along the rays, which is what the segments sample; the gathering along
+/// them is most of such an order's cost. The bench's errors against the stored reference
+/// stay within their reporting digits by day and move by a few hundredths of a point in
+/// twilight, more of them down than up; fewer density directions as well moved deep
+/// twilight more for less time (docs/accuracy.md, "Speed against an analytic fit").
+/// Optically thick skies and hazes with a lobe grid, whose later orders carry most of their
 /// light, keep the full sizes.
-pub const LIGHT_FROM: u32 = 5;
+pub const LIGHT_FROM: u32 = 3;
 
-/// The density integral's directions and the segments per ray of a late order
-/// ([`LIGHT_FROM`]): two thirds of the quality's directions each way, half its segments.
+/// The segments per ray of a later order ([`LIGHT_FROM`]): half the quality's.
 pub fn light_sizes(spec: &QualitySpec) -> LightOrders {
     LightOrders {
         from: LIGHT_FROM,
-        directions: (
-            (spec.directions.0 * 2 / 3).max(6),
-            (spec.directions.1 * 2 / 3).max(8),
-        ),
         steps: (spec.multiple_steps / 2).max(10),
     }
 }
@@ -286,11 +283,9 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         lobe_steps: spec.lobe_table_steps(),
         geometric_mu_s: forward_lobe && spec.geometric_mu_s,
     };
-    // The late orders of a thin sky on fewer directions and segments ([`LIGHT_FROM`]).
+    // The later orders of a thin sky on fewer segments ([`LIGHT_FROM`]).
     let light_sizes = light_sizes(spec);
-    let light_dirs = Directions::new(light_sizes.directions.0, light_sizes.directions.1);
     let light_ctx = OrderContext {
-        directions: &light_dirs,
         steps: light_sizes.steps,
         ..ctx
     };

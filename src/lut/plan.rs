@@ -91,10 +91,8 @@ impl Plan {
                     g.nu,
                     spec.directions.0 * spec.directions.1,
                     o.light_orders.map_or(String::new(), |l| format!(
-                        " (orders {} and up {}, {} segments per ray)",
-                        l.from,
-                        l.directions.0 * l.directions.1,
-                        l.steps
+                        " (orders {} and up: {} segments per ray)",
+                        l.from, l.steps
                     )),
                     if o.converged {
                         format!("converged (last order {:.2e} relative)", o.last_order_rel)

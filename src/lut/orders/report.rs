@@ -35,18 +35,16 @@ pub struct OrderReport {
     pub estimated_remaining_rel: f64,
     /// L1 norm of each order over the coarse grid, order 1 first (summed over channel groups).
     pub order_norms: Vec<f64>,
-    /// The late orders' smaller sizes, when some order took them (`lut::orders::LIGHT_FROM`);
+    /// The later orders' smaller sizes, when some order took them (`lut::orders::LIGHT_FROM`);
     /// the plan says so.
     #[serde(skip)]
     pub light_orders: Option<LightOrders>,
 }
 
-/// The sizes a late order of a thin sky is integrated with (`lut::orders::light_sizes`).
+/// The sizes a later order of a thin sky is integrated with (`lut::orders::light_sizes`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LightOrders {
     pub from: u32,
-    /// The density integral's directions (θ, φ).
-    pub directions: (usize, usize),
     /// Segments per ray of the scattering integral.
     pub steps: usize,
 }

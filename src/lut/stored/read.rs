@@ -318,7 +318,6 @@ impl<'a> In<'a> {
         let light_orders = self.opt(|i| {
             Ok(LightOrders {
                 from: i.u32()?,
-                directions: (i.usize()?, i.usize()?),
                 steps: i.usize()?,
             })
         })?;

@@ -209,8 +209,6 @@ impl Out {
         }
         self.opt(r.light_orders.as_ref(), |o, l| {
             o.u32(l.from);
-            o.usize(l.directions.0);
-            o.usize(l.directions.1);
             o.usize(l.steps);
         });
     }
