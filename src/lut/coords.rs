@@ -140,12 +140,7 @@ impl Lookup {
     /// Where this point falls on `grid` ([`Grid4::corners`]), for several tables of it.
     #[inline]
     pub fn corners(&self, grid: &Grid4) -> Corners {
-        let (x_mu, x_mu_s) = match grid.sun_axis {
-            SunAxis::Twilight => (self.x_mu, self.x_mu_s.0),
-            SunAxis::Even => (self.x_mu, self.x_mu_s.1),
-            SunAxis::EvenWithView => (self.x_mu_even, self.x_mu_s.1),
-        };
-        grid.corners(self.x_r, x_mu, self.ground, x_mu_s, self.x_nu)
+        Lookup::corners_on(grid, &self.ray_part(grid), self.x_mu_s, self.x_nu)
     }
 
     /// The (r, μ) part of [`Lookup::corners`] on `grid` ([`Grid4::ray_part`]).

@@ -238,10 +238,10 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
 /// twilight more for less time (docs/accuracy.md, "Speed against an analytic fit").
 /// Optically thick skies and hazes with a lobe grid, whose later orders carry most of their
 /// light, keep the full sizes.
-pub const LIGHT_FROM: u32 = 3;
+const LIGHT_FROM: u32 = 3;
 
 /// The segments per ray of a later order ([`LIGHT_FROM`]): half the quality's.
-pub fn light_sizes(spec: &QualitySpec) -> LightOrders {
+fn light_sizes(spec: &QualitySpec) -> LightOrders {
     LightOrders {
         from: LIGHT_FROM,
         steps: (spec.multiple_steps / 2).max(10),
@@ -335,7 +335,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         })
         .collect();
     for n in 2..=rules.cap {
-        let light_order = light.filter(|_| n >= LIGHT_FROM);
+        let light_order = light.filter(|l| n >= l.from);
         let ctx = if light_order.is_some() {
             &light_ctx
         } else {

@@ -194,28 +194,7 @@ impl Grid4 {
     /// The corners of the point at unit coordinates (x_μ within the half `ground` picks).
     #[inline]
     pub fn corners(&self, x_r: f64, x_mu: f64, ground: bool, x_mu_s: f64, x_nu: f64) -> Corners {
-        let half = self.half_mu();
-        let (m0, m1, wm) = axis(x_mu, half);
-        let offset = if ground { 0 } else { half };
-        let (m0, m1) = (m0 + offset, m1 + offset);
-        let (r0, r1, wr) = axis(x_r, self.r);
-        let (s0, s1, ws) = axis(x_mu_s, self.mu_s);
-        let (n0, n1, wn) = axis(x_nu, self.nu);
-        let at = |ir: usize, im: usize, is: usize| self.index(ir, im, is, n0);
-        Corners {
-            taps: [
-                at(r0, m0, s0),
-                at(r0, m1, s0),
-                at(r1, m0, s0),
-                at(r1, m1, s0),
-                at(r0, m0, s1),
-                at(r0, m1, s1),
-                at(r1, m0, s1),
-                at(r1, m1, s1),
-            ],
-            dn: n1 - n0,
-            w: [wr, wm, ws, wn],
-        }
+        self.corners_on(&self.ray_part(x_r, x_mu, ground), x_mu_s, x_nu)
     }
 
     /// The (r, μ) part of [`Grid4::corners`], for the points of a ray that are read at many
