@@ -8,6 +8,9 @@
 use super::{acos_poly, distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use std::f64::consts::PI;
 
+mod lanes;
+pub use lanes::{SunMap4, azimuth_unit4, sqrt4};
+
 /// The spherical shell of an atmosphere and the derived constants the maps need.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Shell {

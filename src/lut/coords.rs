@@ -157,11 +157,16 @@ impl Lookup {
     /// coordinates `x_mu_s` (both axes' values, as [`Lookup::x_mu_s`]) and `x_nu`.
     #[inline]
     pub fn corners_on(grid: &Grid4, ray: &RayPart, x_mu_s: (f64, f64), x_nu: f64) -> Corners {
-        let x = match grid.sun_axis {
+        grid.corners_on(ray, Lookup::sun_axis_of(grid, x_mu_s), x_nu)
+    }
+
+    /// Which of the two μs coordinates ([`Lookup::x_mu_s`]) `grid`'s sun axis reads.
+    #[inline]
+    fn sun_axis_of(grid: &Grid4, x_mu_s: (f64, f64)) -> f64 {
+        match grid.sun_axis {
             SunAxis::Twilight => x_mu_s.0,
             SunAxis::Even | SunAxis::EvenWithView => x_mu_s.1,
-        };
-        grid.corners_on(ray, x, x_nu)
+        }
     }
 
     /// [`Lookup::sample`] at this point's corners on `t`'s grid ([`Lookup::corners`]).

@@ -17,11 +17,11 @@ use super::medium::{
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
-use super::table::{Corners, Grid4, RayPart, Table2, Table4};
+use super::table::{Corners, Grid4, RayPart, Slice, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
-use crate::geometry::param::{Shell, unit_from_nu};
-use crate::geometry::{mu_at, mu_s_at, radius_at, safe_sqrt};
+use crate::geometry::param::{Shell, SunMap4, azimuth_unit4};
+use crate::geometry::{mu_at, radius_at, safe_sqrt};
 pub use density::{Density, GroupOrder, density};
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
@@ -365,6 +365,7 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
     let row_len = grid.row_len();
     let ng = parts.len();
     let mu_s_cells = mu_s_cells(shell, &grid);
+    let sun_map = shell.sun_map4(grid.sun_axis);
     // `[row][group][μs, ν]`, split into one table per group at the end.
     let mut all = vec![Vec4::ZERO; grid.cells() * ng];
     all.par_chunks_mut(row_len * ng).enumerate().for_each_init(
@@ -373,9 +374,11 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 Vec::<Segment>::new(),
                 vec![Vec::<Vec4>::new(); ng],
                 Vec::<(Lookup, RayPart, f64, f64, f64)>::new(),
+                Vec::<SunLanes>::new(),
+                vec![Slice::default(); ng],
             )
         },
-        |(segs, weights, points), (row, out)| {
+        |(segs, weights, points, suns, slices), (row, out)| {
             let ir = row / grid.mu;
             let imu = row % grid.mu;
             let (r, mu, ground) = ctx.rays.at(ir, imu);
@@ -407,23 +410,25 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
             } else {
                 points.extend(segs.iter().map(|s| at(s.d_mid)));
             }
-            for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
-                for inu in 0..grid.nu {
-                    let nu = cell_nu(&grid, inu, mu, mu_s);
-                    let cell = imu_s * grid.nu + inu;
-                    for (si, (p, ray, dk, rk, muk)) in points.iter().enumerate() {
-                        let mu_s_y = mu_s_at(r, mu_s, nu, *dk, *rk);
-                        // Every group's density is on the order grid: one set of corners,
-                        // of which the ray's part is the point's.
-                        let corners = Lookup::corners_on(
-                            &grid,
-                            ray,
-                            shell.units_from_mu_s(mu_s_y),
-                            unit_from_nu(nu, *muk, mu_s_y),
-                        );
-                        for (k, (_, density)) in parts.iter().enumerate() {
-                            out[k * row_len + cell] +=
-                                weights[k][si] * p.sample_at(density, &corners);
+            // The row's (μs, ν) cells four at a time: the same suns at every point of the ray.
+            suns.clear();
+            suns.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
+            // Point by point: each group's density is interpolated in (r, μ) once, into
+            // its (μs, ν) slice at the point, and every cell of the row reads the slice.
+            // Each cell still sums its points in order.
+            for (si, (_, ray, dk, rk, muk)) in points.iter().enumerate() {
+                for ((_, density), slice) in parts.iter().zip(slices.iter_mut()) {
+                    density.ray_slice(ray, slice);
+                }
+                let at = SunLanes::point(r, *dk, *rk, *muk);
+                for (lanes, chunk) in suns.iter().zip(0..) {
+                    // Every group's density is on the order grid: one sun part for all.
+                    let (x_mu_s, x_nu) = lanes.at(&sun_map, at);
+                    let parts4 = grid.sun_parts4(x_mu_s, x_nu);
+                    for (l, sun) in parts4.iter().enumerate().take(lanes.live) {
+                        let cell = 4 * chunk + l;
+                        for (k, slice) in slices.iter().enumerate() {
+                            out[k * row_len + cell] += weights[k][si] * slice.sample(sun);
                         }
                     }
                 }
@@ -434,6 +439,76 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
         .into_iter()
         .map(|t| t.with_geometric_mu_s(ctx.geometric_mu_s))
         .collect()
+}
+
+/// Four (μs, ν) cells of a row of the order grid, as the gathering reads them at every point
+/// of the row's ray ([`SunLanes::at`]).
+struct SunLanes {
+    mu_s: Vec4,
+    nu: Vec4,
+    /// `|ẑ·(v × s)|` of the view v and the sun s at the ray's origin: the azimuth's sine
+    /// there times `sqrt((1 − μ²)(1 − μs²))`.
+    sin_part: Vec4,
+    /// How many of the four lanes are cells (the row's last chunk may hold fewer).
+    live: usize,
+}
+
+/// A point of a row's ray as [`SunLanes::at`] takes it: `r / r_k`, `d_k / r_k` and μ_k.
+#[derive(Clone, Copy)]
+struct RayPoint {
+    r_over: f32,
+    d_over: f32,
+    mu: f32,
+}
+
+impl SunLanes {
+    /// Every (μs, ν) cell of the row of view cosine `mu`, four to a chunk.
+    fn of_row<'a>(
+        grid: &'a Grid4,
+        mu_s_cells: &'a [f64],
+        mu: f64,
+    ) -> impl Iterator<Item = SunLanes> + 'a {
+        let n = mu_s_cells.len() * grid.nu;
+        let cell = move |c: usize| {
+            let c = c.min(n - 1);
+            let mu_s = mu_s_cells[c / grid.nu];
+            let nu = cell_nu(grid, c % grid.nu, mu, mu_s);
+            let cos_part = nu - mu * mu_s;
+            let sin_part = safe_sqrt((1.0 - mu * mu) * (1.0 - mu_s * mu_s) - cos_part * cos_part);
+            (mu_s as f32, nu as f32, sin_part as f32)
+        };
+        (0..n.div_ceil(4)).map(move |chunk| {
+            let cells: [(f32, f32, f32); 4] = std::array::from_fn(|l| cell(4 * chunk + l));
+            SunLanes {
+                mu_s: Vec4::from_array(cells.map(|c| c.0)),
+                nu: Vec4::from_array(cells.map(|c| c.1)),
+                sin_part: Vec4::from_array(cells.map(|c| c.2)),
+                live: (n - 4 * chunk).min(4),
+            }
+        })
+    }
+
+    /// The point at distance `d_k` along the row's ray from radius r, at radius `r_k` and
+    /// view cosine `mu_k` there.
+    #[inline]
+    fn point(r: f64, d_k: f64, r_k: f64, mu_k: f64) -> RayPoint {
+        RayPoint {
+            r_over: (r / r_k) as f32,
+            d_over: (d_k / r_k) as f32,
+            mu: mu_k as f32,
+        }
+    }
+
+    /// The four suns' coordinates at the point p: μs there `(r μs + d ν) / r_k`
+    /// ([`mu_s_at`]) on the grid's sun axis, and the azimuth from the sun about the point's
+    /// zenith, whose sine scales as `r / r_k` along the ray (the zenith turns in the plane
+    /// of the ray) and whose cosine is `ν − μ_k μs_k` ([`azimuth_unit4`]).
+    #[inline]
+    fn at(&self, map: &SunMap4, p: RayPoint) -> (Vec4, Vec4) {
+        let mu_s_k = (self.mu_s * p.r_over + self.nu * p.d_over).clamp(-Vec4::ONE, Vec4::ONE);
+        let x_nu = azimuth_unit4(self.sin_part * p.r_over, self.nu - p.mu * mu_s_k);
+        (map.unit(mu_s_k), x_nu)
+    }
 }
 
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:

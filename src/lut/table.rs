@@ -22,6 +22,21 @@ pub(super) fn axis(x: f64, n: usize) -> (usize, usize, f32) {
     (i, i + 1, (f - i as f64) as f32)
 }
 
+/// [`axis`] on four lanes of f32 coordinates: the first texel of each and the weight of the
+/// second.
+#[inline]
+fn axis4(x: Vec4, n: usize) -> ([usize; 4], Vec4) {
+    if n <= 1 {
+        return ([0; 4], Vec4::ZERO);
+    }
+    let top = (n - 1) as f32;
+    // `max`/`min` take a NaN to 0 and then clamp it, as `axis` does.
+    let f = (x.max(Vec4::ZERO).min(Vec4::ONE) * top).min(Vec4::splat(top));
+    let i = f.floor().min(Vec4::splat((n - 2) as f32));
+    let w = f - i;
+    (i.to_array().map(|i| i as usize), w)
+}
+
 /// The floor of a log table (1e-12 of each lane's largest texel, never below 1e-30) and the
 /// mask of the lanes that hold anything.
 fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
@@ -237,6 +252,25 @@ impl Grid4 {
         }
     }
 
+    /// The sun's half of [`Grid4::corners_on`] for four suns at once, from f32 coordinates:
+    /// where each falls on a table's (μs, ν) slice ([`Table4::ray_slice`]).
+    #[inline]
+    pub fn sun_parts4(&self, x_mu_s: Vec4, x_nu: Vec4) -> [SunPart; 4] {
+        let (s0, ws) = axis4(x_mu_s, self.mu_s);
+        let (n0, wn) = axis4(x_nu, self.nu);
+        let (ds, dn) = (
+            usize::from(self.mu_s > 1) * self.nu,
+            usize::from(self.nu > 1),
+        );
+        let (ws, wn) = (ws.to_array(), wn.to_array());
+        std::array::from_fn(|l| SunPart {
+            first: s0[l] * self.nu + n0[l],
+            ds,
+            dn,
+            w: [ws[l], wn[l]],
+        })
+    }
+
     pub fn cells(&self) -> usize {
         self.r * self.mu * self.mu_s * self.nu
     }
@@ -264,6 +298,34 @@ impl Grid4 {
         } else {
             i as f64 / (n - 1) as f64
         }
+    }
+}
+
+/// Where a sun direction falls on a table's (μs, ν) slice ([`Grid4::sun_parts4`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SunPart {
+    first: usize,
+    ds: usize,
+    dn: usize,
+    /// Weights of the second texel along μs and ν.
+    w: [f32; 2],
+}
+
+/// A table's (μs, ν) slice at one point, interpolated in (r, μ) ([`Table4::ray_slice`]).
+#[derive(Clone, Debug, Default)]
+pub struct Slice(Vec<Vec4>);
+
+impl Slice {
+    /// Bilinear in (μs, ν): what [`Table4::sample_at`] gives of a linear table at the corners
+    /// of the slice's point and this sun, up to the rounding of the other order of the
+    /// interpolation (along r and μ first, here).
+    #[inline]
+    pub fn sample(&self, p: &SunPart) -> Vec4 {
+        let d = &self.0;
+        let [ws, wn] = p.w;
+        let lo = d[p.first].lerp(d[p.first + p.dn], wn);
+        let hi = d[p.first + p.ds].lerp(d[p.first + p.ds + p.dn], wn);
+        lo.lerp(hi, ws)
     }
 }
 
@@ -365,6 +427,29 @@ impl Table4 {
             self.interpolate(c)
         };
         if self.log { exp4(v) * self.live } else { v }
+    }
+
+    /// The (μs, ν) slice of a linear table at the point whose (r, μ) part is `ray`, into
+    /// `out`: one bilinear step per texel of the slice, after which every sun at that point
+    /// costs a bilinear step in (μs, ν) ([`Slice::sample`]) instead of a quadrilinear one.
+    /// Only for linear tables (an order's density): a table read in log or geometrically
+    /// along μs is not linear in its texels.
+    pub fn ray_slice(&self, ray: &RayPart, out: &mut Slice) {
+        debug_assert!(
+            !self.log && !self.geometric_mu_s,
+            "a slice of a linear table"
+        );
+        let n = self.grid.row_len();
+        let [wr, wm] = ray.w;
+        let row = |k: usize| &self.data[ray.base[k]..ray.base[k] + n];
+        let (a, b, c, d) = (row(0), row(1), row(2), row(3));
+        out.0.clear();
+        out.0.extend(
+            a.iter()
+                .zip(b)
+                .zip(c.iter().zip(d))
+                .map(|((a, b), (c, d))| a.lerp(*b, wm).lerp(c.lerp(*d, wm), wr)),
+        );
     }
 
     /// Corner `k` of `c` interpolated along ν.
@@ -488,5 +573,37 @@ mod tests {
         // A lane that is not positive at both texels keeps the chord.
         assert_eq!((v.z, v.w), (chord.z, chord.w));
         assert!(v.x < chord.x && v.y < chord.y);
+    }
+
+    #[test]
+    fn a_slice_read_at_four_suns_is_the_quadrilinear_lookup() {
+        let grid = Grid4 {
+            r: 5,
+            mu: 8,
+            mu_s: 7,
+            nu: 4,
+            sun_axis: SunAxis::Even,
+        };
+        // Smooth but not multilinear, so that a wrong tap or weight shows.
+        let t = filled(grid, |ir, imu, s, n| {
+            let v = (ir as f32 * 0.7 + imu as f32 * 0.3).sin() + (s * s) as f32 * 0.05 + n as f32;
+            Vec4::new(v, 2.0 * v, v * v, 1.0)
+        });
+        let mut slice = Slice::default();
+        for (x_r, x_mu, ground) in [(0.0, 0.0, true), (0.37, 0.81, false), (1.0, 1.0, false)] {
+            let ray = grid.ray_part(x_r, x_mu, ground);
+            t.ray_slice(&ray, &mut slice);
+            let x_mu_s = [0.0f32, 0.42, 0.999, 1.0];
+            let x_nu = [0.5f32, 0.0, 1.0, 0.13];
+            let parts = grid.sun_parts4(Vec4::from_array(x_mu_s), Vec4::from_array(x_nu));
+            for l in 0..4 {
+                let want = t.sample_at(&grid.corners_on(&ray, x_mu_s[l] as f64, x_nu[l] as f64));
+                let got = slice.sample(&parts[l]);
+                assert!(
+                    (got - want).abs().max_element() < 1e-5 * want.abs().max_element(),
+                    "{got} against {want}"
+                );
+            }
+        }
     }
 }
