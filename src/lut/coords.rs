@@ -1,7 +1,7 @@
 //! Texel centres of the 4-D scattering grids in physical coordinates, and back.
 
 use super::table::{Corners, Grid4, RayPart, Table4};
-use crate::geometry::param::{Shell, SunAxis, nu_from_unit, unit_from_nu};
+use crate::geometry::param::{Shell, SunAxis, SunMap4, azimuth_unit4, nu_from_unit, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
 
@@ -174,6 +174,82 @@ impl Lookup {
     pub fn sample_at(&self, t: &Table4, c: &Corners) -> Vec4 {
         let v = t.sample_at(c);
         if t.log { v * self.length } else { v }
+    }
+}
+
+/// Four (μs, ν) cells of a row of a 4-D grid, as the integrals along the row's ray read them
+/// at each of its points ([`SunLanes::mu_s_at`], [`SunLanes::at`]).
+pub struct SunLanes {
+    mu_s: Vec4,
+    nu: Vec4,
+    /// `|ẑ·(v × s)|` of the view v and the sun s at the ray's origin: the azimuth's sine
+    /// there times `sqrt((1 − μ²)(1 − μs²))`.
+    sin_part: Vec4,
+    /// How many of the four lanes are cells (the row's last chunk may hold fewer).
+    pub live: usize,
+}
+
+/// A point of a row's ray as [`SunLanes::at`] takes it: `r / r_k`, `d_k / r_k` and μ_k.
+#[derive(Clone, Copy)]
+pub struct RayPoint {
+    r_over: f32,
+    d_over: f32,
+    mu: f32,
+}
+
+impl SunLanes {
+    /// Every (μs, ν) cell of the row of view cosine `mu`, four to a chunk.
+    pub fn of_row<'a>(
+        grid: &'a Grid4,
+        mu_s_cells: &'a [f64],
+        mu: f64,
+    ) -> impl Iterator<Item = SunLanes> + 'a {
+        let n = mu_s_cells.len() * grid.nu;
+        let cell = move |c: usize| {
+            let c = c.min(n - 1);
+            let mu_s = mu_s_cells[c / grid.nu];
+            let nu = cell_nu(grid, c % grid.nu, mu, mu_s);
+            let cos_part = nu - mu * mu_s;
+            let sin_part = safe_sqrt((1.0 - mu * mu) * (1.0 - mu_s * mu_s) - cos_part * cos_part);
+            (mu_s as f32, nu as f32, sin_part as f32)
+        };
+        (0..n.div_ceil(4)).map(move |chunk| {
+            let cells: [(f32, f32, f32); 4] = std::array::from_fn(|l| cell(4 * chunk + l));
+            SunLanes {
+                mu_s: Vec4::from_array(cells.map(|c| c.0)),
+                nu: Vec4::from_array(cells.map(|c| c.1)),
+                sin_part: Vec4::from_array(cells.map(|c| c.2)),
+                live: (n - 4 * chunk).min(4),
+            }
+        })
+    }
+
+    /// The point at distance `d_k` along the row's ray from radius r, at radius `r_k` and
+    /// view cosine `mu_k` there.
+    #[inline]
+    pub fn point(r: f64, d_k: f64, r_k: f64, mu_k: f64) -> RayPoint {
+        RayPoint {
+            r_over: (r / r_k) as f32,
+            d_over: (d_k / r_k) as f32,
+            mu: mu_k as f32,
+        }
+    }
+
+    /// The four suns' zenith cosines at the point p, `(r μs + d ν) / r_k` ([`crate::geometry::mu_s_at`]).
+    #[inline]
+    pub fn mu_s_at(&self, p: RayPoint) -> Vec4 {
+        (self.mu_s * p.r_over + self.nu * p.d_over).clamp(-Vec4::ONE, Vec4::ONE)
+    }
+
+    /// The four suns' coordinates at the point p: μs there `(r μs + d ν) / r_k`
+    /// ([`SunLanes::mu_s_at`]) on the grid's sun axis, and the azimuth from the sun about the point's
+    /// zenith, whose sine scales as `r / r_k` along the ray (the zenith turns in the plane
+    /// of the ray) and whose cosine is `ν − μ_k μs_k` ([`azimuth_unit4`]).
+    #[inline]
+    pub fn at(&self, map: &SunMap4, p: RayPoint) -> (Vec4, Vec4) {
+        let mu_s_k = self.mu_s_at(p);
+        let x_nu = azimuth_unit4(self.sin_part * p.r_over, self.nu - p.mu * mu_s_k);
+        (map.unit(mu_s_k), x_nu)
     }
 }
 

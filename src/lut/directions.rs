@@ -17,6 +17,8 @@ pub struct Directions {
     pub dirs: Vec<(Vec3, f32)>,
     /// Per cell: sub-sample directions and their weights (summing to 1).
     pub subs: Vec<[(Vec3, f32); SUBSAMPLES]>,
+    /// Cells per ring (φ texels); cell `i` is ring `i / n_phi`, azimuth `i % n_phi`.
+    n_phi: usize,
 }
 
 /// Sub-samples per quadrature cell, spread in θ.
@@ -61,6 +63,68 @@ impl Directions {
                 }));
             }
         }
-        Directions { dirs, subs }
+        Directions { dirs, subs, n_phi }
+    }
+
+    /// The cell whose direction is the mirror image of cell `i`'s in the sun's vertical
+    /// plane (y → −y), when `i` lies in the half y < 0 of an even ring: azimuths
+    /// `(j + ½) Δφ` and `(n − j − ½) Δφ` are mirrors. A field of the sun's light (a
+    /// spherical planet, a uniform ground) is the same in both, so loops over the incident
+    /// light may read one half and copy it to the other. `None` for the half they read.
+    #[inline]
+    pub fn mirror_of(&self, i: usize) -> Option<usize> {
+        let n = self.n_phi;
+        let j = i % n;
+        (n % 2 == 0 && j >= n / 2).then(|| i - j + (n - 1 - j))
+    }
+
+    /// How many cells the read cell `i` stands for in a loop that reads one half
+    /// ([`Directions::mirror_of`]): 2 on an even ring, 1 on an odd one, and 0 for a mirror
+    /// image, which is not read.
+    #[inline]
+    pub fn copies(&self, i: usize) -> f32 {
+        if self.n_phi % 2 == 1 {
+            1.0
+        } else if self.mirror_of(i).is_some() {
+            0.0
+        } else {
+            2.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirrored_cells_are_mirror_images() {
+        for d in [
+            Directions::new(12, 24),
+            Directions::hemisphere(8, 16),
+            Directions::new(4, 5),
+        ] {
+            let mut mirrored = 0;
+            for (i, (w, _)) in d.dirs.iter().enumerate() {
+                if let Some(m) = d.mirror_of(i) {
+                    mirrored += 1;
+                    assert!(d.mirror_of(m).is_none());
+                    let v = d.dirs[m].0;
+                    assert!((v - Vec3::new(w.x, -w.y, w.z)).abs().max_element() < 1e-6);
+                    for (a, b) in d.subs[i].iter().zip(&d.subs[m]) {
+                        assert!((a.0 - Vec3::new(b.0.x, -b.0.y, b.0.z)).abs().max_element() < 1e-6);
+                        assert_eq!(a.1, b.1);
+                    }
+                }
+            }
+            let half = if d.n_phi % 2 == 0 {
+                d.dirs.len() / 2
+            } else {
+                0
+            };
+            assert_eq!(mirrored, half);
+            let total: f32 = (0..d.dirs.len()).map(|i| d.copies(i)).sum();
+            assert_eq!(total, d.dirs.len() as f32);
+        }
     }
 }

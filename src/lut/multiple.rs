@@ -9,7 +9,7 @@
 //! These run on the coarse grid of the quality level: light scattered twice or more has no
 //! sharp features (docs/design.md §5, the cost model).
 
-use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, SunRange, cell_nu, mu_s_cells};
+use super::coords::{Lookup, MIN_RAY_LENGTH, Rays, SunLanes, SunRange, mu_s_cells};
 pub use super::directions::{Directions, SUBSAMPLES};
 use super::medium::{
     Columns, GroupCoefficients, Media, segment_centroid, segment_escape, transmittance_of,
@@ -20,7 +20,7 @@ use super::sunframe;
 use super::table::{Corners, Grid4, RayPart, Slice, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
-use crate::geometry::param::{Shell, SunMap4, azimuth_unit4};
+use crate::geometry::param::Shell;
 use crate::geometry::{mu_at, radius_at, safe_sqrt};
 pub use density::{Density, GroupOrder, density};
 use glam::{Vec3, Vec4};
@@ -206,6 +206,23 @@ impl Field<'_> {
     ) -> Vec4 {
         let p = Probe::new(shell, (r, mu, ground), (mu_s, nu), self.opacity());
         self.radiance_at(shell, &p)
+    }
+
+    /// [`Field::radiance_at`] with the opacity of the probe's ray for this field already
+    /// known (`Some` for a field stored per unit opacity, [`Opacity::of`] of the probe's
+    /// columns): loops that read one ray under many suns take it once.
+    #[inline]
+    pub fn radiance_with(&self, shell: &Shell, p: &Probe, opacity: Option<Vec4>) -> Vec4 {
+        match (self, opacity) {
+            (Field::Order { smooth, lobe, .. }, Some(a)) => {
+                let mut l = p.sample(smooth);
+                if let Some(t) = lobe {
+                    l += sunframe::lookup(shell, p.r, p.mu, p.ground, p.mu_s, p.nu).sample(t);
+                }
+                l * a
+            }
+            _ => self.radiance_at(shell, p),
+        }
     }
 
     /// [`Field::radiance`] at a probe made for it (or for another group's field).
@@ -441,76 +458,6 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
         .collect()
 }
 
-/// Four (μs, ν) cells of a row of the order grid, as the gathering reads them at every point
-/// of the row's ray ([`SunLanes::at`]).
-struct SunLanes {
-    mu_s: Vec4,
-    nu: Vec4,
-    /// `|ẑ·(v × s)|` of the view v and the sun s at the ray's origin: the azimuth's sine
-    /// there times `sqrt((1 − μ²)(1 − μs²))`.
-    sin_part: Vec4,
-    /// How many of the four lanes are cells (the row's last chunk may hold fewer).
-    live: usize,
-}
-
-/// A point of a row's ray as [`SunLanes::at`] takes it: `r / r_k`, `d_k / r_k` and μ_k.
-#[derive(Clone, Copy)]
-struct RayPoint {
-    r_over: f32,
-    d_over: f32,
-    mu: f32,
-}
-
-impl SunLanes {
-    /// Every (μs, ν) cell of the row of view cosine `mu`, four to a chunk.
-    fn of_row<'a>(
-        grid: &'a Grid4,
-        mu_s_cells: &'a [f64],
-        mu: f64,
-    ) -> impl Iterator<Item = SunLanes> + 'a {
-        let n = mu_s_cells.len() * grid.nu;
-        let cell = move |c: usize| {
-            let c = c.min(n - 1);
-            let mu_s = mu_s_cells[c / grid.nu];
-            let nu = cell_nu(grid, c % grid.nu, mu, mu_s);
-            let cos_part = nu - mu * mu_s;
-            let sin_part = safe_sqrt((1.0 - mu * mu) * (1.0 - mu_s * mu_s) - cos_part * cos_part);
-            (mu_s as f32, nu as f32, sin_part as f32)
-        };
-        (0..n.div_ceil(4)).map(move |chunk| {
-            let cells: [(f32, f32, f32); 4] = std::array::from_fn(|l| cell(4 * chunk + l));
-            SunLanes {
-                mu_s: Vec4::from_array(cells.map(|c| c.0)),
-                nu: Vec4::from_array(cells.map(|c| c.1)),
-                sin_part: Vec4::from_array(cells.map(|c| c.2)),
-                live: (n - 4 * chunk).min(4),
-            }
-        })
-    }
-
-    /// The point at distance `d_k` along the row's ray from radius r, at radius `r_k` and
-    /// view cosine `mu_k` there.
-    #[inline]
-    fn point(r: f64, d_k: f64, r_k: f64, mu_k: f64) -> RayPoint {
-        RayPoint {
-            r_over: (r / r_k) as f32,
-            d_over: (d_k / r_k) as f32,
-            mu: mu_k as f32,
-        }
-    }
-
-    /// The four suns' coordinates at the point p: μs there `(r μs + d ν) / r_k`
-    /// ([`mu_s_at`]) on the grid's sun axis, and the azimuth from the sun about the point's
-    /// zenith, whose sine scales as `r / r_k` along the ray (the zenith turns in the plane
-    /// of the ray) and whose cosine is `ν − μ_k μs_k` ([`azimuth_unit4`]).
-    #[inline]
-    fn at(&self, map: &SunMap4, p: RayPoint) -> (Vec4, Vec4) {
-        let mu_s_k = (self.mu_s * p.r_over + self.nu * p.d_over).clamp(-Vec4::ONE, Vec4::ONE);
-        let x_nu = azimuth_unit4(self.sin_part * p.r_over, self.nu - p.mu * mu_s_k);
-        (map.unit(mu_s_k), x_nu)
-    }
-}
-
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:
 /// `E^(n)(r, μs) = Σ_{ω'·z > 0} L^(n)(r, ω') cos θ' dω'`.
 pub fn irradiance(
@@ -538,13 +485,20 @@ pub fn irradiance(
             let (r, mu_s) = like.cell(i % nx, i / nx);
             let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
             let mut e = vec![Vec4::ZERO; ng];
-            for (&(_, dw), subs) in ctx.hemisphere.dirs.iter().zip(&ctx.hemisphere.subs) {
+            let hemisphere = ctx.hemisphere;
+            for (i, (&(_, dw), subs)) in hemisphere.dirs.iter().zip(&hemisphere.subs).enumerate() {
+                // The half the mirror images are not read in counts for both halves
+                // ([`Directions::mirror_of`]).
+                let copies = hemisphere.copies(i);
+                if copies == 0.0 {
+                    continue;
+                }
                 for &(w, k) in subs {
                     let mu_p = w.z as f64;
                     let nu_p = sin_s * w.x as f64 + mu_s * mu_p;
                     let probe = Probe::new(shell, (r, mu_p, false), (mu_s, nu_p), opacity);
                     for (e, f) in e.iter_mut().zip(fields) {
-                        *e += f.radiance_at(shell, &probe) * (w.z * dw * k);
+                        *e += f.radiance_at(shell, &probe) * (w.z * dw * k * copies);
                     }
                 }
             }

@@ -4,12 +4,11 @@
 //! `S_j(r, μ, μs, ν) = E_sun · βs_j · ∫₀^d T(x→y) d_j(y) T(y→sun) dy`,
 //! radiance `L^(1) = S_R · p_R(ν) + S_M · p_M(ν)`.
 
-use super::coords::{cell_mu, cell_nu, cell_r};
+use super::coords::{SunLanes, cell_mu, cell_r};
 use super::medium::{GroupCoefficients, Media};
 use super::segments::{Segment, segment_weights, segments};
 use super::table::{Grid4, Table4};
 use super::transmittance::SunTransmittance;
-use crate::geometry::mu_s_at;
 use crate::geometry::param::Shell;
 use glam::Vec4;
 use rayon::prelude::*;
@@ -93,53 +92,63 @@ pub fn build_groups(
                 (
                     Vec::<Segment>::new(),
                     vec![Vec::<Vec4>::new(); ng],
-                    (0..ng).map(|_| Vec::new()).collect::<Vec<Vec<_>>>(),
+                    Vec::new(),
                     Vec::new(),
                 )
             },
-            |(segs, weights, suns, probes), row| {
+            |(segs, weights, points, cells), row| {
                 let ir = row / grid.mu;
                 let imu = row % grid.mu;
                 let r = cell_r(shell, &grid, ir);
                 let (mu, ground) = cell_mu(shell, &grid, r, imu);
                 let d = ray_length(shell, r, mu, ground);
                 segments(media, r, mu, d, steps, segs);
-                for (k, (g, sun)) in groups.iter().enumerate() {
+                for (k, (g, _)) in groups.iter().enumerate() {
                     segment_weights(g, segs, &mut weights[k]);
-                    suns[k].clear();
-                    suns[k].extend(segs.iter().map(|s| sun.at_radius(s.r_mid)));
                 }
+                // Each segment's middle and the sun there, for four suns at a time: the
+                // geometry is the same for every group (their tables have one size).
+                let sun0 = groups[0].1;
+                points.clear();
+                points.extend(segs.iter().map(|s| {
+                    (
+                        SunLanes::point(r, s.d_mid, s.r_mid, s.mu_mid),
+                        sun0.at_radius4(s.r_mid),
+                    )
+                }));
+                cells.clear();
+                cells.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
                 let mut out = vec![Vec4::ZERO; 2 * ng * row_len];
-                for (imu_s, &mu_s) in mu_s_cells.iter().enumerate() {
-                    for inu in 0..grid.nu {
-                        let nu = cell_nu(&grid, inu, mu, mu_s);
-                        // The sun's geometry at each segment, shared by the groups.
-                        probes.clear();
-                        probes.extend(
-                            segs.iter().zip(&suns[0]).map(|(s, sun_y)| {
-                                sun_y.probe(mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid))
-                            }),
-                        );
-                        let cell = imu_s * grid.nu + inu;
-                        for (k, (g, _)) in groups.iter().enumerate() {
-                            let mut sum_r = Vec4::ZERO;
-                            let mut sum_m = Vec4::ZERO;
-                            for (((s, w), sun_y), p) in segs
-                                .iter()
-                                .zip(&weights[k])
-                                .zip(&suns[k])
-                                .zip(probes.iter())
-                            {
-                                let Some(p) = *p else { continue };
-                                let t_sun = sun_y.at_probe(p);
+                let mut sums = vec![[Vec4::ZERO; 2]; 4 * ng];
+                for (chunk, lanes) in cells.iter().enumerate() {
+                    sums.fill([Vec4::ZERO; 2]);
+                    for (si, (s, (p, sun_y))) in segs.iter().zip(points.iter()).enumerate() {
+                        let probes = sun_y.probes(lanes.mu_s_at(*p));
+                        if !probes.visible.cmpgt(Vec4::ZERO).any() {
+                            continue;
+                        }
+                        for (k, (_, sun)) in groups.iter().enumerate() {
+                            let w = weights[k][si];
+                            for l in 0..lanes.live {
+                                if probes.visible[l] <= 0.0 {
+                                    continue;
+                                }
+                                let t_sun = sun.at_probe4(&probes, l);
                                 if t_sun == Vec4::ZERO {
                                     continue;
                                 }
-                                let wt = *w * t_sun;
-                                sum_r += wt * s.columns.x;
-                                sum_m += wt * s.columns.y;
+                                let wt = w * t_sun;
+                                let [sum_r, sum_m] = &mut sums[4 * k + l];
+                                *sum_r += wt * s.columns.x;
+                                *sum_m += wt * s.columns.y;
                             }
-                            let base = 2 * k * row_len;
+                        }
+                    }
+                    for (k, (g, _)) in groups.iter().enumerate() {
+                        let base = 2 * k * row_len;
+                        for l in 0..lanes.live {
+                            let cell = 4 * chunk + l;
+                            let [sum_r, sum_m] = sums[4 * k + l];
                             out[base + cell] = sum_r * g.rayleigh_scattering * g.solar_irradiance;
                             out[base + row_len + cell] =
                                 sum_m * g.mie_scattering * g.solar_irradiance;

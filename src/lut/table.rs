@@ -146,6 +146,21 @@ impl Table2 {
         }
     }
 
+    /// [`Table2::taps`] of four points on one row, from f32 coordinates.
+    #[inline]
+    pub fn taps4(&self, (y0, y1, wy): (usize, usize, f32), x: Vec4) -> [Taps2; 4] {
+        let (x0, wx) = axis4(x, self.nx);
+        let wx = wx.to_array();
+        let dx = usize::from(self.nx > 1);
+        std::array::from_fn(|l| Taps2 {
+            first: y0 * self.nx + x0[l],
+            dx,
+            dy: (y1 - y0) * self.nx,
+            w: [wx[l], wy],
+            nx: self.nx,
+        })
+    }
+
     /// [`Table2::sample`] at taps made on a table of this size.
     #[inline]
     pub fn sample_taps(&self, t: &Taps2) -> Vec4 {

@@ -15,6 +15,9 @@ use crate::geometry::{
 use glam::Vec4;
 use rayon::prelude::*;
 
+mod lanes;
+pub use lanes::{SunAtRadius4, SunProbes4};
+
 /// Column densities to the top of the atmosphere over (μ, r) in Bruneton's parameterisation.
 #[derive(Clone, Debug)]
 pub struct ColumnTable {

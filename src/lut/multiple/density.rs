@@ -3,10 +3,11 @@
 //! (docs/design.md §6).
 
 use super::{Field, GroundIrradiance, Opacity, OrderContext, Probe, local_view};
-use crate::geometry::param::unit_from_nu;
+use crate::geometry::param::{sqrt4, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
 use crate::lut::coords::Lookup;
 use crate::lut::coords::{cell_mu_s, cell_nu, cell_r};
+use crate::lut::directions::SUBSAMPLES;
 use crate::lut::lobe;
 use crate::lut::medium::Columns;
 use crate::lut::medium::{GroupCoefficients, transmittance_of};
@@ -61,7 +62,7 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                 .subs
                 .iter()
                 .flatten()
-                .map(|&(ws, _)| Incoming::new(ctx, r, ws, opacity))
+                .map(|&(ws, _)| Incoming::new(ctx, r, ws, opacity, parts))
                 .collect()
         })
         .collect();
@@ -79,9 +80,13 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
             // weight (its split, [`lobe::weight`]; without a lobe only their sum is used).
             let mut incident = vec![(Vec4::ZERO, Vec4::ZERO); ng * n_dirs];
             let x_mu_s = shell.units_from_mu_s(mu_s);
-            let mut rays = incoming[ir].iter();
-            for (i, subs) in ctx.directions.subs.iter().enumerate() {
-                for (&(ws, k), ray) in subs.iter().zip(rays.by_ref()) {
+            let dirs = ctx.directions;
+            for (i, subs) in dirs.subs.iter().enumerate() {
+                if dirs.mirror_of(i).is_some() {
+                    continue;
+                }
+                let rays = &incoming[ir][i * SUBSAMPLES..(i + 1) * SUBSAMPLES];
+                for (&(ws, k), ray) in subs.iter().zip(rays) {
                     // Incident radiance L^(n−1)(x, ω') along the sub-direction ws.
                     let mu_p = ws.z as f64;
                     let nu_p = sin_s * ws.x as f64 + mu_s * mu_p;
@@ -102,21 +107,33 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
                         at,
                         ray.opacity_columns,
                     );
-                    let ground_hit = ray
-                        .to_ground
-                        .map(|(cols, d)| (cols, mu_s_at(r, mu_s, nu_p, d, rb)));
-                    let w = lobe::weight(nu_p);
-                    for (part, slot) in parts.iter().zip(incident.chunks_mut(n_dirs)) {
-                        let mut l = part.field.radiance_at(shell, &probe);
-                        if let Some((cols, mu_s_g)) = ground_hit {
-                            let g = part.group;
-                            let t = transmittance_of(g.optical_depth(cols));
-                            let albedo_over_pi = g.ground_albedo / PI as f32;
-                            l += t * albedo_over_pi * part.ground.at(rb, mu_s_g);
+                    let ground_hit = ray.to_ground.map(|d| mu_s_at(r, mu_s, nu_p, d, rb));
+                    // Without a lobe grid only the sum of the two parts is read.
+                    let w = if lobe.is_some() {
+                        lobe::weight(nu_p)
+                    } else {
+                        0.0
+                    };
+                    for ((part, slot), each) in parts
+                        .iter()
+                        .zip(incident.chunks_mut(n_dirs))
+                        .zip(&ray.per_group)
+                    {
+                        let mut l = part.field.radiance_with(shell, &probe, each.opacity);
+                        if let Some(mu_s_g) = ground_hit {
+                            l += each.ground * part.ground.at(rb, mu_s_g);
                         }
                         let (near, rest) = &mut slot[i];
                         *near += l * (k * w);
                         *rest += l * (k * (1.0 - w));
+                    }
+                }
+            }
+            // The other half of the sphere, the mirror image of the half read.
+            for i in 0..n_dirs {
+                if let Some(m) = dirs.mirror_of(i) {
+                    for slot in incident.chunks_mut(n_dirs) {
+                        slot[i] = slot[m];
                     }
                 }
             }
@@ -232,8 +249,10 @@ struct Incoming {
     /// The lookup with the sun's coordinates left to fill in.
     at: Lookup,
     opacity_columns: Option<Columns>,
-    /// The columns to the ground and the distance there, for a ray that meets it.
-    to_ground: Option<(Columns, f64)>,
+    /// The distance to the ground, for a ray that meets it.
+    to_ground: Option<f64>,
+    /// What no sun changes per channel group, in the groups' order.
+    per_group: Vec<GroupRay>,
     /// `sin θ'` of the direction, and its x_ν: for ω' = (x, y, z) in the frame with the sun
     /// in the xz half-plane, `(ν − μ μs) / sqrt((1 − μ²)(1 − μs²)) = x / sin θ'` whatever
     /// the sun, so [`unit_from_nu`] is `acos(x / sin θ') / π`.
@@ -241,20 +260,50 @@ struct Incoming {
     x_nu: f64,
 }
 
+/// One group's part of an [`Incoming`] ray: the opacity its field is stored per unit of
+/// (when it is), and the ground's reflection to the point per unit irradiance there,
+/// `T(x→g) α / π` (0 for a ray that misses the ground).
+struct GroupRay {
+    opacity: Option<Vec4>,
+    ground: Vec4,
+}
+
 impl Incoming {
-    fn new(ctx: &OrderContext, r: f64, ws: Vec3, opacity: Option<&Opacity>) -> Incoming {
+    fn new(
+        ctx: &OrderContext,
+        r: f64,
+        ws: Vec3,
+        opacity: Option<&Opacity>,
+        parts: &[GroupOrder],
+    ) -> Incoming {
         let shell = ctx.shell;
         let rb = shell.bottom_radius;
         let mu_p = ws.z as f64;
         let ground = ray_hits_sphere(r, mu_p, rb);
         let sin_theta = safe_sqrt(1.0 - mu_p * mu_p);
+        let opacity_columns = opacity.map(|o| o.columns_of(r, mu_p, ground));
+        let to_ground = ground.then(|| ctx.columns.to_ground(r, mu_p));
+        let per_group = parts
+            .iter()
+            .map(|part| {
+                let g = part.group;
+                GroupRay {
+                    opacity: part
+                        .field
+                        .opacity()
+                        .zip(opacity_columns)
+                        .map(|(o, c)| o.of(c)),
+                    ground: to_ground.map_or(Vec4::ZERO, |cols| {
+                        transmittance_of(g.optical_depth(cols)) * (g.ground_albedo / PI as f32)
+                    }),
+                }
+            })
+            .collect();
         Incoming {
             at: Lookup::new(shell, r, mu_p, ground, 1.0, 0.0),
-            opacity_columns: opacity.map(|o| o.columns_of(r, mu_p, ground)),
-            to_ground: ground.then(|| {
-                let d = distance_to_inner_sphere(r, mu_p, rb);
-                (ctx.columns.to_ground(r, mu_p), d)
-            }),
+            opacity_columns,
+            to_ground: ground.then(|| distance_to_inner_sphere(r, mu_p, rb)),
+            per_group,
             sin_theta,
             x_nu: unit_from_nu(ws.x as f64, mu_p, 0.0),
         }
@@ -360,8 +409,7 @@ impl Quadrature {
         for (k, o) in out.chunks_exact_mut(4).enumerate() {
             let c = vx * self.x[k] + vy * self.y[k] + vz * self.z[k];
             let t = (a - b * c).max(Vec4::splat(1e-12));
-            let p = (Vec4::ONE + c * c) / (t * Vec4::from_array(t.to_array().map(f32::sqrt)))
-                * self.dw[k];
+            let p = (Vec4::ONE + c * c) / (t * sqrt4(t)) * self.dw[k];
             norm += p;
             p.write_to_slice(o);
         }
