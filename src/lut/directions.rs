@@ -75,7 +75,7 @@ impl Directions {
     pub fn mirror_of(&self, i: usize) -> Option<usize> {
         let n = self.n_phi;
         let j = i % n;
-        (n % 2 == 0 && j >= n / 2).then(|| i - j + (n - 1 - j))
+        (n.is_multiple_of(2) && j >= n / 2).then(|| i - j + (n - 1 - j))
     }
 
     /// How many cells the read cell `i` stands for in a loop that reads one half
@@ -83,7 +83,7 @@ impl Directions {
     /// image, which is not read.
     #[inline]
     pub fn copies(&self, i: usize) -> f32 {
-        if self.n_phi % 2 == 1 {
+        if !self.n_phi.is_multiple_of(2) {
             1.0
         } else if self.mirror_of(i).is_some() {
             0.0
@@ -117,7 +117,7 @@ mod tests {
                     }
                 }
             }
-            let half = if d.n_phi % 2 == 0 {
+            let half = if d.n_phi.is_multiple_of(2) {
                 d.dirs.len() / 2
             } else {
                 0
