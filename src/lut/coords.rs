@@ -205,13 +205,22 @@ impl SunLanes {
         mu: f64,
     ) -> impl Iterator<Item = SunLanes> + 'a {
         let n = mu_s_cells.len() * grid.nu;
+        // The azimuth of each ν texel, π x (`cell_nu`): its cosine and sine once per row.
+        // The sine is exactly 0 at the ends (the sun's vertical plane), not sin π's 1e-16.
+        let azimuths: Vec<(f64, f64)> = (0..grid.nu)
+            .map(|inu| {
+                let (sin, cos) = (std::f64::consts::PI * Grid4::unit(inu, grid.nu)).sin_cos();
+                (if inu + 1 == grid.nu { 0.0 } else { sin }, cos)
+            })
+            .collect();
         let cell = move |c: usize| {
             let c = c.min(n - 1);
             let mu_s = mu_s_cells[c / grid.nu];
-            let nu = cell_nu(grid, c % grid.nu, mu, mu_s);
-            let cos_part = nu - mu * mu_s;
-            let sin_part = safe_sqrt((1.0 - mu * mu) * (1.0 - mu_s * mu_s) - cos_part * cos_part);
-            (mu_s as f32, nu as f32, sin_part as f32)
+            let (sin_a, cos_a) = azimuths[c % grid.nu];
+            // `cell_nu`'s ν to the bit, `nu_from_unit` with its cosine known.
+            let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
+            let nu = (mu * mu_s + s * cos_a).clamp(-1.0, 1.0);
+            (mu_s as f32, nu as f32, (s * sin_a.abs()) as f32)
         };
         (0..n.div_ceil(4)).map(move |chunk| {
             let cells: [(f32, f32, f32); 4] = std::array::from_fn(|l| cell(4 * chunk + l));

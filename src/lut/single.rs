@@ -92,11 +92,12 @@ pub fn build_groups(
                 (
                     Vec::<Segment>::new(),
                     vec![Vec::<Vec4>::new(); ng],
+                    vec![Vec::<[Vec4; 2]>::new(); ng],
                     Vec::new(),
                     Vec::new(),
                 )
             },
-            |(segs, weights, points, cells), row| {
+            |(segs, weights, columns, points, cells), row| {
                 let ir = row / grid.mu;
                 let imu = row % grid.mu;
                 let r = cell_r(shell, &grid, ir);
@@ -105,6 +106,14 @@ pub fn build_groups(
                 segments(media, r, mu, d, steps, segs);
                 for (k, (g, _)) in groups.iter().enumerate() {
                     segment_weights(g, segs, &mut weights[k]);
+                    // Each segment's weight times its Rayleigh and Mie columns.
+                    columns[k].clear();
+                    columns[k].extend(
+                        weights[k]
+                            .iter()
+                            .zip(segs.iter())
+                            .map(|(w, s)| [*w * s.columns.x, *w * s.columns.y]),
+                    );
                 }
                 // Each segment's middle and the sun there, for four suns at a time: the
                 // geometry is the same for every group (their tables have one size).
@@ -122,25 +131,21 @@ pub fn build_groups(
                 let mut sums = vec![[Vec4::ZERO; 2]; 4 * ng];
                 for (chunk, lanes) in cells.iter().enumerate() {
                     sums.fill([Vec4::ZERO; 2]);
-                    for (si, (s, (p, sun_y))) in segs.iter().zip(points.iter()).enumerate() {
+                    for (si, (p, sun_y)) in points.iter().enumerate() {
                         let probes = sun_y.probes(lanes.mu_s_at(*p));
                         if !probes.visible.cmpgt(Vec4::ZERO).any() {
                             continue;
                         }
                         for (k, (_, sun)) in groups.iter().enumerate() {
-                            let w = weights[k][si];
-                            for l in 0..lanes.live {
-                                if probes.visible[l] <= 0.0 {
-                                    continue;
-                                }
+                            let [w_r, w_m] = columns[k][si];
+                            // Every lane: a set sun's lane reads a texel of the table (its
+                            // taps are clamped to it) times 0.
+                            for (l, [sum_r, sum_m]) in
+                                sums[4 * k..4 * k + lanes.live].iter_mut().enumerate()
+                            {
                                 let t_sun = sun.at_probe4(&probes, l);
-                                if t_sun == Vec4::ZERO {
-                                    continue;
-                                }
-                                let wt = w * t_sun;
-                                let [sum_r, sum_m] = &mut sums[4 * k + l];
-                                *sum_r += wt * s.columns.x;
-                                *sum_m += wt * s.columns.y;
+                                *sum_r += w_r * t_sun;
+                                *sum_m += w_m * t_sun;
                             }
                         }
                     }

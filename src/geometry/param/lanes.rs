@@ -49,12 +49,15 @@ pub fn azimuth_unit4(y: Vec4, x: Vec4) -> Vec4 {
     let lo = ax.min(y);
     let defined = hi.cmpgt(Vec4::ZERO);
     let t = lo / Vec4::select(defined, hi, Vec4::ONE);
-    let t2 = t * t;
+    // The series' correction is below 1e-24 of t under 1e-8, and t³ of a t under 1e-13 is
+    // subnormal, whose arithmetic is ~100× slower: the correction is taken at 1e-8 there.
+    let tc = t.max(Vec4::splat(1e-8));
+    let t2 = tc * tc;
     let p = A
         .iter()
         .rev()
         .fold(Vec4::ZERO, |acc, &c| acc * t2 + Vec4::splat(c));
-    let atan_t = t + t * t2 * p;
+    let atan_t = t + Vec4::select(t.cmplt(Vec4::splat(1e-8)), Vec4::ZERO, tc * t2 * p);
     let half_pi = Vec4::splat(std::f32::consts::FRAC_PI_2);
     let phi = Vec4::select(y.cmpgt(ax), half_pi - atan_t, atan_t);
     let phi = Vec4::select(

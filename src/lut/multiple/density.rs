@@ -7,7 +7,7 @@ use crate::geometry::param::{sqrt4, unit_from_nu};
 use crate::geometry::{distance_to_inner_sphere, mu_s_at, ray_hits_sphere, safe_sqrt};
 use crate::lut::coords::Lookup;
 use crate::lut::coords::{cell_mu_s, cell_nu, cell_r};
-use crate::lut::directions::SUBSAMPLES;
+use crate::lut::directions::{Directions, SUBSAMPLES};
 use crate::lut::lobe;
 use crate::lut::medium::Columns;
 use crate::lut::medium::{GroupCoefficients, transmittance_of};
@@ -52,7 +52,7 @@ pub fn density(ctx: &OrderContext, parts: &[GroupOrder]) -> Vec<Density> {
     // The columns a field per unit opacity needs are the same for every group.
     let opacity = parts.iter().find_map(|p| p.field.opacity());
     let n_dirs = ctx.directions.dirs.len();
-    let quad = Quadrature::new(&ctx.directions.dirs);
+    let quad = Quadrature::new(ctx.directions);
     // The sub-directions' rays at each altitude, shared by every sun.
     let incoming: Vec<Vec<Incoming>> = (0..grid.r)
         .into_par_iter()
@@ -311,12 +311,18 @@ impl Incoming {
 }
 
 /// The density integral's directions as lanes of four (padded with directions of no
-/// weight), with the Rayleigh moments of the quadrature itself.
+/// weight), with the Rayleigh moments of the quadrature itself. The Mie sums run over one
+/// direction of each mirror pair ([`Directions::mirror_of`]), whose light is its mirror's,
+/// with the phase function's weight of both.
 struct Quadrature {
     x: Vec<Vec4>,
     y: Vec<Vec4>,
     z: Vec<Vec4>,
     dw: Vec<Vec4>,
+    /// The directions the Mie sums read, in their lanes' order.
+    read: Vec<usize>,
+    /// Whether each read direction stands for its mirror image too.
+    paired: bool,
     /// Per direction: `dω` times the terms of [`rayleigh_terms`] (1, x², y², z², xy, xz, yz).
     terms: Vec<[f32; 7]>,
     /// `Σ dω (1 + (v·ω)²)` as the moments of the quadrature: the Rayleigh weights' sum.
@@ -362,11 +368,19 @@ fn rayleigh_terms(v: Vec3) -> [f32; 7] {
 }
 
 impl Quadrature {
-    fn new(dirs: &[(Vec3, f32)]) -> Quadrature {
-        let n4 = dirs.len().div_ceil(4);
+    fn new(directions: &Directions) -> Quadrature {
+        let dirs = &directions.dirs;
+        let read: Vec<usize> = (0..dirs.len())
+            .filter(|&i| directions.mirror_of(i).is_none())
+            .collect();
+        let paired = read.len() < dirs.len();
+        let n4 = read.len().div_ceil(4);
         let lane = |k: usize, f: &dyn Fn(Vec3, f32) -> f32| {
             Vec4::from_array(std::array::from_fn(|l| {
-                dirs.get(4 * k + l).map_or(0.0, |&(w, dw)| f(w, dw))
+                read.get(4 * k + l).map_or(0.0, |&i| {
+                    let (w, dw) = dirs[i];
+                    f(w, dw)
+                })
             }))
         };
         let terms: Vec<[f32; 7]> = dirs
@@ -389,27 +403,38 @@ impl Quadrature {
             y: (0..n4).map(|k| lane(k, &|w, _| w.y)).collect(),
             z: (0..n4).map(|k| lane(k, &|w, _| w.z)).collect(),
             dw: (0..n4).map(|k| lane(k, &|_, dw| dw)).collect(),
+            read,
+            paired,
             terms,
             rayleigh,
         }
     }
 
-    /// Directions including the padding.
+    /// Read directions including the padding.
     fn len(&self) -> usize {
         4 * self.x.len()
     }
 
     /// Cornette–Shanks without its constant factor (the weights are normalised afterwards),
-    /// times dω, for every direction and the view `v`, into `out`; returns their sum.
+    /// times dω, for every read direction and the view `v`, into `out` (with its mirror
+    /// image's where the directions are paired); returns their sum.
     #[inline]
     fn mie_weights(&self, v: Vec3, g: f32, out: &mut [f32]) -> f32 {
         let (vx, vy, vz) = (Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z));
         let (a, b) = (Vec4::splat(1.0 + g * g), Vec4::splat(2.0 * g));
+        let phase = |c: Vec4| {
+            let t = (a - b * c).max(Vec4::splat(1e-12));
+            (Vec4::ONE + c * c) / (t * sqrt4(t))
+        };
         let mut norm = Vec4::ZERO;
         for (k, o) in out.chunks_exact_mut(4).enumerate() {
-            let c = vx * self.x[k] + vy * self.y[k] + vz * self.z[k];
-            let t = (a - b * c).max(Vec4::splat(1e-12));
-            let p = (Vec4::ONE + c * c) / (t * sqrt4(t)) * self.dw[k];
+            let in_plane = vx * self.x[k] + vz * self.z[k];
+            let across = vy * self.y[k];
+            let p = if self.paired {
+                phase(in_plane + across) + phase(in_plane - across)
+            } else {
+                phase(in_plane + across)
+            } * self.dw[k];
             norm += p;
             p.write_to_slice(o);
         }
@@ -430,22 +455,25 @@ struct Sources {
 impl Sources {
     fn new(quad: &Quadrature, slot: &[(Vec4, Vec4)], lobe: bool) -> Sources {
         let mut m = [Vec4::ZERO; 7];
+        for (&(n, rest), t) in slot.iter().zip(&quad.terms) {
+            let l = n + rest;
+            for (m, &t) in m.iter_mut().zip(t) {
+                *m += l * t;
+            }
+        }
         let mut mie = vec![Vec4::ZERO; quad.len()];
         let mut near = if lobe {
             vec![Vec4::ZERO; quad.len()]
         } else {
             Vec::new()
         };
-        for (d, (&(n, rest), t)) in slot.iter().zip(&quad.terms).enumerate() {
-            let l = n + rest;
-            for (m, &t) in m.iter_mut().zip(t) {
-                *m += l * t;
-            }
+        for (d, &i) in quad.read.iter().enumerate() {
+            let (n, rest) = slot[i];
             if lobe {
                 mie[d] = rest;
                 near[d] = n;
             } else {
-                mie[d] = l;
+                mie[d] = n + rest;
             }
         }
         Sources {
