@@ -36,6 +36,7 @@ use super::transmittance::{ColumnTable, SunTransmittance};
 use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use glam::Vec4;
+use rayon::prelude::*;
 
 mod krylov;
 mod remainder;
@@ -62,23 +63,35 @@ fn field_norms(
     grid: &Grid4,
     rays: &Rays,
     count: usize,
-    fields: impl Fn((f64, f64, bool), (f64, f64), &mut [Vec4]),
+    fields: impl Fn((f64, f64, bool), (f64, f64), &mut [Vec4]) + Sync,
 ) -> Vec<f64> {
-    let mut sum = vec![0.0; count];
-    let mut v = vec![Vec4::ZERO; count];
     let mu_s_cells = mu_s_cells(shell, grid);
-    for ir in 0..grid.r {
-        for imu in 0..grid.mu {
-            let (r, mu, ground) = rays.at(ir, imu);
-            for &mu_s in &mu_s_cells {
-                for inu in 0..grid.nu {
-                    let nu = cell_nu(grid, inu, mu, mu_s);
-                    fields((r, mu, ground), (mu_s, nu), &mut v);
-                    for (s, v) in sum.iter_mut().zip(&v) {
-                        *s += (v.x + v.y + v.z + v.w) as f64;
+    // One altitude row per task; the rows' sums are added in order, so the norm does not
+    // depend on the threads.
+    let rows: Vec<Vec<f64>> = (0..grid.r)
+        .into_par_iter()
+        .map(|ir| {
+            let mut sum = vec![0.0; count];
+            let mut v = vec![Vec4::ZERO; count];
+            for imu in 0..grid.mu {
+                let (r, mu, ground) = rays.at(ir, imu);
+                for &mu_s in &mu_s_cells {
+                    for inu in 0..grid.nu {
+                        let nu = cell_nu(grid, inu, mu, mu_s);
+                        fields((r, mu, ground), (mu_s, nu), &mut v);
+                        for (s, v) in sum.iter_mut().zip(&v) {
+                            *s += (v.x + v.y + v.z + v.w) as f64;
+                        }
                     }
                 }
             }
+            sum
+        })
+        .collect();
+    let mut sum = vec![0.0; count];
+    for row in rows {
+        for (s, r) in sum.iter_mut().zip(row) {
+            *s += r;
         }
     }
     sum
@@ -404,7 +417,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
     if state.iter().any(|s| s.handed_over.is_some()) {
         remainder::solve(&ctx, rules, &mut state, &zeros);
     }
-    state.into_iter().map(GroupLoop::into_orders).collect()
+    state.into_par_iter().map(GroupLoop::into_orders).collect()
 }
 
 /// The lobe's radiance of this order for every group of `active` whose plan keeps a lobe
