@@ -382,7 +382,10 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
     let row_len = grid.row_len();
     let ng = parts.len();
     let mu_s_cells = mu_s_cells(shell, &grid);
-    let sun_map = shell.sun_map4(grid.sun_axis);
+    // The densities' grid: the order's, or a coarser one of the same axes (the later
+    // orders' density, [`super::orders`]).
+    let dgrid = parts.first().map_or(grid, |(_, d)| d.grid);
+    let sun_map = shell.sun_map4(dgrid.sun_axis);
     // `[row][group][μs, ν]`, split into one table per group at the end.
     let mut all = vec![Vec4::ZERO; grid.cells() * ng];
     all.par_chunks_mut(row_len * ng).enumerate().for_each_init(
@@ -419,7 +422,7 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 let rk = radius_at(r, mu, dk);
                 let muk = mu_at(r, mu, dk, rk);
                 let p = Lookup::new(shell, rk, muk, ground, 1.0, 0.0);
-                (p, p.ray_part(&grid), dk, rk, muk)
+                (p, p.ray_part(&dgrid), dk, rk, muk)
             };
             if ctx.linear_source {
                 points.push(at(0.0));
@@ -439,9 +442,9 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
                 }
                 let at = SunLanes::point(r, *dk, *rk, *muk);
                 for (lanes, chunk) in suns.iter().zip(0..) {
-                    // Every group's density is on the order grid: one sun part for all.
+                    // Every group's density is on one grid: one sun part for all.
                     let (x_mu_s, x_nu) = lanes.at(&sun_map, at);
-                    let parts4 = grid.sun_parts4(x_mu_s, x_nu);
+                    let parts4 = dgrid.sun_parts4(x_mu_s, x_nu);
                     for (l, sun) in parts4.iter().enumerate().take(lanes.live) {
                         let cell = 4 * chunk + l;
                         for (k, slice) in slices.iter().enumerate() {

@@ -253,11 +253,18 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
 /// light, keep the full sizes.
 const LIGHT_FROM: u32 = 3;
 
-/// The segments per ray of a later order ([`LIGHT_FROM`]): half the quality's.
-fn light_sizes(spec: &QualitySpec) -> LightOrders {
+/// The sizes of a later order ([`LIGHT_FROM`]) on the order grid `grid`: half the quality's
+/// segments per ray, and its density on half the view texels (16 at least, an even count for
+/// the two halves). The gathering reads the density wherever its points fall, so the order
+/// itself stays on the loop's grid: taken the other way, an order gathered on the coarser grid
+/// and interpolated to the loop's, the bench's errors against the stored reference moved by
+/// up to 0.02 point by day and 0.03 in twilight (18 scenes up, 4 down); the density alone
+/// moved three twilight scenes by 0.01 point and nothing else (docs/accuracy.md).
+fn light_sizes(spec: &QualitySpec, grid: &Grid4) -> LightOrders {
     LightOrders {
         from: LIGHT_FROM,
         steps: (spec.multiple_steps / 2).max(10),
+        density_view_texels: (grid.mu / 4 * 2).max(16).min(grid.mu),
     }
 }
 
@@ -297,10 +304,20 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         geometric_mu_s: forward_lobe && spec.geometric_mu_s,
     };
     // The later orders of a thin sky on fewer segments ([`LIGHT_FROM`]).
-    let light_sizes = light_sizes(spec);
-    let light_ctx = OrderContext {
+    let light_sizes = light_sizes(spec, &grid);
+    let light_gather = OrderContext {
         steps: light_sizes.steps,
         ..ctx
+    };
+    let light_grid = Grid4 {
+        mu: light_sizes.density_view_texels,
+        ..grid
+    };
+    let light_rays = Rays::new(shell, &light_grid);
+    let light_density = OrderContext {
+        grid: light_grid,
+        rays: &light_rays,
+        ..light_gather
     };
     let light = (!ctx.linear_source && ctx.lobe.is_none()).then_some(light_sizes);
     // Order 1, the input of the order-2 density and of E^(1).
@@ -349,10 +366,10 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
         .collect();
     for n in 2..=rules.cap {
         let light_order = light.filter(|l| n >= l.from);
-        let ctx = if light_order.is_some() {
-            &light_ctx
+        let (ctx, density_ctx) = if light_order.is_some() {
+            (&light_gather, &light_density)
         } else {
-            &ctx
+            (&ctx, &ctx)
         };
         let active: Vec<usize> = (0..state.len()).filter(|&k| !state[k].done).collect();
         if active.is_empty() {
@@ -380,7 +397,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
                 }
             })
             .collect();
-        let densities = density(ctx, &parts);
+        let densities = density(density_ctx, &parts);
         drop(parts);
         let orders = scattering(
             ctx,

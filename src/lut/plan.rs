@@ -91,8 +91,9 @@ impl Plan {
                     g.nu,
                     spec.directions.0 * spec.directions.1,
                     o.light_orders.map_or(String::new(), |l| format!(
-                        " (orders {} and up: {} segments per ray)",
-                        l.from, l.steps
+                        " (orders {} and up: {} segments per ray, the density on {} view \
+                         texels)",
+                        l.from, l.steps, l.density_view_texels
                     )),
                     if o.converged {
                         format!("converged (last order {:.2e} relative)", o.last_order_rel)

@@ -47,6 +47,8 @@ pub struct LightOrders {
     pub from: u32,
     /// Segments per ray of the scattering integral.
     pub steps: usize,
+    /// View texels of the density's grid (the order grid's others).
+    pub density_view_texels: usize,
 }
 
 impl OrderReport {

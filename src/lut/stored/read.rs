@@ -319,6 +319,7 @@ impl<'a> In<'a> {
             Ok(LightOrders {
                 from: i.u32()?,
                 steps: i.usize()?,
+                density_view_texels: i.usize()?,
             })
         })?;
         Ok(OrderReport {

@@ -210,6 +210,7 @@ impl Out {
         self.opt(r.light_orders.as_ref(), |o, l| {
             o.u32(l.from);
             o.usize(l.steps);
+            o.usize(l.density_view_texels);
         });
     }
     pub(super) fn payload(&mut self, set: &LutSet) {
