@@ -7,6 +7,7 @@
 use super::medium::exp4;
 use crate::geometry::param::SunAxis;
 use glam::Vec4;
+use rayon::prelude::*;
 
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
 #[inline]
@@ -40,7 +41,11 @@ fn axis4(x: Vec4, n: usize) -> ([usize; 4], Vec4) {
 /// The floor of a log table (1e-12 of each lane's largest texel, never below 1e-30) and the
 /// mask of the lanes that hold anything.
 fn log_floor(data: &[Vec4]) -> (Vec4, Vec4) {
-    let max = data.iter().fold(Vec4::ZERO, |m, v| m.max(*v));
+    floor_of(data.iter().fold(Vec4::ZERO, |m, v| m.max(*v)))
+}
+
+/// [`log_floor`] from the table's largest texel per lane.
+fn floor_of(max: Vec4) -> (Vec4, Vec4) {
     let floor = (max * 1e-12).max(Vec4::splat(1e-30));
     let live = Vec4::select(max.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
     (floor, live)
@@ -397,25 +402,34 @@ impl Table4 {
     /// it into piecewise-linear steps. Dividing by the ray length first removes the exact zeros
     /// of zero-length rays (the ground seen from the ground, the sky from the top), so the
     /// geometric mean never collapses towards them; lookups multiply the length back.
-    pub fn into_log(mut self, row_length: impl Fn(usize, usize) -> f64) -> Table4 {
+    pub fn into_log(mut self, row_length: impl Fn(usize, usize) -> f64 + Sync) -> Table4 {
         if self.log {
             return self;
         }
         let g = self.grid;
         let row = g.row_len();
-        for ir in 0..g.r {
-            for imu in 0..g.mu {
-                let inv = (1.0 / row_length(ir, imu)) as f32;
-                let start = (ir * g.mu + imu) * row;
-                for v in &mut self.data[start..start + row] {
+        // Row by row in parallel (a full set's single scattering is 1 M texels per table);
+        // the floor is a maximum, the same whatever the order.
+        self.data
+            .par_chunks_mut(row)
+            .enumerate()
+            .for_each(|(i, cells)| {
+                let inv = (1.0 / row_length(i / g.mu, i % g.mu)) as f32;
+                for v in cells {
                     *v *= inv;
                 }
+            });
+        let max = self
+            .data
+            .par_chunks(row)
+            .map(|cells| cells.iter().fold(Vec4::ZERO, |m, v| m.max(*v)))
+            .reduce(|| Vec4::ZERO, Vec4::max);
+        let (floor, live) = floor_of(max);
+        self.data.par_chunks_mut(row).for_each(|cells| {
+            for v in cells {
+                *v = ln_each(v.max(floor));
             }
-        }
-        let (floor, live) = log_floor(&self.data);
-        for v in &mut self.data {
-            *v = ln_each(v.max(floor));
-        }
+        });
         self.log = true;
         self.live = live;
         // A log table is geometric along every axis; reading its logarithms geometrically
