@@ -167,9 +167,11 @@ pub fn build_groups(
     let gather = |k: usize, part: usize| {
         let mut t = Table4::zeros(grid);
         let at = (2 * k + part) * row_len;
-        for (chunk, row) in t.data.chunks_mut(row_len).zip(&rows) {
-            chunk.copy_from_slice(&row[at..at + row_len]);
-        }
+        // In parallel: a full set's table is 16 MB, and its pages are first touched here.
+        t.data
+            .par_chunks_mut(row_len)
+            .zip(rows.par_iter())
+            .for_each(|(chunk, row)| chunk.copy_from_slice(&row[at..at + row_len]));
         t
     };
     (0..ng)
