@@ -16,7 +16,7 @@ use skyserve::lut::aerial::{SegmentLight, SegmentScratch};
 use skyserve::lut::coords::Rays;
 use skyserve::lut::medium::{GroupCoefficients, Media};
 use skyserve::lut::multiple::{
-    Directions, Field, GroundIrradiance, GroupOrder, OrderContext, density, scattering,
+    Directions, Field, GatherParts, GroundIrradiance, GroupOrder, OrderContext, density, scattering,
 };
 use skyserve::lut::transmittance::ColumnTable;
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality, mu_s_min};
@@ -84,7 +84,8 @@ fn bench(c: &mut Criterion) {
                     .collect();
                 let j = density(&ctx, &parts);
                 let pairs: Vec<_> = groups.iter().zip(&j).map(|(g, j)| (g, &j.smooth)).collect();
-                scattering(&ctx, &pairs)
+                // A fresh order: no sun parts kept from an earlier one.
+                scattering(&ctx, &pairs, &mut GatherParts::default())
             })
         },
     );

@@ -17,7 +17,7 @@ use super::medium::{
 use super::segments::{Segment, segment_weights, segments};
 use super::single::ray_length;
 use super::sunframe;
-use super::table::{Corners, Grid4, RayPart, Slice, Table2, Table4};
+use super::table::{Corners, Grid4, RayPart, Slice, SunPart, Table2, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
 use crate::atmosphere::{phase_mie, phase_rayleigh};
 use crate::geometry::param::Shell;
@@ -376,7 +376,11 @@ fn to_segment_ends(g: &GroupCoefficients, segs: &[Segment], w: &[Vec4]) -> Vec<V
 ///
 /// Each group of `parts` (its coefficients and its density) gets its own table; the rays,
 /// their segments and every segment's table coordinates are made once for all of them.
-pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -> Vec<Table4> {
+pub fn scattering(
+    ctx: &OrderContext,
+    parts: &[(&GroupCoefficients, &Table4)],
+    kept: &mut GatherParts,
+) -> Vec<Table4> {
     let grid = ctx.grid;
     let shell = ctx.shell;
     let row_len = grid.row_len();
@@ -386,79 +390,131 @@ pub fn scattering(ctx: &OrderContext, parts: &[(&GroupCoefficients, &Table4)]) -
     // orders' density, [`super::orders`]).
     let dgrid = parts.first().map_or(grid, |(_, d)| d.grid);
     let sun_map = shell.sun_map4(dgrid.sun_axis);
+    // The sun parts of an earlier order on the same grids and segments, or room for this
+    // order's when they fit [`GatherParts::MAX_BYTES`].
+    let key = (grid, dgrid, ctx.steps, ctx.linear_source);
+    let reuse = kept.key == Some(key);
+    let chunks = row_len.div_ceil(4);
+    let points_per_row = ctx.steps + usize::from(ctx.linear_source);
+    let keep = !reuse
+        && grid.r * grid.mu * points_per_row * chunks * std::mem::size_of::<[SunPart; 4]>()
+            <= GatherParts::MAX_BYTES;
+    let mut rows_kept = if reuse {
+        std::mem::take(&mut kept.rows)
+    } else {
+        vec![Vec::new(); grid.r * grid.mu]
+    };
     // `[row][group][μs, ν]`, split into one table per group at the end.
     let mut all = vec![Vec4::ZERO; grid.cells() * ng];
-    all.par_chunks_mut(row_len * ng).enumerate().for_each_init(
-        || {
-            (
-                Vec::<Segment>::new(),
-                vec![Vec::<Vec4>::new(); ng],
-                Vec::<(Lookup, RayPart, f64, f64, f64)>::new(),
-                Vec::<SunLanes>::new(),
-                vec![Slice::default(); ng],
-            )
-        },
-        |(segs, weights, points, suns, slices), (row, out)| {
-            let ir = row / grid.mu;
-            let imu = row % grid.mu;
-            let (r, mu, ground) = ctx.rays.at(ir, imu);
-            let d = ray_length(shell, r, mu, ground);
-            segments(ctx.media, r, mu, d, ctx.steps, segs);
-            for ((g, _), w) in parts.iter().zip(weights.iter_mut()) {
-                segment_weights(g, segs, w);
-                // Each segment's weight times its scattering column, β_R N_R + β_M N_M.
-                for (w, s) in w.iter_mut().zip(segs.iter()) {
-                    *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
+    all.par_chunks_mut(row_len * ng)
+        .zip(rows_kept.par_iter_mut())
+        .enumerate()
+        .for_each_init(
+            || {
+                (
+                    Vec::<Segment>::new(),
+                    vec![Vec::<Vec4>::new(); ng],
+                    Vec::<(Lookup, RayPart, f64, f64, f64)>::new(),
+                    Vec::<SunLanes>::new(),
+                    vec![Slice::default(); ng],
+                )
+            },
+            |(segs, weights, points, suns, slices), (row, (out, row_kept))| {
+                let ir = row / grid.mu;
+                let imu = row % grid.mu;
+                let (r, mu, ground) = ctx.rays.at(ir, imu);
+                let d = ray_length(shell, r, mu, ground);
+                segments(ctx.media, r, mu, d, ctx.steps, segs);
+                for ((g, _), w) in parts.iter().zip(weights.iter_mut()) {
+                    segment_weights(g, segs, w);
+                    // Each segment's weight times its scattering column, β_R N_R + β_M N_M.
+                    for (w, s) in w.iter_mut().zip(segs.iter()) {
+                        *w *= g.rayleigh_scattering * s.columns.x + g.mie_scattering * s.columns.y;
+                    }
+                    if ctx.linear_source {
+                        *w = to_segment_ends(g, segs, w);
+                    }
                 }
+                // The points the density is read at — the segments' ends or middles — with their
+                // (r, μ), fixed for the row: mapped once. (A segment's middle is where
+                // `Segment::between` put it, by the same two formulas.)
+                points.clear();
+                let at = |dk: f64| {
+                    let rk = radius_at(r, mu, dk);
+                    let muk = mu_at(r, mu, dk, rk);
+                    let p = Lookup::new(shell, rk, muk, ground, 1.0, 0.0);
+                    (p, p.ray_part(&dgrid), dk, rk, muk)
+                };
                 if ctx.linear_source {
-                    *w = to_segment_ends(g, segs, w);
+                    points.push(at(0.0));
+                    points.extend(segs.iter().map(|s| at(s.d_mid + 0.5 * s.ds)));
+                } else {
+                    points.extend(segs.iter().map(|s| at(s.d_mid)));
                 }
-            }
-            // The points the density is read at — the segments' ends or middles — with their
-            // (r, μ), fixed for the row: mapped once. (A segment's middle is where
-            // `Segment::between` put it, by the same two formulas.)
-            points.clear();
-            let at = |dk: f64| {
-                let rk = radius_at(r, mu, dk);
-                let muk = mu_at(r, mu, dk, rk);
-                let p = Lookup::new(shell, rk, muk, ground, 1.0, 0.0);
-                (p, p.ray_part(&dgrid), dk, rk, muk)
-            };
-            if ctx.linear_source {
-                points.push(at(0.0));
-                points.extend(segs.iter().map(|s| at(s.d_mid + 0.5 * s.ds)));
-            } else {
-                points.extend(segs.iter().map(|s| at(s.d_mid)));
-            }
-            // The row's (μs, ν) cells four at a time: the same suns at every point of the ray.
-            suns.clear();
-            suns.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
-            // Point by point: each group's density is interpolated in (r, μ) once, into
-            // its (μs, ν) slice at the point, and every cell of the row reads the slice.
-            // Each cell still sums its points in order.
-            for (si, (_, ray, dk, rk, muk)) in points.iter().enumerate() {
-                for ((_, density), slice) in parts.iter().zip(slices.iter_mut()) {
-                    density.ray_slice(ray, slice);
+                // The row's (μs, ν) cells four at a time: the same suns at every point of the ray.
+                suns.clear();
+                suns.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
+                // Point by point: each group's density is interpolated in (r, μ) once, into
+                // its (μs, ν) slice at the point, and every cell of the row reads the slice.
+                // Each cell still sums its points in order.
+                let reread = reuse && row_kept.len() == points.len() * chunks;
+                if !reread {
+                    row_kept.clear();
                 }
-                let at = SunLanes::point(r, *dk, *rk, *muk);
-                for (lanes, chunk) in suns.iter().zip(0..) {
-                    // Every group's density is on one grid: one sun part for all.
-                    let (x_mu_s, x_nu) = lanes.at(&sun_map, at);
-                    let parts4 = dgrid.sun_parts4(x_mu_s, x_nu);
-                    for (l, sun) in parts4.iter().enumerate().take(lanes.live) {
-                        let cell = 4 * chunk + l;
-                        for (k, slice) in slices.iter().enumerate() {
-                            out[k * row_len + cell] += weights[k][si] * slice.sample(sun);
+                for (si, (_, ray, dk, rk, muk)) in points.iter().enumerate() {
+                    for ((_, density), slice) in parts.iter().zip(slices.iter_mut()) {
+                        density.ray_slice(ray, slice);
+                    }
+                    let at = SunLanes::point(r, *dk, *rk, *muk);
+                    for (lanes, chunk) in suns.iter().zip(0..) {
+                        // Every group's density is on one grid: one sun part for all.
+                        let parts4 = if reread {
+                            row_kept[si * chunks + chunk]
+                        } else {
+                            let (x_mu_s, x_nu) = lanes.at(&sun_map, at);
+                            let p = dgrid.sun_parts4(x_mu_s, x_nu);
+                            if keep || reuse {
+                                row_kept.push(p);
+                            }
+                            p
+                        };
+                        for (l, sun) in parts4.iter().enumerate().take(lanes.live) {
+                            let cell = 4 * chunk + l;
+                            for (k, slice) in slices.iter().enumerate() {
+                                out[k * row_len + cell] += weights[k][si] * slice.sample(sun);
+                            }
                         }
                     }
                 }
-            }
-        },
-    );
+            },
+        );
+    if reuse || keep {
+        kept.key = Some(key);
+        kept.rows = rows_kept;
+    }
     Table4::split_groups(grid, &all, ng)
         .into_iter()
         .map(|t| t.with_geometric_mu_s(ctx.geometric_mu_s))
         .collect()
+}
+
+/// The sun parts of a gathering's every (row, point, cell), kept for the next order on the
+/// same grids and segments: its points, and so the sun's coordinates at them, are the same
+/// ([`scattering`]; the later orders of a thin sky read three or four times what they made
+/// once).
+#[derive(Default)]
+pub struct GatherParts {
+    /// The order grid, the density's grid, the segments per ray and whether the points are
+    /// the segments' ends.
+    key: Option<(Grid4, Grid4, usize, bool)>,
+    /// Per (r, μ) row: `[point][chunk of four cells]`.
+    rows: Vec<Vec<[SunPart; 4]>>,
+}
+
+impl GatherParts {
+    /// The most a set keeps: 20 MB for a `balanced` thin sky's later orders; larger grids
+    /// (`high`, a haze's doubled altitude rows) make their parts again.
+    pub const MAX_BYTES: usize = 32 << 20;
 }
 
 /// Ground (and in-atmosphere) irradiance of the field `L^(n)`:

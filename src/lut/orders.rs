@@ -25,8 +25,8 @@
 use super::coords::{Rays, cell_nu, mu_s_cells};
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
-    Directions, Field, GroundIrradiance, GroupOrder, IrradianceTable, Opacity, OrderContext, Probe,
-    density, irradiance, per_opacity, scattering,
+    Directions, Field, GatherParts, GroundIrradiance, GroupOrder, IrradianceTable, Opacity,
+    OrderContext, Probe, density, irradiance, per_opacity, scattering,
 };
 use super::options::{DEFAULT_MAX_ORDERS, LutOptions};
 use super::quality::QualitySpec;
@@ -364,6 +364,8 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
             handed_over: None,
         })
         .collect();
+    // The gathering's sun parts, kept from one order to the next of the same sizes.
+    let mut gather_parts = GatherParts::default();
     for n in 2..=rules.cap {
         let light_order = light.filter(|l| n >= l.from);
         let (ctx, density_ctx) = if light_order.is_some() {
@@ -406,6 +408,7 @@ fn compute_class(inputs: &OrderInputs, groups: &[GroupInput], forward_lobe: bool
                 .zip(&densities)
                 .map(|(&k, j)| (state[k].input.coefficients, &j.smooth))
                 .collect::<Vec<_>>(),
+            &mut gather_parts,
         );
         let mut lobes = order_lobes(ctx, &state, &active, &densities).into_iter();
         let steps: Vec<OrderStep> = active

@@ -278,15 +278,10 @@ impl Grid4 {
     pub fn sun_parts4(&self, x_mu_s: Vec4, x_nu: Vec4) -> [SunPart; 4] {
         let (s0, ws) = axis4(x_mu_s, self.mu_s);
         let (n0, wn) = axis4(x_nu, self.nu);
-        let (ds, dn) = (
-            usize::from(self.mu_s > 1) * self.nu,
-            usize::from(self.nu > 1),
-        );
         let (ws, wn) = (ws.to_array(), wn.to_array());
+        // A row of a grid has far fewer than 2^32 cells.
         std::array::from_fn(|l| SunPart {
-            first: s0[l] * self.nu + n0[l],
-            ds,
-            dn,
+            first: (s0[l] * self.nu + n0[l]) as u32,
             w: [ws[l], wn[l]],
         })
     }
@@ -324,16 +319,21 @@ impl Grid4 {
 /// Where a sun direction falls on a table's (μs, ν) slice ([`Grid4::sun_parts4`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SunPart {
-    first: usize,
-    ds: usize,
-    dn: usize,
+    /// The first texel; the second along μs and ν are the slice's `ds` and `dn` further on
+    /// (the same for every sun of a grid), so that a gathering may keep its parts compact.
+    first: u32,
     /// Weights of the second texel along μs and ν.
     w: [f32; 2],
 }
 
 /// A table's (μs, ν) slice at one point, interpolated in (r, μ) ([`Table4::ray_slice`]).
 #[derive(Clone, Debug, Default)]
-pub struct Slice(Vec<Vec4>);
+pub struct Slice {
+    texels: Vec<Vec4>,
+    /// Offsets of the second texel along μs and along ν (0 on an axis of one texel).
+    ds: usize,
+    dn: usize,
+}
 
 impl Slice {
     /// Bilinear in (μs, ν): what [`Table4::sample_at`] gives of a linear table at the corners
@@ -341,10 +341,11 @@ impl Slice {
     /// interpolation (along r and μ first, here).
     #[inline]
     pub fn sample(&self, p: &SunPart) -> Vec4 {
-        let d = &self.0;
+        let d = &self.texels;
+        let first = p.first as usize;
         let [ws, wn] = p.w;
-        let lo = d[p.first].lerp(d[p.first + p.dn], wn);
-        let hi = d[p.first + p.ds].lerp(d[p.first + p.ds + p.dn], wn);
+        let lo = d[first].lerp(d[first + self.dn], wn);
+        let hi = d[first + self.ds].lerp(d[first + self.ds + self.dn], wn);
         lo.lerp(hi, ws)
     }
 }
@@ -472,8 +473,10 @@ impl Table4 {
         let [wr, wm] = ray.w;
         let row = |k: usize| &self.data[ray.base[k]..ray.base[k] + n];
         let (a, b, c, d) = (row(0), row(1), row(2), row(3));
-        out.0.clear();
-        out.0.extend(
+        out.ds = usize::from(self.grid.mu_s > 1) * self.grid.nu;
+        out.dn = usize::from(self.grid.nu > 1);
+        out.texels.clear();
+        out.texels.extend(
             a.iter()
                 .zip(b)
                 .zip(c.iter().zip(d))

@@ -8,8 +8,8 @@ use super::{GroupLoop, ORDER_LOOP_GMRES, Rules};
 use crate::lut::lobe;
 use crate::lut::medium::GroupCoefficients;
 use crate::lut::multiple::{
-    Field, GroundIrradiance, GroupOrder, IrradianceTable, Opacity, OrderContext, density,
-    irradiance, per_opacity, scattering,
+    Field, GatherParts, GroundIrradiance, GroupOrder, IrradianceTable, Opacity, OrderContext,
+    density, irradiance, per_opacity, scattering,
 };
 use crate::lut::table::Table4;
 
@@ -74,6 +74,7 @@ fn apply_order(
             .zip(&densities)
             .map(|((g, _, _), j)| (*g, &j.smooth))
             .collect::<Vec<_>>(),
+        &mut GatherParts::default(),
     );
     let fields: Vec<Field> = (0..items.len()).map(field).collect();
     let e = irradiance(ctx, &fields.iter().collect::<Vec<_>>(), zeros);
