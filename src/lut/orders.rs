@@ -23,27 +23,28 @@
 //! ([`krylov`]); the tail is then not extrapolated but solved for.
 
 use super::coords::{Rays, cell_nu, mu_s_cells};
+use super::lobe;
 use super::medium::{GroupCoefficients, Media};
 use super::multiple::{
     Directions, Field, GatherParts, GroundIrradiance, GroupOrder, IrradianceTable, Opacity,
-    OrderContext, Probe, density, irradiance, per_opacity, scattering,
+    OrderContext, Probe, density, irradiance, scattering,
 };
 use super::options::{DEFAULT_MAX_ORDERS, LutOptions};
 use super::quality::QualitySpec;
 use super::single;
 use super::table::{Grid4, Table4};
 use super::transmittance::{ColumnTable, SunTransmittance};
-use super::{lobe, sunframe};
 use crate::geometry::param::Shell;
 use glam::Vec4;
 use rayon::prelude::*;
 
+mod group;
 mod krylov;
 mod remainder;
 mod report;
 mod tail;
+use group::{GroupLoop, OrderStep};
 pub use report::{LightOrders, ORDER_LOOP, ORDER_LOOP_GMRES, OrderReport};
-use tail::lane_sums;
 
 /// What the order loop hands back for one channel group.
 pub struct Orders {
@@ -193,45 +194,6 @@ struct Rules {
     forward_lobe: bool,
 }
 
-/// Where one group's order loop stands.
-struct GroupLoop<'a> {
-    input: GroupInput<'a>,
-    opacity: Opacity<'a>,
-    total_irradiance: IrradianceTable,
-    /// E^(n−1).
-    e_prev1: IrradianceTable,
-    /// E^(n−2); `None` = the direct sun.
-    e_prev2: Option<IrradianceTable>,
-    /// L^(n−1) for n ≥ 3 (per unit opacity where the loop reads it so), and its lobe.
-    prev: Option<(Table4, Option<Table4>)>,
-    multiple: Table4,
-    lobe_density: Option<Table4>,
-    report: OrderReport,
-    total_norm: f64,
-    prev_norm: f64,
-    prev_ratio: f64,
-    /// `|q_{n−1} − q_{n−2}|`, the ratio's previous step.
-    prev_step: f64,
-    /// The per-channel sums of orders 2 … n−1 ([`tail::lane_sums`]).
-    lane_history: Vec<[f64; 4]>,
-    done: bool,
-    /// `X_N`, when the loop handed the rest of a slow series to [`krylov`] after order N.
-    handed_over: Option<krylov::Vector>,
-}
-
-/// What an order made for one group, between its integrals and its bookkeeping.
-struct OrderStep {
-    order: Table4,
-    /// The lobe's density of this order, when the plan keeps one.
-    lobe_j: Option<Table4>,
-    order_lobe: Option<Table4>,
-    /// `L^(n)` as the next order and the ground read it, per unit opacity.
-    order_field: Table4,
-    norm: f64,
-    q: f64,
-    tail_error: f64,
-}
-
 /// Order 1 as the density and the ground read it.
 fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
     Field::Single {
@@ -242,7 +204,7 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
 }
 
 /// The first order that a thin sky without a forward-lobe grid integrates with half the
-/// segments per ray ([`light_sizes`]). By then each order holds a few per cent of the
+/// segments per ray, from a density on half the view texels ([`light_sizes`]). By then each order holds a few per cent of the
 /// multiple scattering (a thin sky's ratio of successive orders is about a third) and its
 /// density is smooth along the rays, which is what the segments sample; the gathering along
 /// them is most of such an order's cost. The bench's errors against the stored reference
@@ -459,165 +421,4 @@ fn order_lobes(
         })
         .collect();
     lobe::of_order(ctx, &parts)
-}
-
-impl GroupLoop<'_> {
-    /// Adds order n (its density `j`, its radiance `order` and its lobe's, `order_lobe`) to
-    /// the sums and measures it.
-    fn account(
-        &mut self,
-        ctx: &OrderContext,
-        n: u32,
-        rules: Rules,
-        j: super::multiple::Density,
-        order: Table4,
-        order_lobe: Option<Table4>,
-    ) -> OrderStep {
-        let (shell, grid) = (ctx.shell, ctx.grid);
-        // L^(n) exists, so the ground light of order n−1 it implies is counted too.
-        self.total_irradiance.table.add_assign(&self.e_prev1.table);
-        self.multiple.add_assign(&order);
-        if let (Some(sum), Some(jl)) = (&mut self.lobe_density, &j.lobe) {
-            sum.add_assign(jl);
-        }
-        // The lobe's radiance counted on the Bruneton cells, as order 1 is.
-        let norm = order.sum()
-            + order_lobe.as_ref().map_or(0.0, |t| {
-                field_norms(
-                    shell,
-                    &grid,
-                    ctx.rays,
-                    1,
-                    |(r, mu, ground), (mu_s, nu), out| {
-                        let a = self.opacity.at(r, mu, ground);
-                        out[0] = sunframe::lookup(shell, r, mu, ground, mu_s, nu).sample(t) * a
-                    },
-                )[0]
-            });
-        self.total_norm += norm;
-        let report = &mut self.report;
-        report.order_norms.push(norm);
-        report.orders_computed = n;
-        report.last_order_rel = if self.total_norm > 0.0 {
-            norm / self.total_norm
-        } else {
-            0.0
-        };
-        report.ratio = if n >= 3 && self.prev_norm > 0.0 {
-            norm / self.prev_norm
-        } else {
-            0.0
-        };
-        self.prev_norm = norm;
-        let q = report.ratio;
-        let step = (q - self.prev_ratio).abs();
-        let tail_error = if rules.extrapolate && n >= 4 {
-            tail::tail_error(
-                report.last_order_rel,
-                q,
-                (step, self.prev_step),
-                rules.forward_lobe,
-            )
-        } else {
-            f64::INFINITY
-        };
-        self.prev_ratio = q;
-        self.prev_step = if n >= 4 { step } else { f64::INFINITY };
-        // The next order and the ground read L^(n) per unit opacity ([`Opacity`]).
-        let order_field = per_opacity(&self.opacity, ctx.rays, &order);
-        OrderStep {
-            order,
-            lobe_j: j.lobe,
-            order_lobe,
-            order_field,
-            norm,
-            q,
-            tail_error,
-        }
-    }
-
-    /// Decides after order n (with its ground irradiance `e_n`) whether the series has
-    /// converged; if so adds the geometric tail and stops, else moves on to order n + 1.
-    fn finish_order(&mut self, n: u32, rules: Rules, st: OrderStep, e_n: IrradianceTable) {
-        let Rules {
-            cap,
-            extrapolate,
-            tolerance,
-            forward_lobe,
-        } = rules;
-        let OrderStep {
-            order,
-            lobe_j,
-            order_lobe,
-            order_field,
-            norm,
-            q,
-            tail_error,
-        } = st;
-        let report = &mut self.report;
-        // A quarter of the tolerance: the ratio still grows from order to order (Earth:
-        // 0.27, 0.30, 0.32, 0.33 …), so a tail from q_n falls a little short.
-        let by_tail = tail_error < 0.25 * tolerance;
-        let done = report.last_order_rel < tolerance || norm == 0.0 || by_tail;
-        if !done && remainder::too_slow_for_the_cap(n, q, report.last_order_rel, rules) {
-            // X_N: L^(N) and its lobe, and E^(N−1), which order N + 1 would read.
-            self.handed_over = Some(krylov::Vector {
-                l: order,
-                lobe: order_lobe,
-                e: self.e_prev1.clone(),
-            });
-            self.done = true;
-            return;
-        }
-        if done || n == cap {
-            report.converged = done;
-            let tail = if q > 0.0 && q < 0.999 {
-                q / (1.0 - q)
-            } else {
-                0.0
-            };
-            let mut rising = None;
-            if extrapolate && tail > 0.0 {
-                rising = self.add_tail(
-                    (&order, &order_field, lobe_j.as_ref()),
-                    e_n,
-                    q,
-                    (forward_lobe, !done),
-                );
-                self.report.tail_rel = self.report.last_order_rel * tail;
-            }
-            let report = &mut self.report;
-            report.estimated_remaining_rel = if by_tail {
-                tail_error
-            } else if let Some(change) = rising {
-                // At the cap with the ratios' growth extrapolated: what that added is what
-                // the extrapolation may still get wrong.
-                report.last_order_rel * change
-            } else if done {
-                // Beyond the tail, the error is that of the geometric model: one more order.
-                report.last_order_rel * q
-            } else if q < 1.0 && q > 0.0 {
-                report.last_order_rel * q / (1.0 - q)
-            } else {
-                f64::INFINITY
-            };
-            self.done = true;
-            return;
-        }
-        self.lane_history.push(lane_sums(&order));
-        self.e_prev2 = Some(std::mem::replace(&mut self.e_prev1, e_n));
-        self.prev = Some((order_field, order_lobe));
-    }
-
-    fn into_orders(self) -> Orders {
-        let shell = self.total_irradiance.shell;
-        let mut total_irradiance = self.total_irradiance;
-        total_irradiance.table = total_irradiance.table.into_log();
-        Orders {
-            multiple: Some(super::coords::into_log_table(&shell, self.multiple)),
-            lobe_density: self.lobe_density,
-            irradiance: total_irradiance,
-            report: self.report,
-        }
-    }
 }
