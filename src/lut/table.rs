@@ -9,6 +9,9 @@ use crate::geometry::param::SunAxis;
 use glam::Vec4;
 use rayon::prelude::*;
 
+mod two;
+pub use two::{Table2, Taps2};
+
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
 #[inline]
 pub(super) fn axis(x: f64, n: usize) -> (usize, usize, f32) {
@@ -70,124 +73,6 @@ fn geometric_lerp(a: Vec4, b: Vec4, w: f32) -> Vec4 {
     let safe = |v: Vec4| Vec4::select(both, v, Vec4::ONE);
     let g = a * exp4(super::medium::ln4(safe(b) / safe(a)) * w);
     Vec4::select(both, g, a.lerp(b, w))
-}
-
-/// The four texels around a point of a [`Table2`] and its weights ([`Table2::taps`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Taps2 {
-    /// Index of the (x0, y0) texel; the others are `dx`, `dy` and both further on.
-    first: usize,
-    dx: usize,
-    dy: usize,
-    /// Weights of the second texel along x and y.
-    w: [f32; 2],
-    /// The table's row length, to check that the taps are read on a table of their size.
-    nx: usize,
-}
-
-/// A 2-D table over unit coordinates (x, y), x fastest.
-#[derive(Clone, Debug)]
-pub struct Table2 {
-    pub nx: usize,
-    pub ny: usize,
-    pub data: Vec<Vec4>,
-    /// `true` when the texels hold `ln v` (geometric interpolation; see [`Table2::into_log`]).
-    pub log: bool,
-    /// Per lane, 1 where the table holds anything and 0 where it is empty (padding lanes of a
-    /// channel group): a log table's floor must come back as exactly 0 there, not as a tiny
-    /// number that turns subnormal downstream (subnormal f32 arithmetic is ~100× slower).
-    pub live: Vec4,
-}
-
-impl Table2 {
-    pub fn zeros(nx: usize, ny: usize) -> Table2 {
-        Table2 {
-            nx,
-            ny,
-            data: vec![Vec4::ZERO; nx * ny],
-            log: false,
-            live: Vec4::ONE,
-        }
-    }
-
-    /// Stores `ln(max(v, 1e-12 · max))`: for quantities that fall exponentially along an axis
-    /// (ground irradiance as the sun sinks), so that interpolation follows them.
-    pub fn into_log(mut self) -> Table2 {
-        if self.log {
-            return self;
-        }
-        let (floor, live) = log_floor(&self.data);
-        for v in &mut self.data {
-            *v = ln_each(v.max(floor));
-        }
-        self.log = true;
-        self.live = live;
-        self
-    }
-
-    /// Bilinear interpolation at unit coordinates.
-    #[inline]
-    pub fn sample(&self, x: f64, y: f64) -> Vec4 {
-        self.sample_taps(&self.taps(self.row(y), x))
-    }
-
-    /// The y axis's part of [`Table2::taps`], for points that share a row coordinate.
-    #[inline]
-    pub fn row(&self, y: f64) -> (usize, usize, f32) {
-        axis(y, self.ny)
-    }
-
-    /// Where the point (x, y) falls on this table, the row `(y0, y1, wy)` from
-    /// [`Table2::row`]: the same for every table of this size (the channel groups').
-    #[inline]
-    pub fn taps(&self, (y0, y1, wy): (usize, usize, f32), x: f64) -> Taps2 {
-        let (x0, x1, wx) = axis(x, self.nx);
-        Taps2 {
-            first: y0 * self.nx + x0,
-            dx: x1 - x0,
-            dy: (y1 - y0) * self.nx,
-            w: [wx, wy],
-            nx: self.nx,
-        }
-    }
-
-    /// [`Table2::taps`] of four points on one row, from f32 coordinates.
-    #[inline]
-    pub fn taps4(&self, (y0, y1, wy): (usize, usize, f32), x: Vec4) -> [Taps2; 4] {
-        let (x0, wx) = axis4(x, self.nx);
-        let wx = wx.to_array();
-        let dx = usize::from(self.nx > 1);
-        std::array::from_fn(|l| Taps2 {
-            first: y0 * self.nx + x0[l],
-            dx,
-            dy: (y1 - y0) * self.nx,
-            w: [wx[l], wy],
-            nx: self.nx,
-        })
-    }
-
-    /// [`Table2::sample`] at taps made on a table of this size.
-    #[inline]
-    pub fn sample_taps(&self, t: &Taps2) -> Vec4 {
-        debug_assert_eq!(t.nx, self.nx, "taps made on a table of another size");
-        let at = |i: usize| self.data[i];
-        let (i, dx, dy) = (t.first, t.dx, t.dy);
-        let a = at(i).lerp(at(i + dx), t.w[0]);
-        let b = at(i + dy).lerp(at(i + dy + dx), t.w[0]);
-        let v = a.lerp(b, t.w[1]);
-        if self.log { exp4(v) * self.live } else { v }
-    }
-
-    pub fn bytes(&self) -> usize {
-        self.data.len() * std::mem::size_of::<Vec4>()
-    }
-
-    /// `self += other` texel by texel (same shape).
-    pub fn add_assign(&mut self, other: &Table2) {
-        for (a, b) in self.data.iter_mut().zip(&other.data) {
-            *a += *b;
-        }
-    }
 }
 
 /// Sizes of a 4-D scattering table. The μ axis holds `mu / 2` ground rays then `mu / 2` sky
