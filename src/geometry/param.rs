@@ -9,7 +9,7 @@ use super::{acos_poly, distance_to_inner_sphere, distance_to_outer_sphere, safe_
 use std::f64::consts::PI;
 
 mod lanes;
-pub use lanes::{SunMap4, azimuth_unit4, sqrt4};
+pub use lanes::{SunMap4, azimuth_unit4, distance_to_top4, sqrt4};
 
 /// The spherical shell of an atmosphere and the derived constants the maps need.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -362,7 +362,7 @@ pub enum SunAxis {
 /// azimuth is undefined (μ or μs = ±1) every ν is the same and x = 0.
 #[inline]
 pub fn unit_from_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
-    let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
+    let s = azimuth_scale(mu, mu_s);
     if s < 1e-12 {
         return 0.0;
     }
@@ -372,8 +372,21 @@ pub fn unit_from_nu(nu: f64, mu: f64, mu_s: f64) -> f64 {
 /// Inverse of [`unit_from_nu`]: `ν = μ μs + sqrt((1 − μ²)(1 − μs²)) cos(π x)`.
 #[inline]
 pub fn nu_from_unit(x: f64, mu: f64, mu_s: f64) -> f64 {
-    let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
-    (mu * mu_s + s * (PI * x).cos()).clamp(-1.0, 1.0)
+    nu_from_azimuth(azimuth_scale(mu, mu_s), (PI * x).cos(), mu, mu_s)
+}
+
+/// `s = sqrt((1 − μ²)(1 − μs²))`: the product of the view's and the sun's sines, which scales
+/// the azimuth's cosine into ν ([`unit_from_nu`]).
+#[inline]
+pub fn azimuth_scale(mu: f64, mu_s: f64) -> f64 {
+    ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt()
+}
+
+/// ν of the azimuth whose cosine is `cos_azimuth`, with `s` the [`azimuth_scale`] of μ and
+/// μs: [`nu_from_unit`] for loops that know the cosine already.
+#[inline]
+pub fn nu_from_azimuth(s: f64, cos_azimuth: f64, mu: f64, mu_s: f64) -> f64 {
+    (mu * mu_s + s * cos_azimuth).clamp(-1.0, 1.0)
 }
 
 #[cfg(test)]

@@ -1,7 +1,10 @@
 //! Texel centres of the 4-D scattering grids in physical coordinates, and back.
 
 use super::table::{Corners, Grid4, RayPart, Table4};
-use crate::geometry::param::{Shell, SunAxis, SunMap4, azimuth_unit4, nu_from_unit, unit_from_nu};
+use crate::geometry::param::{
+    Shell, SunAxis, SunMap4, azimuth_scale, azimuth_unit4, nu_from_azimuth, nu_from_unit,
+    unit_from_nu,
+};
 use crate::geometry::{distance_to_inner_sphere, distance_to_outer_sphere, safe_sqrt};
 use glam::Vec4;
 
@@ -217,9 +220,9 @@ impl SunLanes {
             let c = c.min(n - 1);
             let mu_s = mu_s_cells[c / grid.nu];
             let (sin_a, cos_a) = azimuths[c % grid.nu];
-            // `cell_nu`'s ν to the bit, `nu_from_unit` with its cosine known.
-            let s = ((1.0 - mu * mu) * (1.0 - mu_s * mu_s)).max(0.0).sqrt();
-            let nu = (mu * mu_s + s * cos_a).clamp(-1.0, 1.0);
+            // `cell_nu`'s ν to the bit.
+            let s = azimuth_scale(mu, mu_s);
+            let nu = nu_from_azimuth(s, cos_a, mu, mu_s);
             (mu_s as f32, nu as f32, (s * sin_a.abs()) as f32)
         };
         (0..n.div_ceil(4)).map(move |chunk| {

@@ -209,25 +209,11 @@ impl Field<'_> {
     }
 
     /// [`Field::radiance_at`] with the opacity of the probe's ray for this field already
-    /// known (`Some` for a field stored per unit opacity, [`Opacity::of`] of the probe's
-    /// columns): loops that read one ray under many suns take it once.
+    /// known, when it is (`Some` for a field stored per unit opacity, [`Opacity::of`] of the
+    /// probe's columns; other fields do not read it): loops that read one ray under many
+    /// suns take it once.
     #[inline]
-    pub fn radiance_with(&self, shell: &Shell, p: &Probe, opacity: Option<Vec4>) -> Vec4 {
-        match (self, opacity) {
-            (Field::Order { smooth, lobe, .. }, Some(a)) => {
-                let mut l = p.sample(smooth);
-                if let Some(t) = lobe {
-                    l += sunframe::lookup(shell, p.r, p.mu, p.ground, p.mu_s, p.nu).sample(t);
-                }
-                l * a
-            }
-            _ => self.radiance_at(shell, p),
-        }
-    }
-
-    /// [`Field::radiance`] at a probe made for it (or for another group's field).
-    #[inline]
-    pub fn radiance_at(&self, shell: &Shell, p: &Probe) -> Vec4 {
+    pub fn radiance_with(&self, shell: &Shell, p: &Probe, known: Option<Vec4>) -> Vec4 {
         match self {
             Field::Single { rayleigh, mie, g } => {
                 let mut l = Vec4::ZERO;
@@ -244,16 +230,24 @@ impl Field<'_> {
                 lobe,
                 opacity,
             } => {
-                let cols = p
-                    .opacity_columns
-                    .unwrap_or_else(|| opacity.columns_of(p.r, p.mu, p.ground));
+                let a = known.unwrap_or_else(|| {
+                    opacity.of(p
+                        .opacity_columns
+                        .unwrap_or_else(|| opacity.columns_of(p.r, p.mu, p.ground)))
+                });
                 let mut l = p.sample(smooth);
                 if let Some(t) = lobe {
                     l += sunframe::lookup(shell, p.r, p.mu, p.ground, p.mu_s, p.nu).sample(t);
                 }
-                l * opacity.of(cols)
+                l * a
             }
         }
+    }
+
+    /// [`Field::radiance`] at a probe made for it (or for another group's field).
+    #[inline]
+    pub fn radiance_at(&self, shell: &Shell, p: &Probe) -> Vec4 {
+        self.radiance_with(shell, p, None)
     }
 }
 
@@ -414,7 +408,7 @@ pub fn scattering(
                 (
                     Vec::<Segment>::new(),
                     vec![Vec::<Vec4>::new(); ng],
-                    Vec::<(Lookup, RayPart, f64, f64, f64)>::new(),
+                    Vec::<(RayPart, f64, f64, f64)>::new(),
                     Vec::<SunLanes>::new(),
                     vec![Slice::default(); ng],
                 )
@@ -443,7 +437,7 @@ pub fn scattering(
                     let rk = radius_at(r, mu, dk);
                     let muk = mu_at(r, mu, dk, rk);
                     let p = Lookup::new(shell, rk, muk, ground, 1.0, 0.0);
-                    (p, p.ray_part(&dgrid), dk, rk, muk)
+                    (p.ray_part(&dgrid), dk, rk, muk)
                 };
                 if ctx.linear_source {
                     points.push(at(0.0));
@@ -461,7 +455,7 @@ pub fn scattering(
                 if !reread {
                     row_kept.clear();
                 }
-                for (si, (_, ray, dk, rk, muk)) in points.iter().enumerate() {
+                for (si, (ray, dk, rk, muk)) in points.iter().enumerate() {
                     for ((_, density), slice) in parts.iter().zip(slices.iter_mut()) {
                         density.ray_slice(ray, slice);
                     }

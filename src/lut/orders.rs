@@ -204,9 +204,9 @@ fn field1<'b>(ss: &'b single::SingleScattering, media: &Media) -> Field<'b> {
 }
 
 /// The first order that a thin sky without a forward-lobe grid integrates with half the
-/// segments per ray, from a density on half the view texels ([`light_sizes`]). By then each order holds a few per cent of the
-/// multiple scattering (a thin sky's ratio of successive orders is about a third) and its
-/// density is smooth along the rays, which is what the segments sample; the gathering along
+/// segments per ray, from a density on half the view texels ([`light_sizes`]). By then each
+/// order holds a few per cent of the multiple scattering (a thin sky's ratio of successive
+/// orders is about a third) and its density is smooth along the rays, which is what the segments sample; the gathering along
 /// them is most of such an order's cost. The bench's errors against the stored reference
 /// stay within their reporting digits by day and move by a few hundredths of a point in
 /// twilight, more of them down than up; fewer density directions as well moved deep

@@ -68,6 +68,16 @@ pub fn azimuth_unit4(y: Vec4, x: Vec4) -> Vec4 {
     Vec4::select(defined, phi * std::f32::consts::FRAC_1_PI, Vec4::ZERO)
 }
 
+/// Distance to the top of the atmosphere along four directions of zenith cosines `mu` from
+/// one radius r, over r, with `h2 = (r_top² − r²) / r²`: `−μ + sqrt(μ² + h²)`, taken as
+/// `h² / (μ + sqrt(μ² + h²))` where μ > 0, so that neither form cancels.
+#[inline]
+pub fn distance_to_top4(mu: Vec4, h2: f32) -> Vec4 {
+    let h2 = Vec4::splat(h2);
+    let root = sqrt4(mu * mu + h2);
+    Vec4::select(mu.cmpgt(Vec4::ZERO), h2 / (mu + root), root - mu)
+}
+
 /// The constants of the μs map of one [`Shell`] in f32 ([`SunMap4::unit`]).
 #[derive(Clone, Copy, Debug)]
 pub struct SunMap4 {
@@ -112,15 +122,8 @@ impl SunMap4 {
         if let Some((lo, inv)) = self.linear {
             return clamp((mu_s - Vec4::splat(lo)) * inv);
         }
-        // Distance to the top from the ground toward the sun, over the bottom radius:
-        // `−μs + sqrt(μs² + h²)`, as `h² / (μs + sqrt(μs² + h²))` where μs > 0 (no
-        // cancellation either way).
-        let root = sqrt4(mu_s * mu_s + Vec4::splat(self.h2));
-        let d = Vec4::select(
-            mu_s.cmpgt(Vec4::ZERO),
-            Vec4::splat(self.h2) / (mu_s + root),
-            root - mu_s,
-        );
+        // Distance to the top from the ground toward the sun, over the bottom radius.
+        let d = distance_to_top4(mu_s, self.h2);
         let a = (d - Vec4::splat(self.d_min)) * self.inv_span;
         let bruneton = clamp((Vec4::ONE - a * self.inv_big_a).max(Vec4::ZERO) / (Vec4::ONE + a));
         match self.axis {

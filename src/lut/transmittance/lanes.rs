@@ -77,11 +77,8 @@ impl SunAtRadius4<'_> {
             Vec4::ZERO
         };
         let visible = Vec4::select(x.cmpge(Vec4::ZERO), Vec4::ONE, below);
-        // Distance to the top toward the sun over r, `−μs + sqrt(μs² + h²)`, as
-        // `h² / (μs + sqrt(μs² + h²))` where μs > 0 (no cancellation either way).
-        let h2 = Vec4::splat(self.h2);
-        let root = crate::geometry::param::sqrt4(mu_s * mu_s + h2);
-        let d = Vec4::select(mu_s.cmpgt(Vec4::ZERO), h2 / (mu_s + root), root - mu_s);
+        // Distance to the top toward the sun, over r.
+        let d = crate::geometry::param::distance_to_top4(mu_s, self.h2);
         let x_mu = ((d - Vec4::splat(self.d_min)) * self.scale).clamp(Vec4::ZERO, Vec4::ONE);
         SunProbes4 {
             taps: self.sun.table.taps4(self.row, x_mu),
