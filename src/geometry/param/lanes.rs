@@ -26,7 +26,7 @@ pub fn sqrt4(v: Vec4) -> Vec4 {
     }
 }
 
-/// `atan2(y, x) / π` on four lanes for y ≥ 0: the azimuth coordinate of [`unit_from_nu`]
+/// `atan2(y, x) / π` on four lanes for y ≥ 0: the azimuth coordinate of [`super::unit_from_nu`]
 /// from the azimuth's sine and cosine up to a common positive factor, `y = s sin φ` and
 /// `x = s cos φ = ν − μ μs`, 0 where both vanish (the azimuth undefined). Unlike
 /// `acos(x / s)`, whose slope is infinite at ±1, it is as exact in the sun's vertical plane
