@@ -95,9 +95,10 @@ pub fn build_groups(
                     vec![Vec::<[Vec4; 2]>::new(); ng],
                     Vec::new(),
                     Vec::new(),
+                    Vec::new(),
                 )
             },
-            |(segs, weights, columns, points, cells), row| {
+            |(segs, weights, columns, points, cells, lit), row| {
                 let ir = row / grid.mu;
                 let imu = row % grid.mu;
                 let r = cell_r(shell, &grid, ir);
@@ -128,35 +129,38 @@ pub fn build_groups(
                 cells.clear();
                 cells.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
                 let mut out = vec![Vec4::ZERO; 2 * ng * row_len];
-                let mut sums = vec![[Vec4::ZERO; 2]; 4 * ng];
                 for (chunk, lanes) in cells.iter().enumerate() {
-                    sums.fill([Vec4::ZERO; 2]);
-                    for (si, (p, sun_y)) in points.iter().enumerate() {
+                    // The four suns' places at every point where any of them is up, the same
+                    // for every group; then group by group, each cell's sums in registers,
+                    // the points in order.
+                    lit.clear();
+                    lit.extend(points.iter().enumerate().filter_map(|(si, (p, sun_y))| {
                         let probes = sun_y.probes(lanes.mu_s_at(*p));
-                        if !probes.visible.cmpgt(Vec4::ZERO).any() {
-                            continue;
-                        }
-                        for (k, (_, sun)) in groups.iter().enumerate() {
-                            let [w_r, w_m] = columns[k][si];
-                            // Every lane: a set sun's lane reads a texel of the table (its
-                            // taps are clamped to it) times 0.
-                            for (l, [sum_r, sum_m]) in
-                                sums[4 * k..4 * k + lanes.live].iter_mut().enumerate()
-                            {
-                                let t_sun = sun.at_probe4(&probes, l);
-                                *sum_r += w_r * t_sun;
-                                *sum_m += w_m * t_sun;
+                        probes
+                            .visible
+                            .cmpgt(Vec4::ZERO)
+                            .any()
+                            .then_some((si, probes))
+                    }));
+                    for (k, (g, sun)) in groups.iter().enumerate() {
+                        let mut sums = [[Vec4::ZERO; 2]; 4];
+                        for (si, probes) in lit.iter() {
+                            let [w_r, w_m] = columns[k][*si];
+                            // Every lane: a set sun's lane, or one past the row's last cell,
+                            // reads a texel of the table (its taps are clamped to it) times 0
+                            // or into a sum that is not stored.
+                            let t_sun = sun.at_probes4(&points[*si].1, probes);
+                            for ([sum_r, sum_m], t) in sums.iter_mut().zip(t_sun) {
+                                *sum_r += w_r * t;
+                                *sum_m += w_m * t;
                             }
                         }
-                    }
-                    for (k, (g, _)) in groups.iter().enumerate() {
                         let base = 2 * k * row_len;
-                        for l in 0..lanes.live {
+                        for (l, [sum_r, sum_m]) in sums.iter().enumerate().take(lanes.live) {
                             let cell = 4 * chunk + l;
-                            let [sum_r, sum_m] = sums[4 * k + l];
-                            out[base + cell] = sum_r * g.rayleigh_scattering * g.solar_irradiance;
+                            out[base + cell] = *sum_r * g.rayleigh_scattering * g.solar_irradiance;
                             out[base + row_len + cell] =
-                                sum_m * g.mie_scattering * g.solar_irradiance;
+                                *sum_m * g.mie_scattering * g.solar_irradiance;
                         }
                     }
                 }

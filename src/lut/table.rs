@@ -10,7 +10,7 @@ use glam::Vec4;
 use rayon::prelude::*;
 
 mod two;
-pub use two::{Table2, Taps2};
+pub use two::{Columns4, Table2, Taps2};
 
 /// Index and weight of the two texels around unit coordinate `x` on an axis of `n` texels.
 #[inline]
@@ -38,7 +38,11 @@ fn axis4(x: Vec4, n: usize) -> ([usize; 4], Vec4) {
     let f = (x.max(Vec4::ZERO).min(Vec4::ONE) * top).min(Vec4::splat(top));
     let i = f.floor().min(Vec4::splat((n - 2) as f32));
     let w = f - i;
-    (i.to_array().map(|i| i as usize), w)
+    // i is integral in [0, n − 2]: its value read from the mantissa of 2^23 + i, without
+    // the saturating float-to-int conversion of `as` lane by lane.
+    const TWO_23: f32 = 8_388_608.0;
+    let biased = (i + Vec4::splat(TWO_23)).to_array();
+    (biased.map(|b| (b.to_bits() - TWO_23.to_bits()) as usize), w)
 }
 
 /// The floor of a log table (1e-12 of each lane's largest texel, never below 1e-30) and the
@@ -226,11 +230,12 @@ impl Slice {
     /// interpolation (along r and μ first, here).
     #[inline]
     pub fn sample(&self, p: &SunPart) -> Vec4 {
-        let d = &self.texels;
-        let first = p.first as usize;
+        let (ds, dn) = (self.ds, self.dn);
+        // The four texels from one slice of the slice: one bounds check.
+        let q = &self.texels[p.first as usize..][..ds + dn + 1];
         let [ws, wn] = p.w;
-        let lo = d[first].lerp(d[first + self.dn], wn);
-        let hi = d[first + self.ds].lerp(d[first + self.ds + self.dn], wn);
+        let lo = q[0].lerp(q[dn], wn);
+        let hi = q[ds].lerp(q[ds + dn], wn);
         lo.lerp(hi, ws)
     }
 }

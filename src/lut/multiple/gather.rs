@@ -142,10 +142,17 @@ pub fn scattering(
                             }
                             p
                         };
-                        for (l, sun) in parts4.iter().enumerate().take(lanes.live) {
-                            let cell = 4 * chunk + l;
-                            for (k, slice) in slices.iter().enumerate() {
-                                out[k * row_len + cell] += weights[k][si] * slice.sample(sun);
+                        // Group by group: each cell's sum still takes the points in order.
+                        for ((slice, w), out) in slices
+                            .iter()
+                            .zip(weights.iter())
+                            .zip(out.chunks_exact_mut(row_len))
+                        {
+                            let w = w[si];
+                            for (o, sun) in
+                                out[4 * chunk..].iter_mut().zip(&parts4).take(lanes.live)
+                            {
+                                *o += w * slice.sample(sun);
                             }
                         }
                     }

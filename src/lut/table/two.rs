@@ -18,6 +18,14 @@ pub struct Taps2 {
     nx: usize,
 }
 
+/// Four points' places along a [`Table2`]'s x axis ([`Table2::columns4`]): the first texel
+/// of each and the weight of the second.
+#[derive(Clone, Copy, Debug)]
+pub struct Columns4 {
+    x0: [usize; 4],
+    wx: Vec4,
+}
+
 /// A 2-D table over unit coordinates (x, y), x fastest.
 #[derive(Clone, Debug)]
 pub struct Table2 {
@@ -84,19 +92,45 @@ impl Table2 {
         }
     }
 
-    /// [`Table2::taps`] of four points on one row, from f32 coordinates.
+    /// Where four points fall along x, from f32 coordinates: the first texel of each and
+    /// the weight of the second ([`Table2::sample_row4`] reads them on any row).
     #[inline]
-    pub fn taps4(&self, (y0, y1, wy): (usize, usize, f32), x: Vec4) -> [Taps2; 4] {
+    pub fn columns4(&self, x: Vec4) -> Columns4 {
         let (x0, wx) = axis4(x, self.nx);
-        let wx = wx.to_array();
-        let dx = usize::from(self.nx > 1);
-        std::array::from_fn(|l| Taps2 {
-            first: y0 * self.nx + x0[l],
-            dx,
-            dy: (y1 - y0) * self.nx,
-            w: [wx[l], wy],
-            nx: self.nx,
-        })
+        Columns4 { x0, wx }
+    }
+
+    /// [`Table2::sample_taps`] of four points on the row `(y0, y1, wy)` ([`Table2::row`]) at
+    /// the columns `c` ([`Table2::columns4`]), each times its lane of `scale`: the same sums
+    /// in the same order, with the two rows sliced once for the four points.
+    #[inline]
+    pub fn sample_row4(
+        &self,
+        (y0, y1, wy): (usize, usize, f32),
+        c: &Columns4,
+        scale: Vec4,
+    ) -> [Vec4; 4] {
+        let nx = self.nx;
+        let (row0, row1) = (&self.data[y0 * nx..][..nx], &self.data[y1 * nx..][..nx]);
+        let wx = c.wx.to_array();
+        let v: [Vec4; 4] = if nx < 2 {
+            // One texel per row (x0 = 0, wx = 0).
+            [row0[0].lerp(row1[0], wy); 4]
+        } else {
+            std::array::from_fn(|l| {
+                let i = c.x0[l];
+                let (p0, p1) = (&row0[i..i + 2], &row1[i..i + 2]);
+                let a = p0[0].lerp(p0[1], wx[l]);
+                let b = p1[0].lerp(p1[1], wx[l]);
+                a.lerp(b, wy)
+            })
+        };
+        let scale = scale.to_array();
+        if self.log {
+            std::array::from_fn(|l| exp4(v[l]) * self.live * scale[l])
+        } else {
+            std::array::from_fn(|l| v[l] * scale[l])
+        }
     }
 
     /// [`Table2::sample`] at taps made on a table of this size.

@@ -5,7 +5,7 @@
 //! [`SunAtRadius::at`](super::SunAtRadius::at) within f32 rounding (test below).
 
 use super::SunTransmittance;
-use crate::lut::table::Taps2;
+use crate::lut::table::Columns4;
 use glam::Vec4;
 
 /// What [`SunAtRadius4::probes`] needs of one radius: the table's row there, the horizon's
@@ -27,7 +27,7 @@ pub struct SunAtRadius4<'a> {
 /// set), the same for every channel group of the set.
 #[derive(Clone, Copy, Debug)]
 pub struct SunProbes4 {
-    pub taps: [Taps2; 4],
+    columns: Columns4,
     pub visible: Vec4,
 }
 
@@ -55,11 +55,11 @@ impl SunTransmittance {
         }
     }
 
-    /// `T(x→sun)` times the visible fraction of the disc for lane `l` of `p`, made by any
-    /// group's [`SunAtRadius4`] of this set.
+    /// `T(x→sun)` times the visible fraction of the disc for the four suns of `p`, made at
+    /// `at` by any group's [`SunAtRadius4`] of this set (their tables have one size).
     #[inline]
-    pub fn at_probe4(&self, p: &SunProbes4, l: usize) -> Vec4 {
-        self.table.sample_taps(&p.taps[l]) * p.visible[l]
+    pub fn at_probes4(&self, at: &SunAtRadius4, p: &SunProbes4) -> [Vec4; 4] {
+        self.table.sample_row4(at.row, &p.columns, p.visible)
     }
 }
 
@@ -81,7 +81,7 @@ impl SunAtRadius4<'_> {
         let d = crate::geometry::param::distance_to_top4(mu_s, self.h2);
         let x_mu = ((d - Vec4::splat(self.d_min)) * self.scale).clamp(Vec4::ZERO, Vec4::ONE);
         SunProbes4 {
-            taps: self.sun.table.taps4(self.row, x_mu),
+            columns: self.sun.table.columns4(x_mu),
             visible,
         }
     }
@@ -122,13 +122,10 @@ mod tests {
                 let mu_s: [f64; 4] =
                     std::array::from_fn(|l| -0.3 + (4 * k + l) as f64 * 1.3 / 400.0);
                 let p = four.probes(Vec4::from_array(mu_s.map(|m| m as f32)));
+                let t = sun.at_probes4(&four, &p);
                 for (l, &m) in mu_s.iter().enumerate() {
                     let want = one.at(m);
-                    let got = if p.visible[l] > 0.0 {
-                        sun.at_probe4(&p, l)
-                    } else {
-                        Vec4::ZERO
-                    };
+                    let got = if p.visible[l] > 0.0 { t[l] } else { Vec4::ZERO };
                     let err = (got - want).abs().max_element();
                     // f32 rounding of μs moves the steep horizon texel by a few 1e-7.
                     assert!(err < 2e-5, "r {r}, μs {m}: {got} against {want}");
