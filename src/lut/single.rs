@@ -83,105 +83,112 @@ pub fn build_groups(
         super::medium::count_mie_work(grid.cells() * ng);
     }
     let mu_s_cells = super::coords::mu_s_cells(shell, &grid);
-    // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell. A row's
-    // texels are `[group][Rayleigh, Mie][μs, ν]`.
-    let rows: Vec<Vec<Vec4>> = (0..grid.r * grid.mu)
-        .into_par_iter()
-        .map_init(
-            || {
-                (
-                    Vec::<Segment>::new(),
-                    vec![Vec::<Vec4>::new(); ng],
-                    vec![Vec::<[Vec4; 2]>::new(); ng],
-                    Vec::new(),
-                    Vec::new(),
-                    Vec::new(),
-                )
-            },
-            |(segs, weights, columns, points, cells, lit), row| {
-                let ir = row / grid.mu;
-                let imu = row % grid.mu;
-                let r = cell_r(shell, &grid, ir);
-                let (mu, ground) = cell_mu(shell, &grid, r, imu);
-                let d = ray_length(shell, r, mu, ground);
-                segments(media, r, mu, d, steps, segs);
-                for (k, (g, _)) in groups.iter().enumerate() {
-                    segment_weights(g, segs, &mut weights[k]);
-                    // Each segment's weight times its Rayleigh and Mie columns.
-                    columns[k].clear();
-                    columns[k].extend(
-                        weights[k]
-                            .iter()
-                            .zip(segs.iter())
-                            .map(|(w, s)| [*w * s.columns.x, *w * s.columns.y]),
-                    );
+    // The tables `[group][Rayleigh, Mie]`, a medium's absent; each (r, μ) row's part of
+    // every table, for the task of that row to write.
+    let mut tables: Vec<Option<Table4>> = (0..2 * ng)
+        .map(|j| [want_r, want_m][j % 2].then(|| Table4::zeros_parallel(grid)))
+        .collect();
+    let mut row_parts: Vec<Vec<Option<&mut [Vec4]>>> = (0..grid.r * grid.mu)
+        .map(|_| Vec::with_capacity(2 * ng))
+        .collect();
+    for t in tables.iter_mut() {
+        match t {
+            Some(t) => {
+                for (part, chunk) in row_parts.iter_mut().zip(t.data.chunks_mut(row_len)) {
+                    part.push(Some(chunk));
                 }
-                // Each segment's middle and the sun there, for four suns at a time: the
-                // geometry is the same for every group (their tables have one size).
-                let sun0 = groups[0].1;
-                points.clear();
-                points.extend(segs.iter().map(|s| {
-                    (
-                        SunLanes::point(r, s.d_mid, s.r_mid, s.mu_mid),
-                        sun0.at_radius4(s.r_mid),
-                    )
+            }
+            None => row_parts.iter_mut().for_each(|part| part.push(None)),
+        }
+    }
+    // One (r, μ) row per task: the segments of that ray serve every (μs, ν) cell.
+    row_parts.into_par_iter().enumerate().for_each_init(
+        || {
+            (
+                Vec::<Segment>::new(),
+                vec![Vec::<Vec4>::new(); ng],
+                vec![Vec::<[Vec4; 2]>::new(); ng],
+                Vec::new(),
+                Vec::new(),
+                Vec::new(),
+            )
+        },
+        |(segs, weights, columns, points, cells, lit), (row, mut out)| {
+            let ir = row / grid.mu;
+            let imu = row % grid.mu;
+            let r = cell_r(shell, &grid, ir);
+            let (mu, ground) = cell_mu(shell, &grid, r, imu);
+            let d = ray_length(shell, r, mu, ground);
+            segments(media, r, mu, d, steps, segs);
+            for (k, (g, _)) in groups.iter().enumerate() {
+                segment_weights(g, segs, &mut weights[k]);
+                // Each segment's weight times its Rayleigh and Mie columns.
+                columns[k].clear();
+                columns[k].extend(
+                    weights[k]
+                        .iter()
+                        .zip(segs.iter())
+                        .map(|(w, s)| [*w * s.columns.x, *w * s.columns.y]),
+                );
+            }
+            // Each segment's middle and the sun there, for four suns at a time: the
+            // geometry is the same for every group (their tables have one size).
+            let sun0 = groups[0].1;
+            points.clear();
+            points.extend(segs.iter().map(|s| {
+                (
+                    SunLanes::point(r, s.d_mid, s.r_mid, s.mu_mid),
+                    sun0.at_radius4(s.r_mid),
+                )
+            }));
+            cells.clear();
+            cells.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
+            for (chunk, lanes) in cells.iter().enumerate() {
+                // The four suns' places at every point where any of them is up, the same
+                // for every group; then group by group, each cell's sums in registers,
+                // the points in order.
+                lit.clear();
+                lit.extend(points.iter().enumerate().filter_map(|(si, (p, sun_y))| {
+                    let probes = sun_y.probes(lanes.mu_s_at(*p));
+                    probes
+                        .visible
+                        .cmpgt(Vec4::ZERO)
+                        .any()
+                        .then_some((si, probes))
                 }));
-                cells.clear();
-                cells.extend(SunLanes::of_row(&grid, &mu_s_cells, mu));
-                let mut out = vec![Vec4::ZERO; 2 * ng * row_len];
-                for (chunk, lanes) in cells.iter().enumerate() {
-                    // The four suns' places at every point where any of them is up, the same
-                    // for every group; then group by group, each cell's sums in registers,
-                    // the points in order.
-                    lit.clear();
-                    lit.extend(points.iter().enumerate().filter_map(|(si, (p, sun_y))| {
-                        let probes = sun_y.probes(lanes.mu_s_at(*p));
-                        probes
-                            .visible
-                            .cmpgt(Vec4::ZERO)
-                            .any()
-                            .then_some((si, probes))
-                    }));
-                    for (k, (g, sun)) in groups.iter().enumerate() {
-                        let mut sums = [[Vec4::ZERO; 2]; 4];
-                        for (si, probes) in lit.iter() {
-                            let [w_r, w_m] = columns[k][*si];
-                            // Every lane: a set sun's lane, or one past the row's last cell,
-                            // reads a texel of the table (its taps are clamped to it) times 0
-                            // or into a sum that is not stored.
-                            let t_sun = sun.at_probes4(&points[*si].1, probes);
-                            for ([sum_r, sum_m], t) in sums.iter_mut().zip(t_sun) {
-                                *sum_r += w_r * t;
-                                *sum_m += w_m * t;
-                            }
+                for ((k, (g, sun)), parts) in groups.iter().enumerate().zip(out.chunks_exact_mut(2))
+                {
+                    let mut sums = [[Vec4::ZERO; 2]; 4];
+                    for (si, probes) in lit.iter() {
+                        let [w_r, w_m] = columns[k][*si];
+                        // Every lane: a set sun's lane, or one past the row's last cell,
+                        // reads a texel of the table (its taps are clamped to it) times 0
+                        // or into a sum that is not stored.
+                        let t_sun = sun.at_probes4(&points[*si].1, probes);
+                        for ([sum_r, sum_m], t) in sums.iter_mut().zip(t_sun) {
+                            *sum_r += w_r * t;
+                            *sum_m += w_m * t;
                         }
-                        let base = 2 * k * row_len;
-                        for (l, [sum_r, sum_m]) in sums.iter().enumerate().take(lanes.live) {
-                            let cell = 4 * chunk + l;
-                            out[base + cell] = *sum_r * g.rayleigh_scattering * g.solar_irradiance;
-                            out[base + row_len + cell] =
-                                *sum_m * g.mie_scattering * g.solar_irradiance;
+                    }
+                    let [out_r, out_m] = parts else { continue };
+                    for (l, [sum_r, sum_m]) in sums.iter().enumerate().take(lanes.live) {
+                        let cell = 4 * chunk + l;
+                        if let Some(o) = out_r {
+                            o[cell] = *sum_r * g.rayleigh_scattering * g.solar_irradiance;
+                        }
+                        if let Some(o) = out_m {
+                            o[cell] = *sum_m * g.mie_scattering * g.solar_irradiance;
                         }
                     }
                 }
-                out
-            },
-        )
-        .collect();
-    let gather = |k: usize, part: usize| {
-        let mut t = Table4::zeros(grid);
-        let at = (2 * k + part) * row_len;
-        // In parallel: a full set's table is 16 MB, and its pages are first touched here.
-        t.data
-            .par_chunks_mut(row_len)
-            .zip(rows.par_iter())
-            .for_each(|(chunk, row)| chunk.copy_from_slice(&row[at..at + row_len]));
-        t
-    };
+            }
+        },
+    );
+    let mut tables = tables.into_iter();
     (0..ng)
-        .map(|k| SingleScattering {
-            rayleigh: want_r.then(|| gather(k, 0)),
-            mie: want_m.then(|| gather(k, 1)),
+        .map(|_| SingleScattering {
+            rayleigh: tables.next().flatten(),
+            mie: tables.next().flatten(),
         })
         .collect()
 }

@@ -279,6 +279,20 @@ impl Table4 {
         }
     }
 
+    /// [`Table4::zeros`] written by every thread: a full set's single-scattering table is
+    /// 16 MB, whose pages are first touched here.
+    pub fn zeros_parallel(grid: Grid4) -> Table4 {
+        let mut data = Vec::with_capacity(grid.cells());
+        data.par_extend(rayon::iter::repeat_n(Vec4::ZERO, grid.cells()));
+        Table4 {
+            grid,
+            data,
+            log: false,
+            live: Vec4::ONE,
+            geometric_mu_s: false,
+        }
+    }
+
     /// This table, read geometrically along μs where `on` ([`Table4::geometric_mu_s`]).
     pub fn with_geometric_mu_s(mut self, on: bool) -> Table4 {
         self.geometric_mu_s = on;
