@@ -208,20 +208,31 @@ pub fn build(
             // `[μs][group]`.
             let mut moments = vec![[Vec4::ZERO; 7]; spec.mu_s * ng];
             let mut f = vec![Vec4::ZERO; ng];
-            let (mut probes, mut l1) = (Vec::new(), vec![Vec4::ZERO; ng]);
+            let (mut probes, mut l1) = (Vec::new(), vec![[Vec4::ZERO; 4]; ng]);
+            // Every (μs texel, direction) of a ring, four suns at a time.
+            let mut suns = Vec::new();
             for &ring in &rings.rings {
                 let ray = TracedRay::new(shell, media, groups, r, ring.0, spec.steps);
                 for (f, rg) in f.iter_mut().zip(&ray.groups) {
                     *f += rg.transfer * (2.0 * ring.1 as f32 * PI as f32 / rings.total());
                 }
-                for (imu_s, ms) in moments.chunks_mut(ng).enumerate() {
+                suns.clear();
+                for imu_s in 0..spec.mu_s {
                     let (_, mu_s) = template.cell(imu_s, ir);
                     let sin_s = safe_sqrt(1.0 - mu_s * mu_s);
                     for (w, dw) in rings.cells(ring) {
-                        let nu = sin_s * w.x as f64 + mu_s * ring.0;
-                        ray.single(media.mie_g, (mu_s, nu), &mut probes, &mut l1);
-                        for (m, l) in ms.iter_mut().zip(&l1) {
-                            let l = *l * (dw * to_sphere);
+                        suns.push((imu_s, mu_s, sin_s * w.x as f64 + mu_s * ring.0, w, dw));
+                    }
+                }
+                for four in suns.chunks(4) {
+                    // A short last chunk repeats its last sun in the lanes it lacks.
+                    let at = |l: usize| four[l.min(four.len() - 1)];
+                    let lanes: [(f64, f64); 4] = std::array::from_fn(|l| (at(l).1, at(l).2));
+                    ray.single4(media.mie_g, lanes, &mut probes, &mut l1);
+                    for (l, &(imu_s, _, _, w, dw)) in four.iter().enumerate() {
+                        let ms = &mut moments[imu_s * ng..(imu_s + 1) * ng];
+                        for (m, l) in ms.iter_mut().zip(l1.iter().map(|l1| l1[l])) {
+                            let l = l * (dw * to_sphere);
                             m[0] += l;
                             m[1] += l * w.x;
                             m[2] += l * w.z;

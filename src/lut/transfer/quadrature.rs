@@ -6,7 +6,9 @@ use crate::geometry::param::Shell;
 use crate::geometry::{mu_s_at, safe_sqrt};
 use crate::lut::medium::{GroupCoefficients, Media};
 use crate::lut::segments::{Segment, cut_ray, segment_weights, total_transmittance};
-use crate::lut::transmittance::{SunAtRadius, SunProbe, SunTransmittance};
+use crate::lut::transmittance::{
+    SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance,
+};
 use glam::{Vec3, Vec4};
 use std::f64::consts::PI;
 
@@ -80,6 +82,9 @@ pub(super) struct TracedRay<'a> {
     pub(super) segs: Vec<Segment>,
     /// Per channel group, in the order given.
     pub(super) groups: Vec<RayGroup<'a>>,
+    /// The sun at each segment's middle for four suns at a time ([`TracedRay::single4`]),
+    /// the same for every group (their tables have one size).
+    suns4: Vec<SunAtRadius4<'a>>,
 }
 
 /// One channel group's view of a [`TracedRay`].
@@ -107,7 +112,7 @@ impl<'a> TracedRay<'a> {
         steps: usize,
     ) -> TracedRay<'a> {
         let (ground, d, segs) = cut_ray(shell, media, r, mu, steps);
-        let groups = groups
+        let groups: Vec<RayGroup<'a>> = groups
             .iter()
             .map(|&(g, sun)| {
                 let mut weights = Vec::with_capacity(segs.len());
@@ -142,12 +147,17 @@ impl<'a> TracedRay<'a> {
                 }
             })
             .collect();
+        let suns4 = match groups.first() {
+            Some(first) => segs.iter().map(|s| first.sun.at_radius4(s.r_mid)).collect(),
+            None => Vec::new(),
+        };
         TracedRay {
             r,
             d,
             ground,
             segs,
             groups,
+            suns4,
         }
     }
 
@@ -187,6 +197,53 @@ impl<'a> TracedRay<'a> {
             if let Some(mu_s_g) = mu_s_g {
                 l1 += rg.t_ground * rg.g.ground_albedo / PI as f32
                     * rg.sun.direct_irradiance_factor(rb, mu_s_g);
+            }
+            *o = l1;
+        }
+    }
+}
+
+impl TracedRay<'_> {
+    /// [`TracedRay::single`] for four suns `(μs, ν)` at a time, into `out[k][l]` for group k
+    /// and sun l: each segment's sun geometry four lanes at a time in f32
+    /// ([`SunAtRadius4`], within f32 rounding of the one-sun probe). `probes` is scratch
+    /// space.
+    pub(super) fn single4(
+        &self,
+        mie_g: f64,
+        suns: [(f64, f64); 4],
+        probes: &mut Vec<Option<SunProbes4>>,
+        out: &mut [[Vec4; 4]],
+    ) {
+        let p_r = suns.map(|(_, nu)| phase_rayleigh(nu) as f32);
+        let p_m = suns.map(|(_, nu)| phase_mie(nu, mie_g) as f32);
+        let Some(first) = self.groups.first() else {
+            return;
+        };
+        probes.clear();
+        probes.extend(self.segs.iter().zip(&self.suns4).map(|(s, sun4)| {
+            let mu_s = suns.map(|(mu_s, nu)| mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid) as f32);
+            let p = sun4.probes(Vec4::from_array(mu_s));
+            // A segment where every sun has set adds nothing.
+            p.visible.cmpgt(Vec4::ZERO).any().then_some(p)
+        }));
+        let rb = first.sun.shell.bottom_radius;
+        let mu_s_g = suns.map(|(mu_s, nu)| mu_s_at(self.r, mu_s, nu, self.d, rb));
+        for (o, rg) in out.iter_mut().zip(&self.groups) {
+            let mut l1 = [Vec4::ZERO; 4];
+            for (((s_r, s_m, _), p), sun4) in rg.terms.iter().zip(probes.iter()).zip(&self.suns4) {
+                if let Some(p) = p {
+                    let t_sun = rg.sun.at_probes4(sun4, p);
+                    for (l, (l1, t)) in l1.iter_mut().zip(t_sun).enumerate() {
+                        *l1 += t * (*s_r * p_r[l] + *s_m * p_m[l]);
+                    }
+                }
+            }
+            if self.ground {
+                for (l1, mu_s_g) in l1.iter_mut().zip(mu_s_g) {
+                    *l1 += rg.t_ground * rg.g.ground_albedo / PI as f32
+                        * rg.sun.direct_irradiance_factor(rb, mu_s_g);
+                }
             }
             *o = l1;
         }
