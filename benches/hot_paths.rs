@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the hot paths: `cargo bench`.
 //!
-//! Transmittance table, one scattering order (density + integral), a radiance lookup, a
+//! Transmittance table, single scattering at the full set's grid, one scattering order (density + integral), a radiance lookup, a
 //! cold map's scene build, aerial-perspective segments, a 1024×512 bake from a warm LUT set,
 //! EXR and HDR encoding. Small (`draft`) tables keep each benchmark short where they can;
 //! `skyserve bench` measures whole builds at every quality level.
@@ -18,6 +18,7 @@ use skyserve::lut::medium::{GroupCoefficients, Media};
 use skyserve::lut::multiple::{
     Directions, Field, GatherParts, GroundIrradiance, GroupOrder, OrderContext, density, scattering,
 };
+use skyserve::lut::single;
 use skyserve::lut::transmittance::ColumnTable;
 use skyserve::lut::{Domain, LutOptions, LutSet, Quality, mu_s_min};
 use skyserve::render::request::{RadianceRequest, Scene};
@@ -48,6 +49,12 @@ fn bench(c: &mut Criterion) {
     });
 
     let groups = GroupCoefficients::groups(&atm);
+    // The full set's order 1: 32 × 128 × 64 × 4 cells, 40 segments per ray, every channel
+    // group (the draft set's sun tables; the grid and segments are `balanced`'s).
+    let suns: Vec<_> = groups.iter().zip(&draft.groups).map(|(g, gl)| (g, &gl.sun)).collect();
+    c.bench_function("single scattering, every channel group (balanced grid)", |b| {
+        b.iter(|| single::build_groups(&shell, &media, &suns, spec.single, spec.single_steps))
+    });
     let directions = Directions::new(spec.directions.0, spec.directions.1);
     let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
     let rays = Rays::new(&shell, &spec.multiple);
