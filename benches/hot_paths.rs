@@ -51,10 +51,15 @@ fn bench(c: &mut Criterion) {
     let groups = GroupCoefficients::groups(&atm);
     // The full set's order 1: 32 × 128 × 64 × 4 cells, 40 segments per ray, every channel
     // group (the draft set's sun tables; the grid and segments are `balanced`'s).
-    let suns: Vec<_> = groups.iter().zip(&draft.groups).map(|(g, gl)| (g, &gl.sun)).collect();
-    c.bench_function("single scattering, every channel group (balanced grid)", |b| {
-        b.iter(|| single::build_groups(&shell, &media, &suns, spec.single, spec.single_steps))
-    });
+    let suns: Vec<_> = groups
+        .iter()
+        .zip(&draft.groups)
+        .map(|(g, gl)| (g, &gl.sun))
+        .collect();
+    c.bench_function(
+        "single scattering, every channel group (balanced grid)",
+        |b| b.iter(|| single::build_groups(&shell, &media, &suns, spec.single, spec.single_steps)),
+    );
     let directions = Directions::new(spec.directions.0, spec.directions.1);
     let hemisphere = Directions::hemisphere(spec.hemisphere.0, spec.hemisphere.1);
     let rays = Rays::new(&shell, &spec.multiple);

@@ -102,8 +102,10 @@ impl Table2 {
 
     /// [`Table2::sample_taps`] of four points on the row `(y0, y1, wy)` ([`Table2::row`]) at
     /// the columns `c` ([`Table2::columns4`]), each times its lane of `scale`: the same sums
-    /// in the same order, with the two rows sliced once for the four points.
-    #[inline]
+    /// in the same order, with the two rows sliced once for the four points. Always inlined:
+    /// it is the inner step of single scattering, and a call per segment and group cost 5 %
+    /// of a full set's instructions once it had two callers.
+    #[inline(always)]
     pub fn sample_row4(
         &self,
         (y0, y1, wy): (usize, usize, f32),

@@ -57,7 +57,7 @@ impl SunTransmittance {
 
     /// `T(x→sun)` times the visible fraction of the disc for the four suns of `p`, made at
     /// `at` by any group's [`SunAtRadius4`] of this set (their tables have one size).
-    #[inline]
+    #[inline(always)]
     pub fn at_probes4(&self, at: &SunAtRadius4, p: &SunProbes4) -> [Vec4; 4] {
         self.table.sample_row4(at.row, &p.columns, p.visible)
     }
@@ -66,7 +66,7 @@ impl SunTransmittance {
 impl SunAtRadius4<'_> {
     /// Where the four suns of zenith cosines `mu_s` fall on the table, and how much of each
     /// disc is above the horizon (`2 × smoothstep` below it, as `horizon_factor`).
-    #[inline]
+    #[inline(always)]
     pub fn probes(&self, mu_s: Vec4) -> SunProbes4 {
         let x = mu_s - Vec4::splat(self.cos_h);
         let w = self.half_width;
