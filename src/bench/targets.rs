@@ -147,3 +147,90 @@ pub fn markdown(rows: &[ColdMap]) -> String {
     }
     s
 }
+
+/// The speed targets of a map from one sun (`earth`, the default quality, 1024×512, medians
+/// in process) against what `rows` measured, beside the peers as measured elsewhere on this
+/// machine's kind (docs/accuracy.md, "Speed against an analytic fit"; not vendored).
+pub fn against_targets(rows: &[ColdMap]) -> String {
+    let earth: Vec<&ColdMap> = rows.iter().filter(|r| r.preset == "earth").collect();
+    let Some(first) = earth.first() else {
+        return String::new();
+    };
+    let worst = |f: fn(&ColdMap) -> f64| earth.iter().map(|r| f(r)).fold(0.0, f64::max);
+    let (cold, bake, encode) = (
+        worst(|r| r.total_ms),
+        worst(|r| r.bake_ms),
+        worst(|r| r.encode_ms),
+    );
+    let full = first.full_build_ms;
+    let met = |v: f64, target: f64| if v <= target { "yes" } else { "no" };
+    let suns: Vec<String> = earth
+        .iter()
+        .map(|r| format!("{:.0}°", r.sun_zenith_deg))
+        .collect();
+    let mut s = format!(
+        "Speed targets (`earth`, balanced, 1024×512, in process, the worst of the suns {}; \
+         over HTTP the 6.3 MB body adds its transfer, README):\n\n\
+         | stage | target | measured | met? | peers, measured elsewhere (not vendored) |\n\
+         |---|---:|---:|---|---|\n",
+        suns.join(" / ")
+    );
+    s += &format!(
+        "| cold map (scene build + bake + EXR encode) | 15 ms | {cold:.1} ms | {} | \
+         Hosek–Wilkie fit (`hw-skymodel`, every pixel × 3 channels, no orders): 26.8 ms |\n",
+        met(cold, 15.0)
+    );
+    s += &format!(
+        "| warm bake | 3 ms | {bake:.1} ms | {} | — |\n",
+        met(bake, 3.0)
+    );
+    s += &format!(
+        "| EXR encode, f32 uncompressed | 2 ms | {encode:.1} ms | {} | — |\n",
+        met(encode, 2.0)
+    );
+    s += &format!(
+        "| full set (every altitude and sun) | 500 ms | {full:.0} ms | {} | one map: Blender 5's \
+         multiple-scattering sky 591 ms, its single scattering 501 ms, Nishita 941 ms |\n",
+        met(full, 500.0)
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(preset: &str, sun: f64, build: f64, full: f64) -> ColdMap {
+        ColdMap {
+            preset: preset.to_string(),
+            sun_zenith_deg: sun,
+            runs: 1,
+            build_ms: build,
+            bake_ms: 1.5,
+            encode_ms: 0.3,
+            total_ms: build + 1.8,
+            full_build_ms: full,
+            ratio: full / (build + 1.8),
+            orders_computed: 2,
+            orders_method: String::new(),
+            mie_work: 0,
+        }
+    }
+
+    /// The targets are judged on `earth`'s worst sun; other presets do not count.
+    #[test]
+    fn targets_take_the_worst_earth_sun() {
+        let rows = [
+            row("earth", 0.0, 9.0, 420.0),
+            row("earth", 96.0, 14.0, 420.0),
+            row("earth-hazy", 45.0, 1700.0, 9000.0),
+        ];
+        let t = against_targets(&rows);
+        assert!(t.contains("| 15.8 ms | no |"), "{t}");
+        assert!(t.contains("| 1.5 ms | yes |"), "{t}");
+        assert!(t.contains("| 420 ms | yes |"), "{t}");
+        let quick = against_targets(&rows[..1]);
+        assert!(quick.contains("| 10.8 ms | yes |"), "{quick}");
+        assert!(against_targets(&rows[2..]).is_empty());
+    }
+}

@@ -175,17 +175,30 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     bar.finish_and_clear();
     let summary = bench::summary_table(&rows);
     let table = bench::markdown_table(&rows);
-    let targets = format!("{}\n{energy}", bench::targets::markdown(&cold));
-    println!("{summary}\n{table}\n{targets}");
-    if !a.cold_maps_only {
-        bar.set_message("the medium for ray tracers");
-        let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
-        let aerial: Vec<_> = ["earth", "earth-hazy"]
-            .into_iter()
-            .filter_map(|p| bench::aerial::measure(p, runs, paths))
-            .collect();
-        println!("{}", bench::aerial::markdown(&aerial));
+    let cold_maps = format!(
+        "{}\n{}",
+        bench::targets::markdown(&cold),
+        bench::targets::against_targets(&cold)
+    );
+    if a.cold_maps_only {
+        // No reference, no error rows and no thick skies: the cold maps and their targets.
+        println!("{cold_maps}");
+        return write_outputs(
+            &a,
+            &rows,
+            || bench::plot::error_vs_time_svg(&rows),
+            &cold_maps,
+        );
     }
+    let targets = format!("{cold_maps}\n{energy}");
+    println!("{summary}\n{table}\n{targets}");
+    bar.set_message("the medium for ray tracers");
+    let (runs, paths) = if a.quick { (3, 512) } else { (7, 2048) };
+    let aerial: Vec<_> = ["earth", "earth-hazy"]
+        .into_iter()
+        .filter_map(|p| bench::aerial::measure(p, runs, paths))
+        .collect();
+    println!("{}", bench::aerial::markdown(&aerial));
     match &stored_note {
         Some(note) => println!("{note}; its noise is the last column"),
         None => println!(
