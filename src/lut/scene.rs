@@ -17,7 +17,9 @@ use super::segments::{Segment, Spacing, cut_ray_spaced, segment_weights};
 use super::single::{self, SingleScattering};
 use super::skyview::{Components, Shape, SkyView, Viewpoint};
 use super::table::Table4;
-use super::transmittance::{ColumnTable, SunAtRadius, SunProbe, SunTransmittance};
+use super::transmittance::{
+    ColumnTable, SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance,
+};
 use crate::geometry::param::Shell;
 use crate::geometry::{Ray, distance_to_inner_sphere, mu_s_at};
 use glam::{DVec3, Vec4};
@@ -67,6 +69,10 @@ struct Row<'a> {
     /// Per group: the segment weights, and per segment the weight with the sun's
     /// transmittance at its radius.
     groups: Vec<(Vec<Vec4>, Vec<SunAtRadius<'a>>)>,
+    /// Per group, its sun; and per segment the sun at its radius for four suns at a time
+    /// ([`Row::single4`]), the same for every group (their tables have one size).
+    sun_tables: Vec<&'a SunTransmittance>,
+    suns4: Vec<SunAtRadius4<'a>>,
 }
 
 impl<'a> Row<'a> {
@@ -78,6 +84,7 @@ impl<'a> Row<'a> {
         (steps, spacing): (usize, Spacing),
     ) -> Row<'a> {
         let (ground, _, segs) = cut_ray_spaced(shell, media, (r, mu), steps, spacing);
+        let groups_in = groups;
         let groups = groups
             .iter()
             .map(|sg| {
@@ -87,10 +94,16 @@ impl<'a> Row<'a> {
                 (weights, suns)
             })
             .collect();
+        let suns4 = match groups_in.first() {
+            Some(sg) => segs.iter().map(|s| sg.sun.at_radius4(s.r_mid)).collect(),
+            None => Vec::new(),
+        };
         Row {
             ground,
             segs,
             groups,
+            sun_tables: groups_in.iter().map(|sg| sg.sun).collect(),
+            suns4,
         }
     }
 
@@ -125,6 +138,60 @@ impl<'a> Row<'a> {
             sr * g.rayleigh_scattering * g.solar_irradiance,
             sm * g.mie_scattering * g.solar_irradiance,
         )
+    }
+}
+
+impl Row<'_> {
+    /// [`Row::single`] of every group for four views of this row at once, their cosines
+    /// from the sun `nu`, the sun at zenith cosine `mu_s` at radius r: `out[k][l]` for group
+    /// k and view l. Each segment's suns are probed four lanes at a time in f32
+    /// ([`SunAtRadius4`], within f32 rounding of the one-sun probe); `probes` is scratch.
+    fn single4(
+        &self,
+        (r, mu_s): (f64, f64),
+        nu: [f64; 4],
+        groups: &[SceneGroup],
+        probes: &mut Vec<Option<SunProbes4>>,
+        out: &mut [[(Vec4, Vec4); 4]],
+    ) {
+        probes.clear();
+        probes.extend(self.segs.iter().zip(&self.suns4).map(|(s, sun4)| {
+            let mu_s_k = nu.map(|nu| mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid) as f32);
+            let p = sun4.probes(Vec4::from_array(mu_s_k));
+            // A segment where every sun has set adds nothing.
+            p.visible.cmpgt(Vec4::ZERO).any().then_some(p)
+        }));
+        for (((sg, (weights, _)), sun), o) in groups
+            .iter()
+            .zip(&self.groups)
+            .zip(&self.sun_tables)
+            .zip(out.iter_mut())
+        {
+            let g = sg.coefficients;
+            let mut sums = [(Vec4::ZERO, Vec4::ZERO); 4];
+            for (((s, w), p), sun4) in self
+                .segs
+                .iter()
+                .zip(weights)
+                .zip(probes.iter())
+                .zip(&self.suns4)
+            {
+                if let Some(p) = p {
+                    let t = sun.at_probes4(sun4, p);
+                    for ((sr, sm), t) in sums.iter_mut().zip(t) {
+                        let wt = *w * t;
+                        *sr += wt * s.columns.x;
+                        *sm += wt * s.columns.y;
+                    }
+                }
+            }
+            *o = sums.map(|(sr, sm)| {
+                (
+                    sr * g.rayleigh_scattering * g.solar_irradiance,
+                    sm * g.mie_scattering * g.solar_irradiance,
+                )
+            });
+        }
     }
 }
 
@@ -190,6 +257,50 @@ impl SceneTables<'_> {
         (v, sun): (DVec3, DVec3),
         out: &mut [Components],
     ) {
+        let nu = v.dot(sun).clamp(-1.0, 1.0);
+        let mut probes = Vec::with_capacity(row.segs.len());
+        row.probes(r, mu_s, nu, &mut probes);
+        self.view_with(
+            row,
+            (r, mu_s),
+            (v, sun),
+            |k, g| row.single(k, g, &probes),
+            out,
+        );
+    }
+
+    /// [`SceneTables::view`] of every view of a row (`views`, `out` holding each one's
+    /// groups in turn), single scattering four views at a time ([`Row::single4`]).
+    fn views(
+        &self,
+        row: &Row,
+        (r, mu_s): (f64, f64),
+        (views, sun): (&[DVec3], DVec3),
+        out: &mut [Components],
+    ) {
+        let ng = self.groups.len();
+        let mut probes = Vec::with_capacity(row.segs.len());
+        let mut singles = vec![[(Vec4::ZERO, Vec4::ZERO); 4]; ng];
+        for (four, out) in views.chunks(4).zip(out.chunks_mut(4 * ng.max(1))) {
+            // A short last chunk repeats its last view in the lanes it lacks.
+            let nu: [f64; 4] =
+                std::array::from_fn(|l| four[l.min(four.len() - 1)].dot(sun).clamp(-1.0, 1.0));
+            row.single4((r, mu_s), nu, self.groups, &mut probes, &mut singles);
+            for (l, (v, out)) in four.iter().zip(out.chunks_mut(ng.max(1))).enumerate() {
+                self.view_with(row, (r, mu_s), (*v, sun), |k, _| singles[k][l], out);
+            }
+        }
+    }
+
+    /// [`SceneTables::view`] with each group's single scattering from `single(k, g)`.
+    fn view_with(
+        &self,
+        row: &Row,
+        (r, mu_s): (f64, f64),
+        (v, sun): (DVec3, DVec3),
+        single: impl Fn(usize, &GroupCoefficients) -> (Vec4, Vec4),
+        out: &mut [Components],
+    ) {
         let (shell, rb) = (self.shell, self.shell.bottom_radius);
         let mu = v.y.clamp(-1.0, 1.0);
         let nu = v.dot(sun).clamp(-1.0, 1.0);
@@ -209,8 +320,6 @@ impl SceneTables<'_> {
             let d = distance_to_inner_sphere(r, mu, rb);
             (self.columns.to_ground(r, mu), mu_s_at(r, mu_s, nu, d, rb))
         });
-        let mut probes = Vec::with_capacity(row.segs.len());
-        row.probes(r, mu_s, nu, &mut probes);
         let mut nodes = super::transfer::Nodes::default();
         if self.groups.iter().any(|g| g.transfer.is_some()) {
             nodes.of(&ray, &row.segs);
@@ -221,7 +330,7 @@ impl SceneTables<'_> {
         }
         for (k, (sg, o)) in self.groups.iter().zip(out.iter_mut()).enumerate() {
             let g = sg.coefficients;
-            let (sr, sm) = row.single(k, g, &probes);
+            let (sr, sm) = single(k, g);
             let (segs, weights) = (&row.segs, &row.groups[k].0);
             let mut rest = sg.multiple.map_or(Vec4::ZERO, |t| at.sample(t));
             // The forward lobe, gathered along the same segments.
@@ -291,8 +400,8 @@ pub fn skyview(
                 (steps, spacing),
             )
         },
-        |row: &Row, v: DVec3, sun: DVec3, out: &mut [Components]| {
-            medium.view(row, (r, mu_s), (v, sun), out)
+        |row: &Row, views: &[DVec3], sun: DVec3, out: &mut [Components]| {
+            medium.views(row, (r, mu_s), (views, sun), out)
         },
     )
 }

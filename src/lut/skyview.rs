@@ -123,17 +123,28 @@ impl SkyView {
         shape: Shape,
         cell: impl Fn(DVec3, DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
-        SkyView::fill_rows(at, shape, |_| (), |_, v, sun, out| cell(v, sun, out))
+        SkyView::fill_rows(
+            at,
+            shape,
+            |_| (),
+            |_, views, sun, out| {
+                let groups = shape.groups;
+                for (v, out) in views.iter().zip(out.chunks_mut(groups.max(1))) {
+                    cell(*v, sun, out);
+                }
+            },
+        )
     }
 
     /// [`SkyView::fill`] where the views of one zenith row share work: `prepare(μ)` runs
     /// once per row (every view of a row has the same zenith cosine, so the same ray
-    /// through the atmosphere up to its azimuth) and `cell` gets what it made.
+    /// through the atmosphere up to its azimuth), and `cells(made, views, sun, out)` writes
+    /// the components of the row's every view, azimuth by azimuth, `groups` per view.
     pub fn fill_rows<P>(
         at: Viewpoint,
         shape: Shape,
         prepare: impl Fn(f64) -> P + Sync,
-        cell: impl Fn(&P, DVec3, DVec3, &mut [Components]) + Sync,
+        cells: impl Fn(&P, &[DVec3], DVec3, &mut [Components]) + Sync,
     ) -> SkyView {
         let Shape {
             half,
@@ -161,15 +172,10 @@ impl SkyView {
                     return row;
                 }
                 let shared = prepare(frame_view(theta, 0.0).y);
-                for ia in 0..azimuth {
-                    let phi = PI * ia as f64 / (azimuth.max(2) - 1) as f64;
-                    cell(
-                        &shared,
-                        frame_view(theta, phi),
-                        sun,
-                        &mut row[ia * groups..(ia + 1) * groups],
-                    );
-                }
+                let views: Vec<DVec3> = (0..azimuth)
+                    .map(|ia| frame_view(theta, PI * ia as f64 / (azimuth.max(2) - 1) as f64))
+                    .collect();
+                cells(&shared, &views, sun, &mut row);
                 row
             })
             .collect();
