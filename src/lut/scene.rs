@@ -18,7 +18,7 @@ use super::single::{self, SingleScattering};
 use super::skyview::{Components, Shape, SkyView, Viewpoint};
 use super::table::Table4;
 use super::transmittance::{
-    ColumnTable, SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance,
+    ColumnTable, SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance, probes_along4,
 };
 use crate::geometry::param::Shell;
 use crate::geometry::{Ray, distance_to_inner_sphere, mu_s_at};
@@ -69,9 +69,8 @@ struct Row<'a> {
     /// Per group: the segment weights, and per segment the weight with the sun's
     /// transmittance at its radius.
     groups: Vec<(Vec<Vec4>, Vec<SunAtRadius<'a>>)>,
-    /// Per group, its sun; and per segment the sun at its radius for four suns at a time
-    /// ([`Row::single4`]), the same for every group (their tables have one size).
-    sun_tables: Vec<&'a SunTransmittance>,
+    /// Per segment, the sun at its radius for four suns at a time ([`Row::single4`]), the
+    /// same for every group (their tables have one size).
     suns4: Vec<SunAtRadius4<'a>>,
 }
 
@@ -84,7 +83,9 @@ impl<'a> Row<'a> {
         (steps, spacing): (usize, Spacing),
     ) -> Row<'a> {
         let (ground, _, segs) = cut_ray_spaced(shell, media, (r, mu), steps, spacing);
-        let groups_in = groups;
+        let suns4 = groups
+            .first()
+            .map_or_else(Vec::new, |sg| sg.sun.at_segments4(&segs));
         let groups = groups
             .iter()
             .map(|sg| {
@@ -94,15 +95,10 @@ impl<'a> Row<'a> {
                 (weights, suns)
             })
             .collect();
-        let suns4 = match groups_in.first() {
-            Some(sg) => segs.iter().map(|s| sg.sun.at_radius4(s.r_mid)).collect(),
-            None => Vec::new(),
-        };
         Row {
             ground,
             segs,
             groups,
-            sun_tables: groups_in.iter().map(|sg| sg.sun).collect(),
             suns4,
         }
     }
@@ -154,20 +150,14 @@ impl Row<'_> {
         probes: &mut Vec<Option<SunProbes4>>,
         out: &mut [[(Vec4, Vec4); 4]],
     ) {
-        probes.clear();
-        probes.extend(self.segs.iter().zip(&self.suns4).map(|(s, sun4)| {
-            let mu_s_k = nu.map(|nu| mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid) as f32);
-            let p = sun4.probes(Vec4::from_array(mu_s_k));
-            // A segment where every sun has set adds nothing.
-            p.visible.cmpgt(Vec4::ZERO).any().then_some(p)
-        }));
-        for (((sg, (weights, _)), sun), o) in groups
-            .iter()
-            .zip(&self.groups)
-            .zip(&self.sun_tables)
-            .zip(out.iter_mut())
-        {
-            let g = sg.coefficients;
+        probes_along4(
+            r,
+            nu.map(|nu| (mu_s, nu)),
+            (&self.segs, &self.suns4),
+            probes,
+        );
+        for ((sg, (weights, _)), o) in groups.iter().zip(&self.groups).zip(out.iter_mut()) {
+            let (g, sun) = (sg.coefficients, sg.sun);
             let mut sums = [(Vec4::ZERO, Vec4::ZERO); 4];
             for (((s, w), p), sun4) in self
                 .segs

@@ -16,7 +16,7 @@ use glam::Vec4;
 use rayon::prelude::*;
 
 mod lanes;
-pub use lanes::{SunAtRadius4, SunProbes4};
+pub use lanes::{SunAtRadius4, SunProbes4, probes_along4};
 
 /// Column densities to the top of the atmosphere over (μ, r) in Bruneton's parameterisation.
 #[derive(Clone, Debug)]

@@ -7,7 +7,7 @@ use crate::geometry::{mu_s_at, safe_sqrt};
 use crate::lut::medium::{GroupCoefficients, Media};
 use crate::lut::segments::{Segment, cut_ray, segment_weights, total_transmittance};
 use crate::lut::transmittance::{
-    SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance,
+    SunAtRadius, SunAtRadius4, SunProbe, SunProbes4, SunTransmittance, probes_along4,
 };
 use glam::{Vec3, Vec4};
 use std::f64::consts::PI;
@@ -147,10 +147,9 @@ impl<'a> TracedRay<'a> {
                 }
             })
             .collect();
-        let suns4 = match groups.first() {
-            Some(first) => segs.iter().map(|s| first.sun.at_radius4(s.r_mid)).collect(),
-            None => Vec::new(),
-        };
+        let suns4 = groups
+            .first()
+            .map_or_else(Vec::new, |first| first.sun.at_segments4(&segs));
         TracedRay {
             r,
             d,
@@ -220,13 +219,7 @@ impl TracedRay<'_> {
         let Some(first) = self.groups.first() else {
             return;
         };
-        probes.clear();
-        probes.extend(self.segs.iter().zip(&self.suns4).map(|(s, sun4)| {
-            let mu_s = suns.map(|(mu_s, nu)| mu_s_at(self.r, mu_s, nu, s.d_mid, s.r_mid) as f32);
-            let p = sun4.probes(Vec4::from_array(mu_s));
-            // A segment where every sun has set adds nothing.
-            p.visible.cmpgt(Vec4::ZERO).any().then_some(p)
-        }));
+        probes_along4(self.r, suns, (&self.segs, &self.suns4), probes);
         let rb = first.sun.shell.bottom_radius;
         let mu_s_g = suns.map(|(mu_s, nu)| mu_s_at(self.r, mu_s, nu, self.d, rb));
         for (o, rg) in out.iter_mut().zip(&self.groups) {

@@ -5,6 +5,8 @@
 //! [`SunAtRadius::at`](super::SunAtRadius::at) within f32 rounding (test below).
 
 use super::SunTransmittance;
+use crate::geometry::mu_s_at;
+use crate::lut::segments::Segment;
 use crate::lut::table::Columns4;
 use glam::Vec4;
 
@@ -61,6 +63,31 @@ impl SunTransmittance {
     pub fn at_probes4(&self, at: &SunAtRadius4, p: &SunProbes4) -> [Vec4; 4] {
         self.table.sample_row4(at.row, &p.columns, p.visible)
     }
+}
+
+impl SunTransmittance {
+    /// [`SunTransmittance::at_radius4`] at the middle of every segment of a ray.
+    pub fn at_segments4(&self, segs: &[Segment]) -> Vec<SunAtRadius4<'_>> {
+        segs.iter().map(|s| self.at_radius4(s.r_mid)).collect()
+    }
+}
+
+/// [`SunTransmittance::probes_along`] for four suns `(μs, ν)` at a time: the suns at the
+/// middle of every segment of the ray from radius r, whose radii are `at`
+/// ([`SunTransmittance::at_segments4`]), into `out`; `None` where all four have set (such a
+/// segment adds nothing).
+pub fn probes_along4(
+    r: f64,
+    suns: [(f64, f64); 4],
+    (segs, at): (&[Segment], &[SunAtRadius4]),
+    out: &mut Vec<Option<SunProbes4>>,
+) {
+    out.clear();
+    out.extend(segs.iter().zip(at).map(|(s, sun4)| {
+        let mu_s = suns.map(|(mu_s, nu)| mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid) as f32);
+        let p = sun4.probes(Vec4::from_array(mu_s));
+        p.visible.cmpgt(Vec4::ZERO).any().then_some(p)
+    }));
 }
 
 impl SunAtRadius4<'_> {
