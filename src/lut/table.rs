@@ -331,8 +331,9 @@ impl Table4 {
             .reduce(|| Vec4::ZERO, Vec4::max);
         let (floor, live) = floor_of(max);
         // Four lanes at a time by the polynomial of the lookups (within 2 ulp of `f32::ln`):
-        // a full set's four single-scattering tables are 17 M logarithms, which one lane
-        // at a time cost a twentieth of its build. Every lane is positive and normal here.
+        // a full set's single-scattering tables are millions of texels, and libm's `logf`
+        // lane by lane was a visible part of its build (docs/accuracy.md). Every lane is
+        // positive and normal here.
         self.data.par_chunks_mut(row).for_each(|cells| {
             for v in cells {
                 *v = super::medium::ln4(v.max(floor));

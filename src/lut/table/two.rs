@@ -103,8 +103,8 @@ impl Table2 {
     /// [`Table2::sample_taps`] of four points on the row `(y0, y1, wy)` ([`Table2::row`]) at
     /// the columns `c` ([`Table2::columns4`]), each times its lane of `scale`: the same sums
     /// in the same order, with the two rows sliced once for the four points. Always inlined:
-    /// it is the inner step of single scattering, and a call per segment and group cost 5 %
-    /// of a full set's instructions once it had two callers.
+    /// it is the inner step of single scattering, and with several callers the compiler
+    /// stopped inlining it (docs/accuracy.md has the cost).
     #[inline(always)]
     pub fn sample_row4(
         &self,
