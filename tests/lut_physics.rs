@@ -325,3 +325,51 @@ fn spectral_mode_agrees_with_rgb_mode_in_luminance() {
         }
     }
 }
+
+#[test]
+fn the_transfer_series_takes_the_neighbours_light_high_up() {
+    // From 30 km by day the views into the sky see mostly multiple scattering of the air below
+    // (brighter than the air around the observer). A scene's transfer series, which takes
+    // each order ≥ 3 from the light its neighbours receive, matches the order loop run to
+    // convergence on the same scene there, channel by channel: 2.3 % RMS and 1.8 % low on
+    // average (sun 0°) while the series assumed that a point's neighbours receive what it
+    // does, 1.2 % RMS and 0.8–0.9 % low since (docs/accuracy.md, "The transfer series from
+    // the neighbours' light").
+    use skyserve::lut::Domain;
+    let a = Arc::new(Atmosphere::new(&preset("earth").unwrap()).unwrap());
+    let r = a.bottom_radius + 30_000.0;
+    for sun_zenith in [0.0, 45.0] {
+        let sun = dir(sun_zenith, 90.0);
+        let domain = Domain::Scene {
+            observer_radius: r,
+            mu_s: sun.y,
+            ground_views: true,
+        };
+        let set = |max_orders| {
+            let options = LutOptions {
+                max_orders,
+                ..Default::default()
+            };
+            LutSet::build_domain(a.clone(), options, domain)
+        };
+        let (series, looped) = (set(None), set(Some(24)));
+        assert_eq!(series.orders.method, "moments and transfer series");
+        let (mut sq, mut mean, mut n) = (0.0, 0.0, 0);
+        for z in [0.0, 20.0, 40.0, 60.0, 75.0, 85.0, 88.0] {
+            for az in [0.0, 60.0, 120.0, 180.0] {
+                let v = dir(z, az);
+                let s = radiance(&series, r, v, sun, NO_SUN);
+                let l = radiance(&looped, r, v, sun, NO_SUN);
+                for c in 0..s.len() {
+                    let e = s[c] / l[c] - 1.0;
+                    sq += e * e;
+                    mean += e;
+                    n += 1;
+                }
+            }
+        }
+        let (rms, mean) = ((sq / n as f64).sqrt(), mean / n as f64);
+        println!("sun {sun_zenith}°: series vs loop from 30 km RMS {rms:.4}, mean {mean:+.4}");
+        assert!(rms < 0.016 && mean.abs() < 0.011, "RMS {rms}, mean {mean}");
+    }
+}

@@ -26,6 +26,7 @@
 //! of its own: a thin sky without a strong Mie layer. The plan uses it only there (and only
 //! where the largest f stays below [`F_MAX`]); elsewhere the order loop runs.
 
+mod neighbours;
 mod quadrature;
 
 use super::coords::SunRange;
@@ -257,7 +258,7 @@ pub fn build(
                 .collect()
         })
         .collect();
-    (0..ng)
+    let mut out: Vec<Transfer> = (0..ng)
         .map(|k| {
             let g = groups[k].0;
             let mut out = Transfer {
@@ -270,17 +271,20 @@ pub fn build(
                 }
                 out.texels.push(*texel);
             }
-            // Padding lanes: exp(0) = 1 must not leak into them.
-            if g.lanes < 4 {
-                let live =
-                    Vec4::select(g.solar_irradiance.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
-                for t in &mut out.texels {
-                    t[LN_L0] = Vec4::select(live.cmpgt(Vec4::ZERO), t[LN_L0], Vec4::splat(-100.0));
-                }
-            }
             out
         })
-        .collect()
+        .collect();
+    neighbours::order_three(&mut out, shell, (media, groups), spec);
+    for (out, (g, _)) in out.iter_mut().zip(groups) {
+        // Padding lanes: exp(0) = 1 must not leak into them.
+        if g.lanes < 4 {
+            let live = Vec4::select(g.solar_irradiance.cmpgt(Vec4::ZERO), Vec4::ONE, Vec4::ZERO);
+            for t in &mut out.texels {
+                t[LN_L0] = Vec4::select(live.cmpgt(Vec4::ZERO), t[LN_L0], Vec4::splat(-100.0));
+            }
+        }
+    }
+    out
 }
 
 /// One texel of the table from its moments `m` (per unit solar irradiance), the solar
