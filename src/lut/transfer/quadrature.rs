@@ -12,14 +12,22 @@ use crate::lut::transmittance::{
 use glam::{Vec3, Vec4};
 use std::f64::consts::PI;
 
+/// How the cells of a ring crowd toward the sun's azimuth φ = 0 ([`Rings::cells`]): the
+/// single-scattered light a point receives peaks there (Mie's aureole, and under a low sun
+/// the bright horizon below it), and even cells of 30° under-resolved it. From the ground at
+/// sun 80°–85° the scene plan came 0.1 point closer to the stored reference, its ground 0.1–
+/// 0.2 point, twilight's ground at sun 96° 0.8 point (docs/accuracy.md, "The transfer series
+/// from the neighbours' light"); 2 did no better.
+const PHI_CROWD: f64 = 1.5;
+
 /// The rings of a sphere quadrature, `(μ, Δμ)`, crowded quadratically toward the horizon's
 /// cosine `mu_h` from both sides, `μ = μh ∓ (1 ± μh) u²`: single scattering is brightest in a
 /// narrow band at the horizon (the longest paths), which uniform rings either miss or
 /// straddle, and no ring straddles the ground's edge. With `lower` false only the rings
 /// above μh are made (the sky hemisphere, with μh = 0). Each ring is cut into
-/// [`Rings::half_phi`] cells over φ ∈ (0, π), the sun's side; the other side mirrors it
-/// (the light is symmetric about the sun's vertical plane), so a cell's solid angle is
-/// `2 Δμ Δφ`.
+/// [`Rings::half_phi`] cells over φ ∈ (0, π), crowded toward the sun's azimuth
+/// ([`PHI_CROWD`]); the other side mirrors it (the light is symmetric about the sun's
+/// vertical plane), so a cell's solid angle is `2 Δμ Δφ`.
 pub(super) struct Rings {
     pub(super) rings: Vec<(f64, f64)>,
     pub(super) half_phi: usize,
@@ -49,11 +57,17 @@ impl Rings {
 
     /// The directions of ring (μ, Δμ) and their solid angles.
     pub(super) fn cells(&self, (mu, dmu): (f64, f64)) -> impl Iterator<Item = (Vec3, f32)> + '_ {
-        let dphi = PI / self.half_phi as f64;
         let sin = safe_sqrt(1.0 - mu * mu);
-        let dw = (2.0 * dmu * dphi) as f32;
+        let n = self.half_phi as f64;
         (0..self.half_phi).map(move |j| {
-            let phi = (j as f64 + 0.5) * dphi;
+            // φ = π u^PHI_CROWD: the cells narrow toward the sun's azimuth. The midpoint
+            // rule on them integrates cos φ and cos² φ over (0, π) within 0.7 % of ∫|cos φ|
+            // and 0.23 % (with 6 cells; even cells integrate both exactly, but placing each
+            // cell at its mean cosine would cost cos² φ 3 %).
+            let edge = |k: usize| PI * (k as f64 / n).powf(PHI_CROWD);
+            let (a, b) = (edge(j), edge(j + 1));
+            let phi = 0.5 * (a + b);
+            let dw = (2.0 * dmu * (b - a)) as f32;
             let w = Vec3::new(
                 (sin * phi.cos()) as f32,
                 (sin * phi.sin()) as f32,

@@ -66,3 +66,22 @@ fn a_uniform_field_scatters_uniformly() {
     let mean_cos = 3.0 * 0.8 * (4.0 + 0.64) / (5.0 * (2.0 + 0.64));
     assert!((k1 as f64 - mean_cos).abs() < 1e-3, "k1 {k1} vs {mean_cos}");
 }
+
+#[test]
+fn the_crowded_azimuths_integrate_the_sun_plane() {
+    // ∮ dω = 4π, ∮ x² dω = 4π/3 (x toward the sun's azimuth), ∮ x dω = 0 over the sphere of
+    // a point 20 km up: the cells narrow toward φ = 0 but still tile (0, π).
+    let rings = Rings::new(16, 12, -0.0792, true);
+    let (mut w, mut x, mut x2) = (0.0f64, 0.0f64, 0.0f64);
+    for &ring in &rings.rings {
+        for (d, dw) in rings.cells(ring) {
+            w += dw as f64;
+            x += dw as f64 * d.x as f64;
+            x2 += dw as f64 * (d.x as f64).powi(2);
+        }
+    }
+    assert!((w / (4.0 * PI) - 1.0).abs() < 1e-6, "solid angle {w}");
+    // The midpoint rule on crowded cells: ∮x within 1 % of ∮|x| dω = π², ∮x² within 0.5 %.
+    assert!(x.abs() < 1e-2 * PI * PI, "∮x {x}");
+    assert!((x2 / (4.0 * PI / 3.0) - 1.0).abs() < 5e-3, "∮x² {x2}");
+}
