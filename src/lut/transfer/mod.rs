@@ -19,8 +19,9 @@
 //! here it keeps the angular shape of order 2, whose main feature (more light arriving near
 //! the horizon, the longest paths through a thin shell) every order inherits from the one
 //! before, and it measured closer to the order loop and to the reference than the isotropic
-//! tail (docs/accuracy.md, design). A view integrates this source along its own segments
-//! next to its exact single scattering.
+//! tail (docs/accuracy.md, design). Where a texel's sun is up, order 3 is taken from what
+//! the neighbours do receive, `ρ f` times order 2 ([`neighbours`]). A view integrates this
+//! source along its own segments next to its exact single scattering.
 //!
 //! The approximation holds where the series converges fast and no order has a sharp feature
 //! of its own: a thin sky without a strong Mie layer. The plan uses it only there (and only
@@ -65,7 +66,9 @@ pub struct TransferSpec {
 /// Texel layout: `ln(L₀ / 4π)` (interpolated geometrically: twilight light falls by orders of
 /// magnitude across the table), then per unit L₀ the moments `m_x, m_z, M_xx, M_yy, M_zz,
 /// M_xz` (the local frame has z up and the sun in the xz half-plane, so `m_y`, `M_xy`, `M_yz`
-/// vanish), then the tail factor `f / (1 − f)` of orders ≥ 3.
+/// vanish), then the tail factor `f / (1 − f)` of orders ≥ 3. Where the texel's sun is up the
+/// tail is `ρ f / (1 − f)` from the neighbours' light ([`neighbours`]), folded into the first
+/// entry, `ln(L₀ (1 + tail) / 4π)`, and the last is 0.
 const LN_L0: usize = 0;
 const TAIL: usize = 7;
 pub(in crate::lut) type Texel = [Vec4; 8];
@@ -135,7 +138,7 @@ impl Transfer {
         let vm = t[1] * v.x + t[2] * v.z;
         let vmv =
             t[3] * (v.x * v.x) + t[4] * (v.y * v.y) + t[5] * (v.z * v.z) + t[6] * (2.0 * v.x * v.z);
-        // Order 2 and, in its shape, orders ≥ 3: × (1 + f/(1 − f)).
+        // Order 2 and, in its shape, orders ≥ 3: × (1 + tail) (a lit texel's is folded into l).
         let all = l * (Vec4::ONE + t[TAIL]);
         // 3/16π (L₀ + vᵀMv) = (3/4) (L₀/4π) (1 + vᵀMv/L₀).
         let rayleigh = all * (Vec4::ONE + vmv) * 0.75;

@@ -216,9 +216,9 @@ fn reading_points(ray: &TracedRay, nodes: &mut Vec<(usize, f64, f64)>, node_w: &
     }
 }
 
-/// The texel's tail folded into its magnitude, `L₀ (1 + tail)`, which is interpolated
-/// geometrically: a straight line in the tail between a texel that keeps `f / (1 − f)` and
-/// one that takes `g / (1 − f)` would multiply one texel's L₀ by the other's tail.
+/// The texel's tail folded into its magnitude, `L₀ (1 + tail)`, interpolated geometrically
+/// as L₀ is (the source reads only the product); a texel whose sun is set keeps its
+/// `f / (1 − f)` apart, as before.
 fn fold(texel: &mut Texel, tail: Vec4) {
     let l = (exp4(texel[LN_L0]) * (Vec4::ONE + tail)).max(Vec4::splat(1e-37));
     texel[LN_L0] = ln4(l);
