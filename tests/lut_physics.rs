@@ -333,7 +333,7 @@ fn the_transfer_series_takes_the_neighbours_light_high_up() {
     // each order ≥ 3 from the light its neighbours receive, matches the order loop run to
     // convergence on the same scene there, channel by channel: 2.3 % RMS and 1.8 % low on
     // average (sun 0°) while the series assumed that a point's neighbours receive what it
-    // does, 1.2 % RMS and 0.8–0.9 % low since (docs/accuracy.md, "The transfer series from
+    // does, 1.2 % RMS and 0.7–0.8 % low since (docs/accuracy.md, "The transfer series from
     // the neighbours' light").
     use skyserve::lut::Domain;
     let a = Arc::new(Atmosphere::new(&preset("earth").unwrap()).unwrap());
