@@ -3,7 +3,7 @@
 //! The series takes each order after the second as the one before times f, which assumes
 //! that every point a ray from x reaches receives the single-scattered light x receives. By
 //! day that is least true high up: from 30 km the points below, in denser and brightly lit
-//! air, receive more than x, and the series ran 1–1.7 % low on every view into the sky there
+//! air, receive more than x, and the series came out low on every view into the sky there
 //! (docs/accuracy.md, "The transfer series from the neighbours' light"). With the table of
 //! `L₀(r, μs)` made, each texel weighs f's integral by what the points receive,
 //!
@@ -19,7 +19,7 @@
 //! ρ is the mean of a smooth ratio, so it is taken on a quarter of the rings and half the
 //! azimuths of f's quadrature, with L₀ read at every eighth segment; f keeps its own. Where a
 //! texel's own sun is set, L₀(x) is the lit air's faint light, the ratio has no bound, and
-//! the stored reference's twilight noise (2–4 %) does not say which form is right: those
+//! the stored reference's twilight noise is too large to say which form is right: those
 //! texels keep `f / (1 − f)`.
 
 use super::quadrature::{Rings, TracedRay};

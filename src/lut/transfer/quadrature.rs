@@ -14,10 +14,8 @@ use std::f64::consts::PI;
 
 /// How the cells of a ring crowd toward the sun's azimuth φ = 0 ([`Rings::cells`]): the
 /// single-scattered light a point receives peaks there (Mie's aureole, and under a low sun
-/// the bright horizon below it), and even cells of 30° under-resolved it. From the ground at
-/// sun 80°–85° the scene plan came 0.1 point closer to the stored reference, its ground 0.1–
-/// 0.2 point, twilight's ground at sun 96° 0.8 point (docs/accuracy.md, "The transfer series
-/// from the neighbours' light"); 2 did no better.
+/// the bright horizon below it), which even cells under-resolved; the scenes this moved, and
+/// why not 2, are in docs/accuracy.md ("The transfer series from the neighbours' light").
 const PHI_CROWD: f64 = 1.5;
 
 /// The rings of a sphere quadrature, `(μ, Δμ)`, crowded quadratically toward the horizon's
