@@ -73,6 +73,9 @@ const LN_L0: usize = 0;
 const TAIL: usize = 7;
 pub(in crate::lut) type Texel = [Vec4; 8];
 
+/// A point's place on a transfer table ([`Transfer::at`]).
+type At = ((usize, usize, f32), (usize, usize, f32));
+
 /// The moments of single scattering over (r, μs), for one channel group.
 #[derive(Clone, Debug)]
 pub struct Transfer {
@@ -108,13 +111,21 @@ impl Transfer {
         (r, self.sun_axis.mu_s(unit(i_mu_s, self.n_mu_s)))
     }
 
-    /// The interpolated texel at (r, μs), `L₀ / 4π` in place of its logarithm.
-    fn texel(&self, r: f64, mu_s: f64) -> Texel {
+    /// Where (r, μs) falls on the table: the two texels and the weight of the second on
+    /// the μs axis, then on the r axis (the same for every group's table of one build).
+    fn at(&self, r: f64, mu_s: f64) -> At {
         let s = &self.shell;
         let axis = super::table::axis;
-        let (x0, x1, wx) = axis(self.sun_axis.unit(mu_s), self.n_mu_s);
         let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
-        let (y0, y1, wy) = axis(y, self.n_r);
+        (
+            axis(self.sun_axis.unit(mu_s), self.n_mu_s),
+            axis(y, self.n_r),
+        )
+    }
+
+    /// The interpolated texel at (r, μs), `L₀ / 4π` in place of its logarithm.
+    fn texel(&self, r: f64, mu_s: f64) -> Texel {
+        let ((x0, x1, wx), (y0, y1, wy)) = self.at(r, mu_s);
         let at = |i: usize, j: usize| &self.texels[j * self.n_mu_s + i];
         let (a, b, c, d) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
         let mut out: Texel =
@@ -393,10 +404,17 @@ pub fn ground_irradiance(
         .collect()
 }
 
-/// Segments between two evaluations of the source in [`gather`]: the source of orders ≥ 2
-/// is smooth along a ray (the density's steep part is in the segments' own columns), so it
-/// is interpolated between every eighth segment.
+/// Segments between two evaluations of the source in [`gather`] (and of `L₀` in
+/// [`neighbours`]): the source of orders ≥ 2 is smooth along a ray (the density's steep part
+/// is in the segments' own columns), so it is interpolated between every eighth segment.
 const GATHER_STRIDE: usize = 8;
+
+/// The segments of a ray of `n` at which a quantity smooth along it is read: every
+/// [`GATHER_STRIDE`]th and the last.
+fn strided(n: usize) -> impl Iterator<Item = usize> {
+    let last = (n > 0 && !(n - 1).is_multiple_of(GATHER_STRIDE)).then(|| n - 1);
+    (0..n).step_by(GATHER_STRIDE).chain(last)
+}
 
 /// Where [`gather`] evaluates the source along one view: every [`GATHER_STRIDE`]th segment
 /// and the last, with the point's radius, its sun zenith cosine and the view in its local
@@ -410,26 +428,12 @@ impl Nodes {
     /// The nodes of the view `ray` cut into `segs` (into `self`, reusing its space).
     pub fn of(&mut self, ray: &Ray, segs: &[Segment]) -> &Nodes {
         self.at.clear();
-        let n = segs.len();
-        if n == 0 {
-            return self;
-        }
         let (r, mu_s, nu) = (ray.r, ray.mu_s, ray.nu);
-        let mut push = |i: usize| {
+        self.at.extend(strided(segs.len()).map(|i| {
             let s = &segs[i];
             let mu_s_y = mu_s_at(r, mu_s, nu, s.d_mid, s.r_mid);
-            self.at
-                .push((i, s.r_mid, mu_s_y, local_view(s.mu_mid, mu_s_y, nu)));
-        };
-        push(0);
-        let mut i = 0;
-        loop {
-            i = (i + GATHER_STRIDE).min(n - 1);
-            push(i);
-            if i == n - 1 {
-                break;
-            }
-        }
+            (i, s.r_mid, mu_s_y, local_view(s.mu_mid, mu_s_y, nu))
+        }));
         self
     }
 }

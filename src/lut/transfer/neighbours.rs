@@ -17,41 +17,20 @@
 //! [`super::F_MAX`] and sent twilight scenes to the order loop, which is worse there.
 //!
 //! ρ is the mean of a smooth ratio, so it is taken on a quarter of the rings and half the
-//! azimuths of f's quadrature, with L₀ read at every eighth segment; f keeps its own. Where a
-//! texel's own sun is set, L₀(x) is the lit air's faint light, the ratio has no bound, and
-//! the stored reference's twilight noise is too large to say which form is right: those
-//! texels keep `f / (1 − f)`.
+//! azimuths of f's quadrature, with L₀ read where `super::gather` reads the source; f keeps
+//! its own. Where a texel's own sun is set, L₀(x) is the lit air's faint light, the ratio
+//! has no bound, and the stored reference's twilight noise is too large to say which form is
+//! right: those texels keep `f / (1 − f)`.
 
 use super::quadrature::{Rings, TracedRay};
-use super::{LN_L0, TAIL, Texel, Transfer, TransferSpec};
+use super::{At, LN_L0, TAIL, Texel, Transfer, TransferSpec, strided};
 use crate::geometry::param::Shell;
 use crate::geometry::{horizon_cosine, mu_s_at, safe_sqrt};
 use crate::lut::medium::{GroupCoefficients, Media, exp4, ln4};
-use crate::lut::table::axis;
 use crate::lut::transmittance::SunTransmittance;
 use glam::Vec4;
 use rayon::prelude::*;
 use std::f64::consts::PI;
-
-/// Segments between two readings of `L₀` along a ray: it is smooth along the ray by day, so
-/// it is read at every eighth segment's middle (and the last) and taken linearly in the
-/// segment index between them, as `super::gather` takes the source.
-const STRIDE: usize = 8;
-
-/// Where a table's `L₀` is read: the two texels and the weight on each axis (one place for
-/// every group's table, which share their axes).
-type At = ((usize, usize, f32), (usize, usize, f32));
-
-impl Transfer {
-    fn l0_at(&self, r: f64, mu_s: f64) -> At {
-        let s = &self.shell;
-        let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
-        (
-            axis(self.sun_axis.unit(mu_s), self.n_mu_s),
-            axis(y, self.n_r),
-        )
-    }
-}
 
 /// One group's `L₀ / 4π` per texel, read bilinearly: by day, where the texels that take the
 /// neighbours' light are, it changes by a few times across the table, not by orders of
@@ -104,7 +83,7 @@ pub(super) fn order_three(
                 .map(|i| (i, t0.cell(i, ir).1))
                 .filter(|&(_, mu_s)| mu_s >= 0.0)
                 .map(|(i, mu_s)| {
-                    let at = t0.l0_at(r, mu_s);
+                    let at = t0.at(r, mu_s);
                     (i, mu_s, plain.iter().map(|t| t.l0(at).max(tiny)).collect())
                 })
                 .collect();
@@ -133,7 +112,7 @@ pub(super) fn order_three(
                         let nu = sin_s * w.x as f64 + mu_s * ring.0;
                         acc.fill(Vec4::ZERO);
                         for (k, &(_, r_y, d_y)) in nodes.iter().enumerate() {
-                            let at = t0.l0_at(r_y, mu_s_at(r, *mu_s, nu, d_y, r_y));
+                            let at = t0.at(r_y, mu_s_at(r, *mu_s, nu, d_y, r_y));
                             for ((a, t), nw) in acc.iter_mut().zip(&plain).zip(&node_w) {
                                 *a += nw[k] * t.l0(at);
                             }
@@ -143,7 +122,7 @@ pub(super) fn order_three(
                             // as a L₀/4π. (Its order 2 strictly, a E₁/π from the sky's
                             // single-scattered irradiance E₁, measured further from the
                             // order loop: docs/accuracy.md.)
-                            let at = t0.l0_at(rb, mu_s_at(r, *mu_s, nu, ray.d, rb));
+                            let at = t0.at(rb, mu_s_at(r, *mu_s, nu, ray.d, rb));
                             for ((a, t), rg) in acc.iter_mut().zip(&plain).zip(&ray.groups) {
                                 *a += rg.t_ground * rg.g.ground_albedo * t.l0(at);
                             }
@@ -182,19 +161,13 @@ pub(super) fn order_three(
 /// The points of `ray` at which `L₀` is read, as (segment, radius, distance), and per group
 /// the weight `σs Δs` of the segments on each, split linearly between the two around them.
 fn reading_points(ray: &TracedRay, nodes: &mut Vec<(usize, f64, f64)>, node_w: &mut [Vec<Vec4>]) {
+    // At the segments `super::gather` reads its source at, and taken linearly in the segment
+    // index between them as it is: L₀ is smooth along the ray by day.
     nodes.clear();
-    let n = ray.segs.len();
-    if n > 0 {
-        let mut i = 0;
-        loop {
-            let s = &ray.segs[i];
-            nodes.push((i, s.r_mid, s.d_mid));
-            if i == n - 1 {
-                break;
-            }
-            i = (i + STRIDE).min(n - 1);
-        }
-    }
+    nodes.extend(strided(ray.segs.len()).map(|i| {
+        let s = &ray.segs[i];
+        (i, s.r_mid, s.d_mid)
+    }));
     for (w, rg) in node_w.iter_mut().zip(&ray.groups) {
         w.clear();
         w.resize(nodes.len(), Vec4::ZERO);
