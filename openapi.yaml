@@ -102,7 +102,7 @@ paths:
                   name: {type: string, const: skyserve}
                   version: {type: string, description: "The crate version, as in the `Server` header (`skyserve/0.1.0`).", examples: ["0.1.0"]}
                   git_commit: {type: string, description: "Short hash of the commit built, or `unknown` when built without git or `.git`.", examples: ["87fae4e"]}
-                  table_format_version: {type: integer, description: "Raised when the LUT tables or the answers computed from them change on purpose.", examples: [6]}
+                  table_format_version: {type: integer, description: "Raised when the LUT tables or the answers computed from them change on purpose.", examples: [7]}
   /v1/presets:
     get:
       tags: [sky]

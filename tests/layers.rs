@@ -243,7 +243,7 @@ fn version_is_served_and_named_in_every_answer() {
     let v = v.json();
     assert_eq!(v["name"], "skyserve");
     assert_eq!(v["version"], env!("CARGO_PKG_VERSION"));
-    assert_eq!(v["table_format_version"], 6);
+    assert_eq!(v["table_format_version"], 7);
     let commit = v["git_commit"].as_str().expect("git_commit");
     assert!(
         commit == "unknown" || commit.chars().all(|c| c.is_ascii_hexdigit()),

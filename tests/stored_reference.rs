@@ -29,9 +29,11 @@ fn options() -> LutOptions {
 /// of the committed code, worst scene of each band of suns, plus about a quarter
 /// (docs/accuracy.md, "Sunset and twilight against the stored reference", has every scene;
 /// `skyserve bench --twilight-only` prints them). Worst, `balanced`, full / scene plan:
-/// - clear skies (`earth`, `rayleigh-only`): sun 0°–80° 0.68 / 1.40 % sky (the target is 1 %,
-///   met by the full tables alone), ground 0.88 / 1.54 %; sun 85°–90° 1.15 / 1.59 % sky, 2.6
-///   / 2.5 % ground; sun 93°–96° 6.3 / 4.0 % sky (from the ground at 96°, where the
+/// - clear skies (`earth`, `rayleigh-only`): sun 0°–80° 0.68 / 1.15 % sky (the target is 1 %,
+///   met by the full tables alone; the scene plan's only scene over it is `earth` from the
+///   ground at sun 80°, 1.15 %, bounded at 1.3 % so that the even altitude axis of the
+///   transfer table before it, 1.34 %, fails), ground 0.88 / 1.01 %; sun 85°–90° 1.15 / 1.21 % sky, 2.6
+///   / 1.95 % ground; sun 93°–96° 6.3 / 4.0 % sky (from the ground at 96°, where the
 ///   reference's noise is 3.6–3.8 %), 6.2 / 6.9 % ground; sun 99°–102° 11.7 / 14.2 % sky (from
 ///   30 km at 102°, on 4 views), ground 2.5 % (seen from space; from below no ground view is
 ///   bright and sharp enough to score);
@@ -54,9 +56,9 @@ fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
     let full = plan == "full";
     let (sky, ground) = match (hazy, band, full) {
         (false, 0, true) => (1.0, 1.2),
-        (false, 0, false) => (1.8, 2.0),
+        (false, 0, false) => (1.3, 1.3),
         (false, 1, true) => (1.5, 3.8),
-        (false, 1, false) => (2.0, 3.2),
+        (false, 1, false) => (1.5, 2.5),
         (false, 2, true) => (8.0, 8.0),
         (false, 2, false) => (5.0, 8.7),
         (false, _, true) => (14.6, 3.2),

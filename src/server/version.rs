@@ -16,7 +16,7 @@ pub const GIT_COMMIT: &str = match option_env!("SKYSERVE_GIT_COMMIT") {
 /// The version of the LUT tables' layout and of the answers computed from them: raised when
 /// a change moves answers on purpose (and the golden answers of `tests/golden` are
 /// regenerated), so a client caching maps or sets by version knows to drop them.
-pub const TABLE_FORMAT_VERSION: u32 = 6;
+pub const TABLE_FORMAT_VERSION: u32 = 7;
 
 /// The `Server` header of every answer: `skyserve/0.1.0`.
 pub const SERVER_HEADER: &str = concat!("skyserve/", env!("CARGO_PKG_VERSION"));

@@ -36,7 +36,7 @@ use write::Out;
 /// The first eight bytes of every stored set.
 pub const MAGIC: [u8; 8] = *b"SKYLUT\r\n";
 /// The version of this layout; raised whenever it changes.
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 /// The crate that wrote a set must be the one reading it: tables may change between versions.
 const CRATE_VERSION: &str = env!("CARGO_PKG_VERSION");
 const FIXED: usize = 32;

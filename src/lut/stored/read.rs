@@ -201,6 +201,10 @@ impl<'a> In<'a> {
         let n_r = self.usize()?;
         let n_mu_s = self.usize()?;
         let sun_axis = self.sun_axis()?;
+        let altitude_slope = self.f64()?;
+        if !(0.0..=1.0).contains(&altitude_slope) {
+            return Err(StoredError::Malformed("transfer altitude slope"));
+        }
         let (n, bytes) = self.items(std::mem::size_of::<Texel>())?;
         if Some(n) != n_r.checked_mul(n_mu_s) {
             return Err(StoredError::Malformed("transfer texel count"));
@@ -221,6 +225,7 @@ impl<'a> In<'a> {
             n_r,
             n_mu_s,
             sun_axis,
+            altitude_slope,
             texels,
             mie_k,
             f_max,

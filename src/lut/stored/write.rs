@@ -128,6 +128,7 @@ impl Out {
         self.usize(t.n_r);
         self.usize(t.n_mu_s);
         self.sun_axis(&t.sun_axis);
+        self.f64(t.altitude_slope);
         self.usize(t.texels.len());
         for texel in &t.texels {
             for v in texel {

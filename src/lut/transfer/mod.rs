@@ -84,6 +84,9 @@ pub struct Transfer {
     pub(in crate::lut) n_mu_s: usize,
     /// The sun zenith cosines the table covers, and how its texels are spaced.
     pub(in crate::lut) sun_axis: SunRange,
+    /// The altitude axis' slope a at the ground: texel coordinate u lies at the altitude
+    /// fraction `y = u (a + (1 − a) u)` ([`altitude_slope`]).
+    pub(in crate::lut) altitude_slope: f64,
     pub(in crate::lut) texels: Vec<Texel>,
     /// Legendre coefficients k₁, k₂ of the Mie phase function.
     pub(in crate::lut) mie_k: (f32, f32),
@@ -107,7 +110,9 @@ impl Transfer {
     fn cell(&self, i_mu_s: usize, ir: usize) -> (f64, f64) {
         let s = &self.shell;
         let unit = |i: usize, n: usize| super::table::Grid4::unit(i, n);
-        let r = s.bottom_radius + unit(ir, self.n_r) * (s.top_radius - s.bottom_radius);
+        let u = unit(ir, self.n_r);
+        let a = self.altitude_slope;
+        let r = s.bottom_radius + u * (a + (1.0 - a) * u) * (s.top_radius - s.bottom_radius);
         (r, self.sun_axis.mu_s(unit(i_mu_s, self.n_mu_s)))
     }
 
@@ -116,10 +121,13 @@ impl Transfer {
     fn at(&self, r: f64, mu_s: f64) -> At {
         let s = &self.shell;
         let axis = super::table::axis;
-        let y = (r - s.bottom_radius) / (s.top_radius - s.bottom_radius);
+        let y = ((r - s.bottom_radius) / (s.top_radius - s.bottom_radius)).max(0.0);
+        // u of y = u (a + (1 − a) u), in the form that holds at a = 1 and a = 0 alike.
+        let a = self.altitude_slope;
+        let u = 2.0 * y / (a + (a * a + 4.0 * (1.0 - a) * y).sqrt()).max(1e-300);
         (
             axis(self.sun_axis.unit(mu_s), self.n_mu_s),
-            axis(y, self.n_r),
+            axis(u, self.n_r),
         )
     }
 
@@ -175,6 +183,29 @@ fn twilight_axis((lo, hi): (f64, f64), sun_at_observer: Option<f64>) -> SunRange
     }
 }
 
+/// The slope a of a transfer table's altitude axis at the ground, `y = u (a + (1 − a) u)`
+/// (y the altitude fraction, u the texel coordinate; 1 is even). By day the light a point
+/// near the ground receives changes fastest there (the dense air, and under a low sun its
+/// transmittance to the sun), and the even axis left the scene plan low from the ground; in
+/// twilight the light comes from the lit air high up, where crowding toward the ground thins
+/// the texels. So a scene's axis goes from [`DAY_ALTITUDE_SLOPE`] with its sun up to even
+/// with its sun 6° below the horizon; an altitude set (every sun, `None`) takes the day's.
+/// What each moved is in docs/accuracy.md ("The transfer table's altitude axis").
+fn altitude_slope(sun_at_observer: Option<f64>) -> f64 {
+    // 0 at μs ≤ −sin 6°, 1 at μs ≥ 0, smooth between: answers stay continuous in the sun.
+    let day = sun_at_observer.map_or(1.0, |mu_s| {
+        let t = (mu_s / TWILIGHT_DEPTH_SIN + 1.0).clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
+    });
+    1.0 + (DAY_ALTITUDE_SLOPE - 1.0) * day
+}
+
+/// The day's slope of the altitude axis at the ground ([`altitude_slope`]).
+const DAY_ALTITUDE_SLOPE: f64 = 0.0;
+
+/// sin 6°: how far below the horizon a scene's sun leaves the day's altitude axis.
+const TWILIGHT_DEPTH_SIN: f64 = 0.104_528_463_267_653_47;
+
 /// The scale of a scene transfer table's crowding in twilight ([`twilight_axis`]).
 const TWILIGHT_CROWD: f64 = 0.03;
 
@@ -197,6 +228,7 @@ pub fn build(
         n_r: spec.r,
         n_mu_s: spec.mu_s,
         sun_axis: twilight_axis(mu_s_range, sun_at_observer),
+        altitude_slope: altitude_slope(sun_at_observer),
         texels: Vec::new(),
         mie_k: if media.mie.is_some() {
             mie_legendre(media.mie_g)

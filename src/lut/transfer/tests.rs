@@ -33,6 +33,7 @@ fn a_uniform_field_scatters_uniformly() {
         n_r: 1,
         n_mu_s: 1,
         sun_axis: SunRange::new((-1.0, 1.0), 0.0),
+        altitude_slope: 1.0,
         texels: vec![[
             Vec4::ZERO, // ln(L₀/4π) = 0
             Vec4::ZERO,
@@ -84,4 +85,41 @@ fn the_crowded_azimuths_integrate_the_sun_plane() {
     // The midpoint rule on crowded cells: ∮x within 1 % of ∮|x| dω = π², ∮x² within 0.5 %.
     assert!(x.abs() < 1e-2 * PI * PI, "∮x {x}");
     assert!((x2 / (4.0 * PI / 3.0) - 1.0).abs() < 5e-3, "∮x² {x2}");
+}
+
+#[test]
+fn the_altitude_axis_finds_its_own_rows() {
+    // Every row's radius falls on that row (weight 0 on the next, or 1 on the last), for the
+    // day's crowded axis, one between and the even one; and the day's axis puts the first
+    // row above the ground at (1/(n − 1))² of the atmosphere's thickness.
+    let shell = Shell::new(6.36e6, 6.42e6, -0.3);
+    for a in [DAY_ALTITUDE_SLOPE, 0.5, 1.0] {
+        let t = Transfer {
+            shell,
+            n_r: 24,
+            n_mu_s: 2,
+            sun_axis: SunRange::new((0.0, 1.0), 0.0),
+            altitude_slope: a,
+            texels: Vec::new(),
+            mie_k: (0.0, 0.0),
+            f_max: 0.0,
+        };
+        for ir in 0..t.n_r {
+            let (r, mu_s) = t.cell(1, ir);
+            let (_, (y0, y1, w)) = t.at(r, mu_s);
+            let found = if w > 0.5 { y1 } else { y0 };
+            assert_eq!(found, ir, "slope {a}: row {ir} at r = {r}");
+            assert!(w.min(1.0 - w) < 1e-6, "slope {a}: row {ir} weight {w}");
+        }
+        let first = t.cell(0, 1).0 - shell.bottom_radius;
+        let expect = 60e3 / 23.0 * (a + (1.0 - a) / 23.0);
+        assert!((first / expect - 1.0).abs() < 1e-9, "slope {a}: {first} m");
+    }
+    // Continuous in the sun: even at 6° below the horizon and beyond, the day's at and above
+    // the horizon, and in between by a smoothstep.
+    assert_eq!(altitude_slope(Some(-0.2)), 1.0);
+    assert_eq!(altitude_slope(Some(0.0)), DAY_ALTITUDE_SLOPE);
+    assert_eq!(altitude_slope(None), DAY_ALTITUDE_SLOPE);
+    let half = altitude_slope(Some(-0.5 * TWILIGHT_DEPTH_SIN));
+    assert!((half - 0.5 * (1.0 + DAY_ALTITUDE_SLOPE)).abs() < 1e-12);
 }
