@@ -127,6 +127,15 @@ fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
             "{:36} orders {:2} converged {} remaining {:.1e}",
             case.name, o.orders_computed, o.converged, o.estimated_remaining_rel
         ));
+        // Earth ×100's blue runs at a ratio of 0.995; GMRES sums it (docs/accuracy.md,
+        // "Energy"). ×300's discretised map gains light in the blue and has no sum.
+        if case.name == "optical thickness ×100" {
+            assert!(
+                o.converged,
+                "{}: not converged after {} orders' time, remaining {:e}",
+                case.name, o.orders_computed, o.estimated_remaining_rel
+            );
+        }
         // Honest: either converged, or says so with a remaining error above the tolerance
         // (infinite when the ratio of orders reached 1 and no tail can be estimated).
         assert!(

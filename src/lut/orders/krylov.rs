@@ -23,8 +23,23 @@ use crate::lut::table::Table4;
 use glam::Vec4;
 use rayon::prelude::*;
 
-/// Applications of K the solver makes at most after the loop hands over.
-pub(super) const MAX_ITERATIONS: usize = 48;
+/// Applications of K the solver makes at most after the loop hands over, while its basis
+/// fits [`BASIS_BUDGET_BYTES`]; never fewer than [`MIN_ITERATIONS`]. Earth ×100's blue at
+/// `draft` needs more than the minimum: its series decays very slowly (docs/accuracy.md,
+/// "Energy in thick skies seen from above").
+pub(super) const MAX_ITERATIONS: usize = 96;
+
+/// Applications of K the solver may always make, whatever its basis weighs.
+pub(super) const MIN_ITERATIONS: usize = 48;
+
+/// What the Krylov bases of one solve may hold beyond [`MIN_ITERATIONS`] vectors, all
+/// channel groups together.
+pub(super) const BASIS_BUDGET_BYTES: usize = 256 << 20;
+
+/// The iterations a solve of vectors of `vector_bytes` (all groups) may make.
+pub(super) fn iterations_for(vector_bytes: usize) -> usize {
+    (BASIS_BUDGET_BYTES / vector_bytes.max(1)).clamp(MIN_ITERATIONS, MAX_ITERATIONS)
+}
 
 /// Per-lane figures in double precision.
 type Lanes = [f64; 4];
@@ -41,6 +56,11 @@ pub(super) struct Vector {
 }
 
 impl Vector {
+    /// Memory held, bytes.
+    pub fn bytes(&self) -> usize {
+        self.parts().iter().map(|p| std::mem::size_of_val(*p)).sum()
+    }
+
     /// The parts of the vector as slices of texels, in a fixed order.
     fn parts(&self) -> [&[Vec4]; 3] {
         [

@@ -33,9 +33,9 @@ pub(super) fn too_slow_for_the_cap(n: u32, q: f64, last_order_rel: f64, rules: R
 }
 
 /// GMRES stops when its residual fell by less than a factor [`STALL_FACTOR`] over this many
-/// iterations. A residual may rest on a plateau for a few iterations and then fall again
-/// (Earth ×100, its blue: 0.36 → 0.31 over four, then 0.05 three later), so the window is
-/// wide; a map with no sum (Earth ×300) then costs seven more iterations before it says so.
+/// iterations. A residual may rest on a plateau for a dozen iterations and then fall again
+/// (Earth ×100's blue; docs/accuracy.md, "Energy in thick skies seen from above"), so the
+/// window is wide; a map with no sum (Earth ×300) pays for it before it says so.
 const STALL_WINDOW: usize = 12;
 const STALL_FACTOR: f64 = 0.8;
 
@@ -131,7 +131,8 @@ pub(super) fn solve(
         });
     }
     let mut active: Vec<usize> = (0..solves.len()).collect();
-    for _ in 0..krylov::MAX_ITERATIONS {
+    let vector_bytes = solves.iter().map(|s| s.gmres.next().bytes()).sum();
+    for _ in 0..krylov::iterations_for(vector_bytes) {
         if active.is_empty() {
             break;
         }
