@@ -34,7 +34,9 @@ fn options() -> LutOptions {
 ///   ground at sun 80°, 1.15 %, bounded at 1.3 % so that the even altitude axis of the
 ///   transfer table before it, 1.34 %, fails), ground 0.88 / 1.01 %; sun 85°–90° 1.15 / 1.21 % sky, 2.6
 ///   / 1.95 % ground; sun 93°–96° 6.3 / 4.0 % sky (from the ground at 96°, where the
-///   reference's noise is 3.6–3.8 %), 6.2 / 6.9 % ground; sun 99°–102° 11.7 / 14.2 % sky (from
+///   reference's noise is 3.6–3.8 %), 6.2 / 4.6 % ground (the scene plan's held to the
+///   twilight target of 5 %: its ground from 0 m at 96° was 5.6–6.1 % before the ground's
+///   rays took their own segments); sun 99°–102° 11.7 / 14.2 % sky (from
 ///   30 km at 102°, on 4 views), ground 2.5 % (seen from space; from below no ground view is
 ///   bright and sharp enough to score);
 /// - `earth-hazy`: sun 0°–80° 4.6 / 4.8 % sky (noise 3.3 %), 4.9 / 5.3 % ground; sun 85°–90°
@@ -60,7 +62,7 @@ fn bound(scene: &BenchScene, plan: &str) -> (f64, f64) {
         (false, 1, true) => (1.5, 3.8),
         (false, 1, false) => (1.5, 2.5),
         (false, 2, true) => (8.0, 8.0),
-        (false, 2, false) => (5.0, 8.7),
+        (false, 2, false) => (5.0, 5.0),
         (false, _, true) => (14.6, 3.2),
         (false, _, false) => (17.8, 3.2),
         (true, 0, true) => (5.8, 6.2),

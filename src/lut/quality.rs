@@ -130,6 +130,7 @@ impl Quality {
                     mu_s: 6,
                     directions: (12, 8),
                     steps: 16,
+                    ground_steps: 48,
                 }),
             },
             Quality::Balanced => QualitySpec {
@@ -173,6 +174,7 @@ impl Quality {
                     mu_s: 6,
                     directions: (16, 12),
                     steps: 24,
+                    ground_steps: 64,
                 }),
             },
             Quality::High => QualitySpec {

@@ -61,6 +61,11 @@ pub struct TransferSpec {
     pub directions: (usize, usize),
     /// Segments per ray.
     pub steps: usize,
+    /// Segments per ray of the ground's sky irradiance ([`ground_irradiance`]): in twilight
+    /// the light of a ray from the ground comes from its far, lit end, which the table's
+    /// count leaves to a few long segments (docs/accuracy.md, "The ground's sky irradiance in
+    /// twilight").
+    pub ground_steps: usize,
 }
 
 /// Texel layout: `ln(L₀ / 4π)` (interpolated geometrically: twilight light falls by orders of
@@ -380,7 +385,7 @@ pub fn ground_irradiance(
     let rays: Vec<TracedRay> = rings
         .rings
         .iter()
-        .map(|&(mu, _)| TracedRay::new(shell, media, groups, rb, mu, spec.steps))
+        .map(|&(mu, _)| TracedRay::new(shell, media, groups, rb, mu, spec.ground_steps))
         .collect();
     // Normalised so that a uniform radiance of 1 gives exactly π.
     let cos_sum: f32 = rings
