@@ -117,6 +117,7 @@ fn cases() -> Vec<Case> {
 #[test]
 fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
     let mut report = Vec::new();
+    let mut checked_x100 = false;
     for case in cases() {
         let p = &case.params;
         let lut = build_at(p, Quality::Draft);
@@ -127,9 +128,11 @@ fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
             "{:36} orders {:2} converged {} remaining {:.1e}",
             case.name, o.orders_computed, o.converged, o.estimated_remaining_rel
         ));
-        // Earth ×100's blue runs at a ratio of 0.995; GMRES sums it (docs/accuracy.md,
-        // "Energy"). ×300's discretised map gains light in the blue and has no sum.
+        // Earth ×100's blue series decays very slowly and GMRES sums it (docs/accuracy.md,
+        // "Energy in thick skies seen from above"); ×300's discretised map gains light in
+        // the blue and has no sum.
         if case.name == "optical thickness ×100" {
+            checked_x100 = true;
             assert!(
                 o.converged,
                 "{}: not converged after {} orders' time, remaining {:e}",
@@ -177,6 +180,10 @@ fn every_case_is_finite_non_negative_and_continuous_at_the_horizon() {
         }
     }
     println!("{}", report.join("\n"));
+    assert!(
+        checked_x100,
+        "the ×100 case is named as the convergence check expects"
+    );
 }
 
 /// No seam at the horizon: on each side, five views 1e-4 rad apart change smoothly. A real
